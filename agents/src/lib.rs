@@ -1,0 +1,1 @@
+//! Agents: replay, RSSM world model, imagination learner (Dreamer, LVM), SLAC.
