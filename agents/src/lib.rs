@@ -1,1 +1,29 @@
-//! Agents: replay, RSSM world model, imagination learner (Dreamer, LVM), SLAC.
+//! Agents for the driving benchmark: replay, the RSSM world model, one imagination learner
+//! for Dreamer and LVM, and SLAC. The crate knows nothing of physics or rendering: it sees an
+//! [`spec::ObsSpec`] (a 64×64 RGB u8 image, optionally a state vector) and an
+//! [`spec::ActionSpec`] (normalised continuous actions).
+
+pub mod actor;
+pub mod agent;
+pub mod checkpoint;
+pub mod config;
+pub mod device;
+pub mod dist;
+pub mod error;
+pub mod imagination;
+pub mod nets;
+pub mod optim;
+pub mod perf;
+pub mod replay;
+pub mod returns;
+pub mod rng;
+pub mod rssm;
+pub mod slac;
+pub mod spec;
+pub mod world_model_agent;
+
+pub use agent::{build, Agent, Metrics};
+pub use config::{AgentConfig, Algo, Preset};
+pub use error::{AgentError, Result};
+pub use spec::{Action, ActionSpec, ImageSpec, Mode, ObsSpec, Observation, Transition};
+pub use tch;

@@ -1,0 +1,41 @@
+//! Files of a checkpoint directory: safetensors for weights and optimiser moments, JSON for
+//! RNG states and counters, TOML for the config.
+
+use crate::config::AgentConfig;
+use crate::error::{io_err, AgentError, Result};
+use serde::{de::DeserializeOwned, Serialize};
+use std::path::Path;
+
+pub fn save_json<T: Serialize>(path: &Path, value: &T) -> Result<()> {
+    let text = serde_json::to_string_pretty(value).map_err(|e| AgentError::Checkpoint { path: path.into(), reason: e.to_string() })?;
+    std::fs::write(path, text).map_err(io_err(path))
+}
+
+pub fn load_json<T: DeserializeOwned>(path: &Path) -> Result<T> {
+    let text = std::fs::read_to_string(path).map_err(io_err(path))?;
+    serde_json::from_str(&text).map_err(|e| AgentError::Checkpoint { path: path.into(), reason: e.to_string() })
+}
+
+pub fn save_config(dir: &Path, cfg: &AgentConfig) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(io_err(dir))?;
+    let path = dir.join("config.toml");
+    std::fs::write(&path, cfg.to_toml()?).map_err(io_err(&path))
+}
+
+/// Refuses a checkpoint written by a differently configured agent.
+pub fn check_config(dir: &Path, cfg: &AgentConfig) -> Result<()> {
+    let path = dir.join("config.toml");
+    let text = std::fs::read_to_string(&path).map_err(io_err(&path))?;
+    let saved = AgentConfig::from_toml(&text)?;
+    if &saved != cfg {
+        return Err(AgentError::Checkpoint { path, reason: "written by an agent with another config".into() });
+    }
+    Ok(())
+}
+
+pub fn load_vars(vs: &mut tch::nn::VarStore, path: &Path) -> Result<()> {
+    if !path.exists() {
+        return Err(AgentError::Checkpoint { path: path.into(), reason: "missing".into() });
+    }
+    Ok(vs.load(path)?)
+}

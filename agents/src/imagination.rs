@@ -1,0 +1,218 @@
+//! The imagination learner shared by Dreamer and LVM (design §4): one implementation, two
+//! configurations. From every posterior state of the batch it rolls the prior forward `horizon`
+//! steps under the actor, `traj_num` (K) independent times; computes λ-returns with each of
+//! `n_critics` value nets; takes their minimum as the target; regresses every critic to it and
+//! has the actor maximise it by back-propagating through the (frozen) world model.
+//! Dreamer v1: K = 1, one critic, tanh-normal actor. LVM: K > 1, two critics, deterministic actor.
+
+use crate::actor::{Actor, ActorConfig, ActorKind};
+use crate::nets::{Activation, Mlp};
+use crate::optim::Adam;
+use crate::returns::{lambda_return, min_target};
+use crate::rng::TorchRng;
+use crate::rssm::{LatentState, WorldModel};
+use serde::{Deserialize, Serialize};
+use tch::{nn, Device, Kind, Tensor};
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ImaginationConfig {
+    /// K: imagined rollouts per posterior start state (the paper's TrajNum).
+    pub traj_num: i64,
+    /// H: imagination horizon.
+    pub horizon: i64,
+    pub gamma: f64,
+    pub lambda: f64,
+    /// 1 (Dreamer) or 2 (LVM: target = min of the two critics' λ-returns).
+    pub n_critics: usize,
+    pub actor: ActorConfig,
+    pub critic_units: i64,
+    pub critic_layers: usize,
+    pub critic_act: Activation,
+    pub actor_lr: f64,
+    pub critic_lr: f64,
+    pub adam_eps: f64,
+    pub grad_clip: f64,
+    /// σ of the Gaussian noise added to actions when exploring (fixed, not learned).
+    pub expl_noise: f64,
+}
+
+impl ImaginationConfig {
+    /// danijar/dreamer defaults: K = 1, one value net (3 × 400 ELU), tanh-normal actor
+    /// (4 × 400 ELU, init_std 5, mean_scale 5, min_std 1e-4), H 15, γ 0.99, λ 0.95,
+    /// lr 8e-5 both, Adam eps 1e-4, clip 100, exploration N(0, 0.3).
+    pub fn dreamer_v1() -> ImaginationConfig {
+        ImaginationConfig {
+            traj_num: 1,
+            horizon: 15,
+            gamma: 0.99,
+            lambda: 0.95,
+            n_critics: 1,
+            actor: ActorConfig {
+                kind: ActorKind::TanhNormal,
+                units: 400,
+                layers: 4,
+                act: Activation::Elu,
+                init_std: 5.0,
+                mean_scale: 5.0,
+                min_std: 1e-4,
+            },
+            critic_units: 400,
+            critic_layers: 3,
+            critic_act: Activation::Elu,
+            actor_lr: 8e-5,
+            critic_lr: 8e-5,
+            adam_eps: 1e-4,
+            grad_clip: 100.0,
+            expl_noise: 0.3,
+        }
+    }
+
+    /// LVM's table: actor and two critics MLPs 2 × 256, target min of the two λ-returns,
+    /// lr 1e-4 both, γ 0.99, deterministic actor with fixed exploration noise. The paper does
+    /// not give TrajNum, H, λ or σ: K = 4, H = 15, λ = 0.95, σ = 0.3 are our choices (Dreamer
+    /// v1's values where it has one).
+    pub fn lvm_paper() -> ImaginationConfig {
+        let d = Self::dreamer_v1();
+        ImaginationConfig {
+            traj_num: 4,
+            n_critics: 2,
+            actor: ActorConfig { kind: ActorKind::Deterministic, units: 256, layers: 2, ..d.actor },
+            critic_units: 256,
+            critic_layers: 2,
+            actor_lr: 1e-4,
+            critic_lr: 1e-4,
+            ..d
+        }
+    }
+}
+
+/// An imagined batch of trajectories.
+pub struct Rollout {
+    /// [H + 1, N·K, feat]: the start states (each repeated K times, consecutively) then the
+    /// H imagined states.
+    pub feats: Tensor,
+    /// Mean policy entropy over the rollout, for stochastic actors.
+    pub entropy: Option<f64>,
+}
+
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ImagMetrics {
+    pub actor_loss: f64,
+    /// One per critic.
+    pub critic_losses: Vec<f64>,
+    /// Mean of the (min) λ-return target.
+    pub value_mean: f64,
+    pub entropy: Option<f64>,
+}
+
+pub struct ImaginationLearner {
+    pub cfg: ImaginationConfig,
+    pub actor_vs: nn::VarStore,
+    pub critic_vs: nn::VarStore,
+    pub actor: Actor,
+    critics: Vec<Mlp>,
+    pub actor_opt: Adam,
+    pub critic_opt: Adam,
+}
+
+impl ImaginationLearner {
+    pub fn new(cfg: &ImaginationConfig, feat: i64, action_dim: i64, device: Device, rng: &mut TorchRng) -> ImaginationLearner {
+        let actor_vs = nn::VarStore::new(device);
+        let critic_vs = nn::VarStore::new(device);
+        let (actor, critics) = rng.with_seeded(|| {
+            let actor = Actor::new(&(actor_vs.root() / "actor"), &cfg.actor, feat, action_dim);
+            let critics = (0..cfg.n_critics)
+                .map(|i| Mlp::new(&(critic_vs.root() / format!("critic{i}")), feat, cfg.critic_units, cfg.critic_layers, 1, cfg.critic_act))
+                .collect();
+            (actor, critics)
+        });
+        let actor_opt = Adam::new(&actor_vs, cfg.actor_lr, cfg.adam_eps, Some(cfg.grad_clip));
+        let critic_opt = Adam::new(&critic_vs, cfg.critic_lr, cfg.adam_eps, Some(cfg.grad_clip));
+        ImaginationLearner { cfg: cfg.clone(), actor_vs, critic_vs, actor, critics, actor_opt, critic_opt }
+    }
+
+    /// Rolls the prior H steps from every start state, K times each. `start`: [N, ·].
+    pub fn imagine(&self, wm: &WorldModel, start: &LatentState, rng: &mut TorchRng) -> Rollout {
+        let mut state = start.detach().repeat_each(self.cfg.traj_num);
+        let mut feats = vec![state.feat()];
+        let mut entropies = Vec::new();
+        for _ in 0..self.cfg.horizon {
+            let policy = self.actor.imagine(&feats[feats.len() - 1], rng);
+            if let Some(e) = policy.entropy {
+                entropies.push(e.mean(Kind::Float).double_value(&[]));
+            }
+            state = wm.imagine_step(&state, &policy.action, rng);
+            feats.push(state.feat());
+        }
+        let entropy = (!entropies.is_empty()).then(|| entropies.iter().sum::<f64>() / entropies.len() as f64);
+        Rollout { feats: Tensor::stack(&feats, 0), entropy }
+    }
+
+    /// Critic i's value of states [M, feat] -> [M].
+    pub fn value(&self, i: usize, feat: &Tensor) -> Tensor {
+        self.critics[i].forward(feat).squeeze_dim(-1)
+    }
+
+    /// The actor's loss on a rollout, and the detached target and weights for the critics.
+    /// Returns (actor loss, target [H, N], weights [H, N]).
+    pub fn actor_loss(&self, wm: &WorldModel, rollout: &Rollout) -> (Tensor, Tensor, Tensor) {
+        let size = rollout.feats.size();
+        let (h, n, f) = (self.cfg.horizon, size[1], size[2]);
+        let next = rollout.feats.narrow(0, 1, h).reshape([h * n, f]);
+        // r_t and d_t of the step s_t -> s_{t+1}, predicted at s_{t+1}.
+        let reward = wm.reward(&next).view([h, n]);
+        let discount = wm.discount(&next, self.cfg.gamma).view([h, n]);
+        let returns: Vec<Tensor> = (0..self.critics.len())
+            .map(|i| {
+                let v = self.value(i, &next).view([h, n]);
+                lambda_return(&reward, &v, &discount, &v.get(h - 1), self.cfg.lambda)
+            })
+            .collect();
+        let target = min_target(&returns);
+        // Weight of step t: probability of still being in the episode, Π_{k<t} d_k (Dreamer v1).
+        let ones = Tensor::ones([1, n], (Kind::Float, rollout.feats.device()));
+        let weights = Tensor::cat(&[ones, discount.narrow(0, 0, h - 1)], 0).cumprod(0, Kind::Float).detach();
+        let loss = -(&weights * &target).mean(Kind::Float);
+        (loss, target.detach(), weights)
+    }
+
+    /// One imagination update: actor step through the frozen model and critics, then every
+    /// critic regressed to the shared target.
+    pub fn update(&mut self, wm: &mut WorldModel, start: &LatentState, rng: &mut TorchRng) -> ImagMetrics {
+        // Frozen: gradients reach the actor through the model and critics, but the model's and
+        // critics' weights get none (and their weight gradients are not even computed).
+        wm.vs.freeze();
+        self.critic_vs.freeze();
+        let rollout = self.imagine(wm, start, rng);
+        let (actor_loss, target, weights) = self.actor_loss(wm, &rollout);
+        self.actor_opt.backward_step(&actor_loss);
+        wm.vs.unfreeze();
+        self.critic_vs.unfreeze();
+
+        let h = self.cfg.horizon;
+        let size = rollout.feats.size();
+        let states = rollout.feats.narrow(0, 0, h).detach().reshape([h * size[1], size[2]]);
+        let losses: Vec<Tensor> = (0..self.critics.len())
+            .map(|i| {
+                let v = self.value(i, &states).view([h, size[1]]);
+                (&weights * (v - &target).square() * 0.5).mean(Kind::Float)
+            })
+            .collect();
+        let total = losses.iter().fold(Tensor::zeros([], (Kind::Float, states.device())), |a, l| a + l);
+        self.critic_opt.backward_step(&total);
+        ImagMetrics {
+            actor_loss: actor_loss.double_value(&[]),
+            critic_losses: losses.iter().map(|l| l.double_value(&[])).collect(),
+            value_mean: target.mean(Kind::Float).double_value(&[]),
+            entropy: rollout.entropy,
+        }
+    }
+
+    /// Forward FLOPs of one update for `starts` start states (rollout + targets + critic fit).
+    pub fn update_flops(&self, wm: &WorldModel, starts: i64) -> f64 {
+        let n = (starts * self.cfg.traj_num * self.cfg.horizon) as f64;
+        let critic = self.critics.first().map_or(0.0, Mlp::flops);
+        n * (self.actor.flops() + wm.imagine_flops() + 2.0 * critic * self.critics.len() as f64)
+    }
+}

@@ -1,0 +1,325 @@
+//! Replay buffer: whole episodes with u8 images; uniform sampling of fixed-length sequences that
+//! never cross an episode boundary; capacity in steps with oldest-episode eviction; its own
+//! seeded RNG (ChaCha8, whose position is saved with checkpoints).
+
+use crate::error::{io_err, AgentError, Result};
+use crate::spec::{ActionSpec, ObsSpec, Transition};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::collections::VecDeque;
+use std::path::Path;
+
+/// One episode, column by column. Row t is the Dreamer-convention step t (see
+/// [`Transition`]): `actions[t]` led to `images[t]`, `rewards[t]` was received on arriving.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct Episode {
+    /// len × H × W × C bytes.
+    pub images: Vec<u8>,
+    /// len × state_dim.
+    pub states: Vec<f32>,
+    /// len × action_dim.
+    pub actions: Vec<f32>,
+    pub rewards: Vec<f32>,
+    /// 1.0 where the step ended the episode inside the task (no bootstrap past it).
+    pub terminals: Vec<f32>,
+    pub len: usize,
+    /// Closed: its last step was terminal or truncated; no more steps will be appended.
+    pub closed: bool,
+}
+
+/// B sequences of length L, laid out batch-major; the caller turns them into tensors.
+#[derive(Clone, Debug)]
+pub struct SequenceBatch {
+    pub batch: usize,
+    pub seq_len: usize,
+    /// B × L × H × W × C bytes.
+    pub images: Vec<u8>,
+    /// B × L × action_dim.
+    pub actions: Vec<f32>,
+    /// B × L.
+    pub rewards: Vec<f32>,
+    /// B × L.
+    pub terminals: Vec<f32>,
+    /// B × L × state_dim.
+    pub states: Vec<f32>,
+    /// (episode id, start step) of each sequence; ids count episodes ever added.
+    pub origins: Vec<(u64, usize)>,
+}
+
+/// The RNG's saved position: the seed and how many 32-bit words it has produced.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ReplayRngState {
+    pub seed: u64,
+    pub word_pos: u128,
+}
+
+pub struct Replay {
+    obs: ObsSpec,
+    action_dim: usize,
+    capacity_steps: usize,
+    episodes: VecDeque<Episode>,
+    /// Id of `episodes[0]`: ids are stable while older episodes are evicted.
+    first_id: u64,
+    total_steps: usize,
+    seed: u64,
+    rng: ChaCha8Rng,
+}
+
+impl Replay {
+    pub fn new(obs: ObsSpec, action: &ActionSpec, capacity_steps: usize, seed: u64) -> Replay {
+        Replay {
+            obs,
+            action_dim: action.dim,
+            capacity_steps,
+            episodes: VecDeque::new(),
+            first_id: 0,
+            total_steps: 0,
+            seed,
+            rng: ChaCha8Rng::seed_from_u64(seed),
+        }
+    }
+
+    /// Steps stored, over all episodes.
+    pub fn len(&self) -> usize {
+        self.total_steps
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.total_steps == 0
+    }
+
+    pub fn num_episodes(&self) -> usize {
+        self.episodes.len()
+    }
+
+    pub fn episodes(&self) -> impl Iterator<Item = &Episode> {
+        self.episodes.iter()
+    }
+
+    /// Appends one step. A first step (`obs.is_first`) opens a new episode, closing any open
+    /// one; a terminal or truncated step closes its episode.
+    pub fn push(&mut self, t: &Transition) -> Result<()> {
+        t.obs.check(&self.obs)?;
+        if t.action.0.len() != self.action_dim {
+            return Err(AgentError::Spec(format!(
+                "action has {} components, spec needs {}",
+                t.action.0.len(),
+                self.action_dim
+            )));
+        }
+        let needs_new = t.obs.is_first || self.episodes.back().is_none_or(|e| e.closed);
+        if needs_new {
+            if let Some(open) = self.episodes.back_mut() {
+                open.closed = true;
+            }
+            self.episodes.push_back(Episode::default());
+        }
+        let ep = self.episodes.back_mut().expect("an open episode exists");
+        ep.images.extend_from_slice(&t.obs.image);
+        ep.states.extend_from_slice(&t.obs.state);
+        ep.actions.extend_from_slice(&t.action.0);
+        ep.rewards.push(t.reward);
+        ep.terminals.push(if t.terminated { 1.0 } else { 0.0 });
+        ep.len += 1;
+        ep.closed = t.is_last();
+        self.total_steps += 1;
+        self.evict();
+        Ok(())
+    }
+
+    /// Drops the oldest episodes while over capacity, but never the episode being written.
+    fn evict(&mut self) {
+        while self.total_steps > self.capacity_steps && self.episodes.len() > 1 {
+            let old = self.episodes.pop_front().expect("non-empty");
+            self.total_steps -= old.len;
+            self.first_id += 1;
+        }
+    }
+
+    /// Number of distinct length-`seq_len` windows inside episodes.
+    pub fn num_windows(&self, seq_len: usize) -> usize {
+        self.episodes.iter().map(|e| (e.len + 1).saturating_sub(seq_len)).sum()
+    }
+
+    /// Samples `batch` sequences of `seq_len` steps, each inside one episode, uniformly over all
+    /// such windows (so longer episodes are picked proportionally more often).
+    pub fn sample(&mut self, batch: usize, seq_len: usize) -> Result<SequenceBatch> {
+        let windows: Vec<usize> =
+            self.episodes.iter().map(|e| (e.len + 1).saturating_sub(seq_len)).collect();
+        let total: usize = windows.iter().sum();
+        if total == 0 {
+            return Err(AgentError::Replay(format!(
+                "no episode has {seq_len} steps yet ({} steps in {} episodes)",
+                self.total_steps,
+                self.episodes.len()
+            )));
+        }
+        let (img, sd, ad) = (self.obs.image.len(), self.obs.state_dim, self.action_dim);
+        let mut out = SequenceBatch {
+            batch,
+            seq_len,
+            images: Vec::with_capacity(batch * seq_len * img),
+            actions: Vec::with_capacity(batch * seq_len * ad),
+            rewards: Vec::with_capacity(batch * seq_len),
+            terminals: Vec::with_capacity(batch * seq_len),
+            states: Vec::with_capacity(batch * seq_len * sd),
+            origins: Vec::with_capacity(batch),
+        };
+        for _ in 0..batch {
+            let mut k = self.rng.random_range(0..total);
+            let mut idx = 0;
+            while k >= windows[idx] {
+                k -= windows[idx];
+                idx += 1;
+            }
+            let (ep, start) = (&self.episodes[idx], k);
+            let end = start + seq_len;
+            out.images.extend_from_slice(&ep.images[start * img..end * img]);
+            out.states.extend_from_slice(&ep.states[start * sd..end * sd]);
+            out.actions.extend_from_slice(&ep.actions[start * ad..end * ad]);
+            out.rewards.extend_from_slice(&ep.rewards[start..end]);
+            out.terminals.extend_from_slice(&ep.terminals[start..end]);
+            out.origins.push((self.first_id + idx as u64, start));
+        }
+        Ok(out)
+    }
+
+    pub fn rng_state(&self) -> ReplayRngState {
+        ReplayRngState { seed: self.seed, word_pos: self.rng.get_word_pos() }
+    }
+
+    pub fn set_rng_state(&mut self, s: &ReplayRngState) {
+        self.seed = s.seed;
+        self.rng = ChaCha8Rng::seed_from_u64(s.seed);
+        self.rng.set_word_pos(s.word_pos);
+    }
+
+    /// Writes the episodes and the RNG position (bincode-free: JSON header + raw columns would
+    /// be smaller, but JSON keeps it dependency-light; images dominate and are stored as bytes).
+    pub fn save(&self, path: &Path) -> Result<()> {
+        #[derive(Serialize)]
+        struct Saved<'a> {
+            rng: ReplayRngState,
+            first_id: u64,
+            episodes: &'a VecDeque<Episode>,
+        }
+        let saved = Saved { rng: self.rng_state(), first_id: self.first_id, episodes: &self.episodes };
+        let file = std::fs::File::create(path).map_err(io_err(path))?;
+        serde_json::to_writer(std::io::BufWriter::new(file), &saved)
+            .map_err(|e| AgentError::Checkpoint { path: path.into(), reason: e.to_string() })
+    }
+
+    pub fn load(&mut self, path: &Path) -> Result<()> {
+        #[derive(Deserialize)]
+        struct Saved {
+            rng: ReplayRngState,
+            first_id: u64,
+            episodes: VecDeque<Episode>,
+        }
+        let file = std::fs::File::open(path).map_err(io_err(path))?;
+        let saved: Saved = serde_json::from_reader(std::io::BufReader::new(file))
+            .map_err(|e| AgentError::Checkpoint { path: path.into(), reason: e.to_string() })?;
+        self.set_rng_state(&saved.rng);
+        self.first_id = saved.first_id;
+        self.total_steps = saved.episodes.iter().map(|e| e.len).sum();
+        self.episodes = saved.episodes;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::spec::{Action, ImageSpec, Observation};
+
+    fn spec() -> ObsSpec {
+        ObsSpec { image: ImageSpec { height: 2, width: 2, channels: 1 }, state_dim: 0 }
+    }
+
+    /// A step whose image bytes and reward both encode (episode, step).
+    fn step(ep: u8, t: u8, last: bool) -> Transition {
+        Transition {
+            obs: Observation { image: vec![ep, t, 0, 0], state: vec![], is_first: t == 0 },
+            action: Action(vec![t as f32, 0.0]),
+            reward: ep as f32 * 100.0 + t as f32,
+            terminated: last,
+            truncated: false,
+        }
+    }
+
+    fn fill(r: &mut Replay, lens: &[u8]) {
+        for (e, &n) in lens.iter().enumerate() {
+            for t in 0..n {
+                r.push(&step(e as u8, t, t + 1 == n)).unwrap();
+            }
+        }
+    }
+
+    #[test]
+    fn sequences_stay_inside_one_episode_and_cover_all_windows() {
+        let mut r = Replay::new(spec(), &ActionSpec::default(), 1000, 7);
+        fill(&mut r, &[5, 3, 8]);
+        // L = 4: the 3-step episode has no window; 2 + 5 windows in the others.
+        assert_eq!(r.num_windows(4), 7);
+        let b = r.sample(500, 4).unwrap();
+        let mut seen = std::collections::BTreeSet::new();
+        for i in 0..500 {
+            let rows = &b.rewards[i * 4..(i + 1) * 4];
+            let ep = (rows[0] / 100.0).floor();
+            for (k, &rw) in rows.iter().enumerate() {
+                assert_eq!((rw / 100.0).floor(), ep, "sequence {i} crosses episodes: {rows:?}");
+                assert_eq!(rw - ep * 100.0, rows[0] - ep * 100.0 + k as f32, "not consecutive");
+            }
+            assert_ne!(ep, 1.0, "a 3-step episode cannot hold a 4-step window");
+            assert_eq!(b.images[i * 16], ep as u8);
+            seen.insert(b.origins[i]);
+        }
+        assert_eq!(seen.len(), 7, "every window should be drawn in 500 tries: {seen:?}");
+        // The last step of a sampled window ending an episode is marked terminal.
+        assert!(b.terminals.contains(&1.0));
+    }
+
+    #[test]
+    fn capacity_evicts_oldest_whole_episodes() {
+        let mut r = Replay::new(spec(), &ActionSpec::default(), 10, 1);
+        fill(&mut r, &[4, 4]);
+        assert_eq!((r.len(), r.num_episodes()), (8, 2));
+        fill(&mut r, &[0, 0, 4]); // a third episode (index 2 encodes ep id 2)
+        assert_eq!((r.len(), r.num_episodes()), (8, 2), "oldest episode evicted");
+        let b = r.sample(50, 4).unwrap();
+        assert!(b.rewards.iter().all(|&x| x >= 100.0), "episode 0 still sampled");
+        assert!(b.origins.iter().all(|&(id, _)| id >= 1));
+        // The episode being written is never evicted, even when alone over capacity.
+        let mut r = Replay::new(spec(), &ActionSpec::default(), 3, 1);
+        for t in 0..6 {
+            r.push(&step(0, t, false)).unwrap();
+        }
+        assert_eq!((r.len(), r.num_episodes()), (6, 1));
+    }
+
+    #[test]
+    fn same_seed_same_samples_and_rng_state_round_trips() {
+        let mut a = Replay::new(spec(), &ActionSpec::default(), 100, 3);
+        let mut b = Replay::new(spec(), &ActionSpec::default(), 100, 3);
+        fill(&mut a, &[6, 9]);
+        fill(&mut b, &[6, 9]);
+        assert_eq!(a.sample(8, 3).unwrap().origins, b.sample(8, 3).unwrap().origins);
+        let saved = a.rng_state();
+        let next = a.sample(8, 3).unwrap().origins;
+        b.set_rng_state(&saved);
+        assert_eq!(b.sample(8, 3).unwrap().origins, next);
+        let mut c = Replay::new(spec(), &ActionSpec::default(), 100, 4);
+        fill(&mut c, &[6, 9]);
+        assert_ne!(c.sample(8, 3).unwrap().origins, next, "a different seed, different draws");
+    }
+
+    #[test]
+    fn rejects_bad_steps_and_empty_sampling() {
+        let mut r = Replay::new(spec(), &ActionSpec::default(), 100, 0);
+        assert!(matches!(r.sample(1, 2), Err(AgentError::Replay(_))));
+        let mut bad = step(0, 0, false);
+        bad.obs.image.pop();
+        assert!(matches!(r.push(&bad), Err(AgentError::Spec(_))));
+    }
+}

@@ -1,0 +1,519 @@
+//! SLAC (Lee et al. 2020; alexlee-gk/slac, toshikwa/slac.pytorch): a sequential latent model
+//! with two stochastic layers z1, z2 and no deterministic state, and SAC with twin Q on latent
+//! samples, an actor on the history of encoder features and actions, automatic α and target
+//! critics updated with τ.
+//!
+//! Sequences follow the replay's convention: `actions[t]` led to observation t, `rewards[t]`
+//! was received on arriving at it. The SAC transition of a length-L sequence is its last one
+//! (L−2 → L−1); the actor sees the L−1 features up to the decision and the actions between them.
+
+use crate::agent::{Agent, Metrics};
+use crate::checkpoint::{check_config, load_json, load_vars, save_config, save_json};
+use crate::config::AgentConfig;
+use crate::dist::DiagGaussian;
+use crate::error::{AgentError, Result};
+use crate::nets::{Activation, ConvDecoder, ConvEncoder, Mlp};
+use crate::optim::Adam;
+use crate::replay::{Replay, ReplayRngState};
+use crate::rng::{mix, TorchRng};
+use crate::rssm::{preprocess_image, WmBatch};
+use crate::spec::{Action, ActionSpec, Mode, ObsSpec, Observation, Transition};
+use serde::{Deserialize, Serialize};
+use std::collections::VecDeque;
+use std::path::Path;
+use tch::nn::{self, Module};
+use tch::{Device, Kind, Tensor};
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SlacConfig {
+    pub z1: i64,
+    pub z2: i64,
+    /// CNN depth multiplier (encoder d..8d, decoder 8d..d).
+    pub depth: i64,
+    /// Width of the latent model's Gaussian MLPs.
+    pub hidden: i64,
+    /// Encoder feature size (after a dense layer on the conv output).
+    pub feature_dim: i64,
+    pub decoder_std: f64,
+    /// Steps per sequence: the actor's history is seq_len − 1 features.
+    pub seq_len: usize,
+    pub model_batch: usize,
+    pub sac_batch: usize,
+    pub sac_units: i64,
+    pub sac_layers: usize,
+    pub model_lr: f64,
+    pub actor_lr: f64,
+    pub critic_lr: f64,
+    pub alpha_lr: f64,
+    pub gamma: f64,
+    pub tau: f64,
+    pub init_alpha: f64,
+}
+
+impl SlacConfig {
+    /// slac.gin / slac.pytorch: z1 32, z2 256, base depth 32, decoder std √0.1, sequence 8,
+    /// model batch 32, SAC batch 256, hidden (256, 256), lr 3e-4 (actor, critic, α) and 1e-4
+    /// (model), γ 0.99, τ 0.005; target entropy −|A|.
+    pub fn paper() -> SlacConfig {
+        SlacConfig {
+            z1: 32,
+            z2: 256,
+            depth: 32,
+            hidden: 256,
+            feature_dim: 256,
+            decoder_std: 0.1f64.sqrt(),
+            seq_len: 8,
+            model_batch: 32,
+            sac_batch: 256,
+            sac_units: 256,
+            sac_layers: 2,
+            model_lr: 1e-4,
+            actor_lr: 3e-4,
+            critic_lr: 3e-4,
+            alpha_lr: 3e-4,
+            gamma: 0.99,
+            tau: 0.005,
+            init_alpha: 1.0,
+        }
+    }
+
+    pub fn validate(&self) -> Result<()> {
+        let bad = |f: &str, why: &str| Err(AgentError::Config(format!("`slac.{f}` {why}")));
+        if self.seq_len < 3 {
+            return bad("seq_len", "must be >= 3 (a history and one transition)");
+        }
+        if !(0.0..=1.0).contains(&self.tau) || !(0.0..=1.0).contains(&self.gamma) {
+            return bad("tau/gamma", "must lie in [0, 1]");
+        }
+        if self.z1 < 1 || self.z2 < 1 || self.depth < 1 || self.init_alpha <= 0.0 {
+            return bad("z1/z2/depth/init_alpha", "must be positive");
+        }
+        Ok(())
+    }
+}
+
+/// An MLP producing a diagonal Gaussian (std = softplus + 1e-5), as slac.pytorch's Gaussian.
+struct GaussianNet(Mlp);
+
+impl GaussianNet {
+    fn new(p: &nn::Path, input: i64, hidden: i64, out: i64) -> GaussianNet {
+        GaussianNet(Mlp::new(p, input, hidden, 2, 2 * out, Activation::Elu))
+    }
+
+    fn forward(&self, x: &Tensor) -> DiagGaussian {
+        DiagGaussian::from_raw(&self.0.forward(x), 1e-5)
+    }
+}
+
+/// The latent model's networks.
+struct LatentModel {
+    encoder: ConvEncoder,
+    enc_fc: nn::Linear,
+    decoder: ConvDecoder,
+    z1_post_init: GaussianNet,
+    z2_init: GaussianNet,
+    z1_prior: GaussianNet,
+    z1_post: GaussianNet,
+    z2_step: GaussianNet,
+    reward: GaussianNet,
+}
+
+/// Posterior latents over a batch of sequences: z1 [B, L, z1], z2 [B, L, z2].
+struct Latents {
+    z1: Tensor,
+    z2: Tensor,
+}
+
+impl LatentModel {
+    fn new(p: &nn::Path, c: &SlacConfig, channels: i64, a: i64) -> LatentModel {
+        let encoder = ConvEncoder::new(&(p / "encoder"), channels, c.depth);
+        let enc_fc = nn::linear(p / "enc_fc", encoder.out_dim, c.feature_dim, Default::default());
+        let (f, h) = (c.feature_dim, c.hidden);
+        LatentModel {
+            encoder,
+            enc_fc,
+            decoder: ConvDecoder::new(&(p / "decoder"), c.z1 + c.z2, c.depth, channels),
+            z1_post_init: GaussianNet::new(&(p / "z1_post_init"), f, h, c.z1),
+            z2_init: GaussianNet::new(&(p / "z2_init"), c.z1, h, c.z2),
+            z1_prior: GaussianNet::new(&(p / "z1_prior"), c.z2 + a, h, c.z1),
+            z1_post: GaussianNet::new(&(p / "z1_post"), f + c.z2 + a, h, c.z1),
+            z2_step: GaussianNet::new(&(p / "z2_step"), c.z1 + c.z2 + a, h, c.z2),
+            reward: GaussianNet::new(&(p / "reward"), 2 * (c.z1 + c.z2) + a, h, 1),
+        }
+    }
+
+    /// [N, 3, 64, 64] -> [N, feature_dim].
+    fn features(&self, images: &Tensor) -> Tensor {
+        self.enc_fc.forward(&self.encoder.forward(images)).leaky_relu()
+    }
+
+    /// Filters a batch: features [B, L, F], actions [B, L, A]. Returns posterior samples and
+    /// the KL(q(z1) ‖ p(z1)) per step [B, L] (at t = 0 against N(0, I)).
+    fn posterior(&self, feats: &Tensor, actions: &Tensor, rng: &mut TorchRng) -> (Latents, Tensor) {
+        let l = feats.size()[1];
+        let device = feats.device();
+        let (mut z1s, mut z2s, mut kls) = (Vec::new(), Vec::new(), Vec::new());
+        let sample = |d: &DiagGaussian, rng: &mut TorchRng| d.rsample_with(&rng.randn(&d.mean.size(), device));
+        let post0 = self.z1_post_init.forward(&feats.select(1, 0));
+        let std_normal = DiagGaussian { mean: post0.mean.zeros_like(), std: post0.std.ones_like() };
+        kls.push(post0.kl(&std_normal));
+        let mut z1 = sample(&post0, rng);
+        let mut z2 = sample(&self.z2_init.forward(&z1), rng);
+        z1s.push(z1.shallow_clone());
+        z2s.push(z2.shallow_clone());
+        for t in 1..l {
+            let a = actions.select(1, t);
+            let prior = self.z1_prior.forward(&Tensor::cat(&[&z2, &a], -1));
+            let post = self.z1_post.forward(&Tensor::cat(&[&feats.select(1, t), &z2, &a], -1));
+            kls.push(post.kl(&prior));
+            z1 = sample(&post, rng);
+            z2 = sample(&self.z2_step.forward(&Tensor::cat(&[&z1, &z2, &a], -1)), rng);
+            z1s.push(z1.shallow_clone());
+            z2s.push(z2.shallow_clone());
+        }
+        (Latents { z1: Tensor::stack(&z1s, 1), z2: Tensor::stack(&z2s, 1) }, Tensor::stack(&kls, 1))
+    }
+}
+
+/// SAC's actor: tanh-Gaussian on [history features, history actions].
+struct SacActor(Mlp);
+
+impl SacActor {
+    /// Sample (reparameterised), its log-probability [N], and the mean action.
+    fn sample(&self, h: &Tensor, rng: &mut TorchRng) -> (Tensor, Tensor, Tensor) {
+        let out = self.0.forward(h);
+        let parts = out.chunk(2, -1);
+        let mean = &parts[0];
+        let log_std = parts[1].clamp(-20.0, 2.0);
+        let std = log_std.exp();
+        let eps = rng.randn(&mean.size(), mean.device());
+        let u = mean + &std * &eps;
+        let action = u.tanh();
+        // log N(u; μ, σ) − Σ log(1 − tanh²u), the latter as 2(log 2 − u − softplus(−2u)).
+        let gauss = (eps.square() * -0.5 - log_std - 0.5 * (2.0 * std::f64::consts::PI).ln()).sum_dim_intlist(-1, false, Kind::Float);
+        let squash = ((-&u * 2.0).softplus() + &u - 2f64.ln()) * 2.0;
+        let logp = gauss + squash.sum_dim_intlist(-1, false, Kind::Float);
+        (action, logp, mean.tanh())
+    }
+}
+
+#[derive(Serialize, Deserialize)]
+struct SlacRngStates {
+    train: TorchRng,
+    act: TorchRng,
+    replay: ReplayRngState,
+}
+
+pub struct SlacAgent {
+    cfg: AgentConfig,
+    slac: SlacConfig,
+    obs_spec: ObsSpec,
+    action_spec: ActionSpec,
+    device: Device,
+    model_vs: nn::VarStore,
+    model: LatentModel,
+    model_opt: Adam,
+    actor_vs: nn::VarStore,
+    actor: SacActor,
+    actor_opt: Adam,
+    critic_vs: nn::VarStore,
+    critics: [Mlp; 2],
+    target_vs: nn::VarStore,
+    targets: [Mlp; 2],
+    critic_opt: Adam,
+    alpha_vs: nn::VarStore,
+    log_alpha: Tensor,
+    alpha_opt: Adam,
+    target_entropy: f64,
+    pub replay: Replay,
+    train_rng: TorchRng,
+    act_rng: TorchRng,
+    /// Acting history: the last seq_len − 1 features [F] and the actions between them.
+    history: VecDeque<(Tensor, Tensor)>,
+}
+
+impl SlacAgent {
+    pub fn new(cfg: &AgentConfig, obs: &ObsSpec, action: &ActionSpec) -> Result<SlacAgent> {
+        let slac = cfg.slac.clone().ok_or_else(|| AgentError::Config("`slac` section missing".into()))?;
+        if obs.image.height != 64 || obs.image.width != 64 {
+            return Err(AgentError::Spec(format!("the conv encoder needs 64×64 images, got {:?}", obs.image)));
+        }
+        let device = cfg.device.resolve()?;
+        let a = action.dim as i64;
+        let mut init = TorchRng::new(mix(cfg.seed ^ 0x51ac));
+        let model_vs = nn::VarStore::new(device);
+        let actor_vs = nn::VarStore::new(device);
+        let critic_vs = nn::VarStore::new(device);
+        let mut target_vs = nn::VarStore::new(device);
+        let alpha_vs = nn::VarStore::new(device);
+        let hist = slac.feature_dim * (slac.seq_len as i64 - 1) + a * (slac.seq_len as i64 - 2);
+        let z = slac.z1 + slac.z2;
+        let q = |p: nn::Path| Mlp::new(&p, z + a, slac.sac_units, slac.sac_layers, 1, Activation::Relu);
+        let (model, actor, critics, targets) = init.with_seeded(|| {
+            (
+                LatentModel::new(&(model_vs.root() / "model"), &slac, obs.image.channels as i64, a),
+                SacActor(Mlp::new(&(actor_vs.root() / "actor"), hist, slac.sac_units, slac.sac_layers, 2 * a, Activation::Relu)),
+                [q(critic_vs.root() / "q0"), q(critic_vs.root() / "q1")],
+                [q(target_vs.root() / "q0"), q(target_vs.root() / "q1")],
+            )
+        });
+        target_vs.copy(&critic_vs)?;
+        target_vs.freeze();
+        let log_alpha = alpha_vs.root().var("log_alpha", &[1], nn::Init::Const(slac.init_alpha.ln()));
+        Ok(SlacAgent {
+            model_opt: Adam::new(&model_vs, slac.model_lr, 1e-8, None),
+            actor_opt: Adam::new(&actor_vs, slac.actor_lr, 1e-8, None),
+            critic_opt: Adam::new(&critic_vs, slac.critic_lr, 1e-8, None),
+            alpha_opt: Adam::new(&alpha_vs, slac.alpha_lr, 1e-8, None),
+            target_entropy: -(action.dim as f64),
+            replay: Replay::new(obs.clone(), action, cfg.train.replay_capacity, mix(cfg.seed ^ 0x5e9)),
+            train_rng: TorchRng::new(mix(cfg.seed ^ 0x7a1)),
+            act_rng: TorchRng::new(mix(cfg.seed ^ 0xac7)),
+            history: VecDeque::new(),
+            cfg: cfg.clone(),
+            slac,
+            obs_spec: obs.clone(),
+            action_spec: action.clone(),
+            device,
+            model_vs,
+            model,
+            actor_vs,
+            actor,
+            critic_vs,
+            critics,
+            target_vs,
+            targets,
+            alpha_vs,
+            log_alpha,
+        })
+    }
+
+    fn batch(&mut self, n: usize) -> Result<WmBatch> {
+        let b = self.replay.sample(n, self.slac.seq_len)?;
+        Ok(WmBatch::from_replay(&b, self.obs_spec.image, self.action_spec.dim as i64, self.device))
+    }
+
+    /// [B, L, 3, 64, 64] -> [B, L, F].
+    fn seq_features(&self, images: &Tensor) -> Tensor {
+        let s = images.size();
+        self.model.features(&images.view([s[0] * s[1], s[2], s[3], s[4]])).view([s[0], s[1], -1])
+    }
+
+    /// One latent-model step. Returns (loss, recon, reward, kl).
+    fn model_update(&mut self) -> Result<(f64, f64, f64, f64)> {
+        let batch = self.batch(self.slac.model_batch)?;
+        let feats = self.seq_features(&batch.images);
+        let (lat, kl) = self.model.posterior(&feats, &batch.actions, &mut self.train_rng);
+        let s = batch.images.size();
+        let (b, l) = (s[0], s[1]);
+        let z = Tensor::cat(&[&lat.z1, &lat.z2], -1);
+        let recon = self.model.decoder.forward(&z.view([b * l, -1]));
+        let inv_var = 1.0 / (self.slac.decoder_std * self.slac.decoder_std);
+        let target = batch.images.view([b * l, s[2], s[3], s[4]]);
+        let recon_loss = ((recon - target).square().sum_dim_intlist([1, 2, 3].as_slice(), false, Kind::Float) * (0.5 * inv_var)).mean(Kind::Float);
+        // r_t from (z_{t−1}, a_t, z_t), t ≥ 1.
+        let zin = Tensor::cat(&[z.narrow(1, 0, l - 1), batch.actions.narrow(1, 1, l - 1), z.narrow(1, 1, l - 1)], -1);
+        let r = self.model.reward.forward(&zin);
+        let r_target = batch.rewards.narrow(1, 1, l - 1).unsqueeze(-1);
+        let reward_nll = (((&r.mean - r_target) / &r.std).square() * 0.5 + r.std.log()).mean(Kind::Float);
+        let kl_mean = kl.sum_dim_intlist(1, false, Kind::Float).mean(Kind::Float) / l as f64;
+        let loss = &recon_loss + &reward_nll + &kl_mean;
+        self.model_opt.backward_step(&loss);
+        Ok((loss.double_value(&[]), recon_loss.double_value(&[]), reward_nll.double_value(&[]), kl_mean.double_value(&[])))
+    }
+
+    /// Actor inputs [B, hist] for the decisions at steps L−2 (current) and L−1 (next).
+    fn histories(&self, feats: &Tensor, actions: &Tensor) -> (Tensor, Tensor) {
+        let (b, l) = (feats.size()[0], feats.size()[1]);
+        let window = |start: i64| {
+            let f = feats.narrow(1, start, l - 1).reshape([b, -1]);
+            let a = actions.narrow(1, start + 1, l - 2).reshape([b, -1]);
+            Tensor::cat(&[f, a], -1)
+        };
+        (window(0), window(1))
+    }
+
+    fn q_input(z: &Tensor, a: &Tensor) -> Tensor {
+        Tensor::cat(&[z, a], -1)
+    }
+
+    /// One SAC step (critics, actor, α, targets). Returns (critic losses, actor loss, α, entropy).
+    fn sac_update(&mut self) -> Result<([f64; 2], f64, f64, f64)> {
+        let batch = self.batch(self.slac.sac_batch)?;
+        let l = self.slac.seq_len as i64;
+        // Latents and features are inputs to SAC: no gradient into the model.
+        let (z, feats) = tch::no_grad(|| {
+            let feats = self.seq_features(&batch.images);
+            let (lat, _) = self.model.posterior(&feats, &batch.actions, &mut self.train_rng);
+            (Tensor::cat(&[&lat.z1, &lat.z2], -1), feats)
+        });
+        let (h_now, h_next) = self.histories(&feats, &batch.actions);
+        let (z_now, z_next) = (z.select(1, l - 2), z.select(1, l - 1));
+        let action = batch.actions.select(1, l - 1);
+        let reward = batch.rewards.select(1, l - 1);
+        let not_done = 1.0 - batch.terminals.select(1, l - 1);
+        let alpha = self.log_alpha.exp().detach();
+
+        let target = tch::no_grad(|| {
+            let (a_next, logp_next, _) = self.actor.sample(&h_next, &mut self.train_rng);
+            let qin = Self::q_input(&z_next, &a_next);
+            let q_next = self.targets[0].forward(&qin).minimum(&self.targets[1].forward(&qin)).squeeze_dim(-1);
+            &reward + not_done * self.slac.gamma * (q_next - &alpha * logp_next)
+        });
+        let qin = Self::q_input(&z_now, &action);
+        let losses: Vec<Tensor> = self.critics.iter().map(|c| (c.forward(&qin).squeeze_dim(-1) - &target).square().mean(Kind::Float) * 0.5).collect();
+        self.critic_opt.backward_step(&(&losses[0] + &losses[1]));
+
+        self.critic_vs.freeze();
+        let (a_new, logp, _) = self.actor.sample(&h_now, &mut self.train_rng);
+        let qin = Self::q_input(&z_now, &a_new);
+        let q = self.critics[0].forward(&qin).minimum(&self.critics[1].forward(&qin)).squeeze_dim(-1);
+        let actor_loss = (&alpha * &logp - q).mean(Kind::Float);
+        self.actor_opt.backward_step(&actor_loss);
+        self.critic_vs.unfreeze();
+
+        let entropy = -logp.detach().mean(Kind::Float).double_value(&[]);
+        let alpha_loss = -(&self.log_alpha * (-entropy + self.target_entropy)).mean(Kind::Float);
+        self.alpha_opt.backward_step(&alpha_loss);
+
+        tch::no_grad(|| {
+            let src = self.critic_vs.variables();
+            for (name, mut t) in self.target_vs.variables() {
+                let _ = t.lerp_(&src[&name], self.slac.tau);
+            }
+        });
+        Ok(([losses[0].double_value(&[]), losses[1].double_value(&[])], actor_loss.double_value(&[]), alpha.double_value(&[0]), entropy))
+    }
+
+    fn to_spec_range(&self, a: &[f32]) -> Action {
+        let (lo, hi) = (self.action_spec.low, self.action_spec.high);
+        Action(a.iter().map(|x| lo + (x + 1.0) * 0.5 * (hi - lo)).collect())
+    }
+
+    /// α now.
+    pub fn alpha(&self) -> f64 {
+        self.log_alpha.exp().double_value(&[0])
+    }
+}
+
+impl Agent for SlacAgent {
+    fn act(&mut self, obs: &Observation, mode: Mode) -> Result<Action> {
+        obs.check(&self.obs_spec)?;
+        let _guard = tch::no_grad_guard();
+        let img = &self.obs_spec.image;
+        let image = Tensor::from_slice(&obs.image)
+            .to_device(self.device)
+            .view([1, img.height as i64, img.width as i64, img.channels as i64])
+            .permute([0, 3, 1, 2]);
+        let feat = self.model.features(&preprocess_image(&image)).squeeze_dim(0);
+        let a = self.action_spec.dim as i64;
+        let window = self.slac.seq_len - 1;
+        if obs.is_first {
+            // Pad the history with zeros at an episode start, as slac.pytorch does.
+            self.history.clear();
+            for _ in 0..window {
+                self.history.push_back((feat.zeros_like(), Tensor::zeros([a], (Kind::Float, self.device))));
+            }
+        }
+        // Entries are (feature of observation i, action taken at i); the action of the newest
+        // entry is filled in below once chosen.
+        self.history.push_back((feat, Tensor::zeros([a], (Kind::Float, self.device))));
+        while self.history.len() > window {
+            self.history.pop_front();
+        }
+        let feats: Vec<Tensor> = self.history.iter().map(|(f, _)| f.shallow_clone()).collect();
+        // As in training: the actions taken at every observation of the window but the last.
+        let acts: Vec<Tensor> = self.history.iter().take(window - 1).map(|(_, a)| a.shallow_clone()).collect();
+        let input = Tensor::cat(&[Tensor::cat(&feats, 0), Tensor::cat(&acts, 0)], 0).unsqueeze(0);
+        let (sample, _, mean) = self.actor.sample(&input, &mut self.act_rng);
+        let action = match mode {
+            Mode::Explore => sample,
+            Mode::Eval => mean,
+        }
+        .squeeze_dim(0);
+        // Remember the chosen action as the one leading to the next observation.
+        if let Some(last) = self.history.back_mut() {
+            last.1 = action.shallow_clone();
+        }
+        let values: Vec<f32> = action.to_device(Device::Cpu).try_into()?;
+        Ok(self.to_spec_range(&values))
+    }
+
+    fn observe(&mut self, t: &Transition) -> Result<()> {
+        let (lo, hi) = (self.action_spec.low, self.action_spec.high);
+        let a = Action(t.action.0.iter().map(|x| (x - lo) / (hi - lo) * 2.0 - 1.0).collect());
+        self.replay.push(&Transition { action: a, ..t.clone() })
+    }
+
+    fn train(&mut self, n_updates: usize) -> Result<Metrics> {
+        let mut m = Metrics::default();
+        for _ in 0..n_updates {
+            let (loss, recon, reward, kl) = self.model_update()?;
+            let (critic, actor, _alpha, entropy) = self.sac_update()?;
+            m.accumulate(&Metrics {
+                updates: 1,
+                loss_model: Some(loss),
+                loss_recon: Some(recon),
+                loss_reward: Some(reward),
+                loss_kl: Some(kl),
+                loss_actor: Some(actor),
+                loss_critic1: Some(critic[0]),
+                loss_critic2: Some(critic[1]),
+                value_mean: None,
+                entropy: Some(entropy),
+            });
+        }
+        Ok(m)
+    }
+
+    fn train_model(&mut self, n_updates: usize) -> Result<Metrics> {
+        let mut m = Metrics::default();
+        for _ in 0..n_updates {
+            let (loss, recon, reward, kl) = self.model_update()?;
+            m.accumulate(&Metrics { updates: 1, loss_model: Some(loss), loss_recon: Some(recon), loss_reward: Some(reward), loss_kl: Some(kl), ..Default::default() });
+        }
+        Ok(m)
+    }
+
+    fn replay_len(&self) -> usize {
+        self.replay.len()
+    }
+
+    fn save(&self, dir: &Path) -> Result<()> {
+        save_config(dir, &self.cfg)?;
+        for (vs, name) in [(&self.model_vs, "model"), (&self.actor_vs, "actor"), (&self.critic_vs, "critics"), (&self.target_vs, "target_critics"), (&self.alpha_vs, "alpha")] {
+            vs.save(dir.join(format!("{name}.safetensors")))?;
+        }
+        for (opt, name) in [(&self.model_opt, "model"), (&self.actor_opt, "actor"), (&self.critic_opt, "critics"), (&self.alpha_opt, "alpha")] {
+            opt.save(&dir.join(format!("{name}.adam.safetensors")))?;
+        }
+        let rng = SlacRngStates { train: self.train_rng.clone(), act: self.act_rng.clone(), replay: self.replay.rng_state() };
+        save_json(&dir.join("rng.json"), &rng)?;
+        self.replay.save(&dir.join("replay.json"))
+    }
+
+    fn load(&mut self, dir: &Path) -> Result<()> {
+        check_config(dir, &self.cfg)?;
+        load_vars(&mut self.model_vs, &dir.join("model.safetensors"))?;
+        load_vars(&mut self.actor_vs, &dir.join("actor.safetensors"))?;
+        load_vars(&mut self.critic_vs, &dir.join("critics.safetensors"))?;
+        load_vars(&mut self.target_vs, &dir.join("target_critics.safetensors"))?;
+        load_vars(&mut self.alpha_vs, &dir.join("alpha.safetensors"))?;
+        self.model_opt.load(&dir.join("model.adam.safetensors"))?;
+        self.actor_opt.load(&dir.join("actor.adam.safetensors"))?;
+        self.critic_opt.load(&dir.join("critics.adam.safetensors"))?;
+        self.alpha_opt.load(&dir.join("alpha.adam.safetensors"))?;
+        self.replay.load(&dir.join("replay.json"))?;
+        let rng: SlacRngStates = load_json(&dir.join("rng.json"))?;
+        self.train_rng = rng.train;
+        self.act_rng = rng.act;
+        self.replay.set_rng_state(&rng.replay);
+        self.history.clear();
+        Ok(())
+    }
+
+    fn config(&self) -> &AgentConfig {
+        &self.cfg
+    }
+}
