@@ -1,0 +1,302 @@
+//! Behavioural tests of the agents on the `smoke` preset (issue 3, section 3). Each runs in
+//! seconds on one libtorch thread; bit-for-bit checks rely on that fixed thread count.
+
+use agents::config::{AgentConfig, Algo, Preset};
+use agents::rng::TorchRng;
+use agents::spec::{Action, ActionSpec, ImageSpec, Mode, ObsSpec, Observation, Transition};
+use agents::world_model_agent::WorldModelAgent;
+use agents::Agent;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use tch::{Kind, Tensor};
+
+fn setup() {
+    tch::set_num_threads(1);
+}
+
+/// A 64×64 RGB frame of a road seen from the car: sky, grass, a grey road whose centre
+/// shifts with the lateral offset and bends with the heading error, dashed centre line,
+/// brightness from `light`. Stands in for simulator frames (this crate knows no renderer).
+fn road_frame(offset: f32, heading: f32, light: f32, phase: usize) -> Vec<u8> {
+    let mut img = vec![0u8; 64 * 64 * 3];
+    for y in 0..64 {
+        for x in 0..64 {
+            let px = &mut img[(y * 64 + x) * 3..(y * 64 + x) * 3 + 3];
+            let rgb = if y < 24 {
+                [90.0, 140.0, 230.0 - y as f32 * 2.0]
+            } else {
+                let depth = (y - 23) as f32 / 40.0; // 0 at the horizon, 1 at the bottom
+                let centre = 32.0 + (offset * 20.0 + heading * 30.0 * (1.0 - depth)) * depth;
+                let half = 4.0 + 26.0 * depth;
+                let dx = x as f32 - centre;
+                if dx.abs() < 1.0 && ((y + phase) / 4) % 2 == 0 {
+                    [240.0, 240.0, 240.0]
+                } else if dx.abs() < half {
+                    [100.0, 100.0, 105.0]
+                } else if dx.abs() < half + 1.5 {
+                    [230.0, 230.0, 230.0]
+                } else {
+                    [60.0, 130.0, 50.0]
+                }
+            };
+            for c in 0..3 {
+                px[c] = (rgb[c] * light).clamp(0.0, 255.0) as u8;
+            }
+        }
+    }
+    img
+}
+
+/// Episodes of a toy lane-keeping task: steering changes heading, heading moves the offset;
+/// reward penalises the offset; leaving |offset| > 1 terminates.
+fn road_episodes(n: usize, len: usize, seed: u64) -> Vec<Transition> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut out = Vec::new();
+    for _ in 0..n {
+        let (mut offset, mut heading) = (rng.random_range(-0.3..0.3f32), rng.random_range(-0.1..0.1f32));
+        let light = rng.random_range(0.7..1.2f32);
+        let obs = |o, h, t| Observation { image: road_frame(o, h, light, t), state: vec![], is_first: t == 0 };
+        out.push(Transition::first(obs(offset, heading, 0), 2));
+        for t in 1..len {
+            let action = [rng.random_range(-1.0..1.0f32), rng.random_range(-1.0..1.0f32)];
+            heading = (heading + 0.05 * action[1]).clamp(-0.5, 0.5);
+            offset += 0.1 * heading;
+            let terminated = offset.abs() > 1.0;
+            out.push(Transition {
+                obs: obs(offset, heading, t),
+                action: Action(action.to_vec()),
+                reward: 1.0 - offset * offset,
+                terminated,
+                truncated: !terminated && t + 1 == len,
+            });
+            if terminated {
+                break;
+            }
+        }
+    }
+    out
+}
+
+fn smoke(algo: Algo, overrides: &[&str]) -> AgentConfig {
+    AgentConfig::preset(algo, Preset::Smoke).with_overrides(overrides).unwrap()
+}
+
+fn wm_agent(cfg: &AgentConfig) -> WorldModelAgent {
+    let mut a = WorldModelAgent::new(cfg, &ObsSpec::default(), &ActionSpec::default()).unwrap();
+    for t in road_episodes(3, 20, 1) {
+        a.observe(&t).unwrap();
+    }
+    a
+}
+
+fn first_obs() -> Observation {
+    Observation { image: road_frame(0.1, 0.0, 1.0, 0), state: vec![], is_first: true }
+}
+
+/// The bits of every loss the update reports.
+fn loss_bits(m: &agents::Metrics) -> Vec<u64> {
+    m.values().iter().map(|v| v.map_or(u64::MAX, f64::to_bits)).collect()
+}
+
+#[test]
+fn actor_gradients_reach_the_actor_and_never_the_world_model() {
+    setup();
+    let mut agent = wm_agent(&smoke(Algo::Lvm, &[]));
+    let batch = agent.sample_batch().unwrap();
+    let out = agent.model_step(&batch);
+    agent.wm_opt.zero_grad();
+    let before: Vec<Tensor> = agent.wm.vs.trainable_variables().iter().map(|t| t.copy()).collect();
+    agent.imagination_step(&out.posts);
+    let mut actor_grad = 0.0;
+    for p in agent.learner.actor_vs.trainable_variables() {
+        let g = p.grad();
+        assert!(g.defined(), "actor parameter without gradient");
+        actor_grad += g.abs().sum(Kind::Float).double_value(&[]);
+    }
+    assert!(actor_grad > 0.0, "actor gradients are all zero");
+    for (p, old) in agent.wm.vs.trainable_variables().iter().zip(&before) {
+        let g = p.grad();
+        assert!(!g.defined() || g.abs().sum(Kind::Float).double_value(&[]) == 0.0, "world model got an actor gradient");
+        assert!(p.equal(old), "world-model weights changed during the actor step");
+        assert!(p.requires_grad(), "world model left frozen after imagination");
+    }
+}
+
+#[test]
+fn k_rollouts_per_start_are_distinct() {
+    setup();
+    let cfg = smoke(Algo::Lvm, &["lvm.traj_num=4"]);
+    let mut agent = wm_agent(&cfg);
+    let batch = agent.sample_batch().unwrap();
+    let out = agent.model_step(&batch);
+    let starts = out.posts.deter.size()[0];
+    let mut rng = TorchRng::new(3);
+    let roll = agent.learner.imagine(&agent.wm, &out.posts, &mut rng);
+    let f = roll.feats.size()[2];
+    let h = cfg.lvm.as_ref().unwrap().horizon;
+    let feats = roll.feats.view([h + 1, starts, 4, f]);
+    // Step 0: the 4 copies of each start are the same posterior state.
+    let s0 = feats.get(0);
+    assert!(s0.narrow(1, 1, 3).allclose(&s0.narrow(1, 0, 1).expand([starts, 3, f], false), 0.0, 0.0, false));
+    // Step 1 onwards: every pair of rollouts from a start differs (independent latent noise).
+    for step in [1, h] {
+        let s = feats.get(step);
+        for i in 0..4 {
+            for j in (i + 1)..4 {
+                let diff = (s.select(1, i) - s.select(1, j)).abs().sum_dim_intlist(-1, false, Kind::Float);
+                let min = diff.min().double_value(&[]);
+                assert!(min > 1e-4, "rollouts {i} and {j} coincide at step {step} (min diff {min})");
+            }
+        }
+    }
+}
+
+#[test]
+fn world_model_learns_road_frames() {
+    setup();
+    let cfg = smoke(Algo::Dreamer, &["model.lr=0.002", "train.batch=8", "model.depth=8", "model.stoch=16"]);
+    let mut agent = wm_agent(&cfg);
+    let batch = agent.sample_batch().unwrap();
+    let first = agent.model_step(&batch).loss.double_value(&[]);
+    let mut last = first;
+    for _ in 0..100 {
+        last = agent.model_step(&batch).loss.double_value(&[]);
+    }
+    // Stated factor: the loss on a fixed batch falls at least 3× within 100 updates.
+    assert!(last < first / 3.0, "loss {first} -> {last}: not a 3× drop");
+
+    // Then fresh batches, so that the model generalises rather than memorises one batch.
+    agent.train_model(150).unwrap();
+
+    // A held-out frame (unseen offset, heading and light), filtered for 8 steps, then decoded.
+    let _guard = tch::no_grad_guard();
+    let frames: Vec<Vec<u8>> = (0..8).map(|t| road_frame(-0.45, 0.2, 0.9, t)).collect();
+    let imgs = Tensor::from_slice(&frames.concat()).view([8, 64, 64, 3]).permute([0, 3, 1, 2]);
+    let x = agents::rssm::preprocess_image(&imgs);
+    let embed = agent.wm.embed(&x);
+    let mut rng = TorchRng::new(9);
+    let mut state = agents::rssm::LatentState::zeros(&agent.wm.cfg, 1, tch::Device::Cpu);
+    for t in 0..8 {
+        state = agent.wm.observe_step(&state, &Tensor::zeros([1, 2], (Kind::Float, tch::Device::Cpu)), &embed.narrow(0, t, 1), &mut rng);
+    }
+    let recon = agent.wm.decode(&state.feat());
+    let target = x.narrow(0, 7, 1);
+    let model_err = (&recon - &target).square().mean(Kind::Float).double_value(&[]);
+    let mean_frame = agents::rssm::preprocess_image(&Tensor::from_slice(&batch_images(&mut agent)).view([-1, 64, 64, 3]).permute([0, 3, 1, 2])).mean_dim(0, true, Kind::Float);
+    let mean_err = (mean_frame - &target).square().mean(Kind::Float).double_value(&[]);
+    eprintln!("loss {first:.1} -> {last:.1}; held-out frame MSE {model_err:.5} vs mean frame {mean_err:.5}");
+    // Stated margin: at least 5% below the mean frame's error (measured: 0.0083 vs 0.0090).
+    assert!(model_err < 0.95 * mean_err, "reconstruction error {model_err} vs mean-frame error {mean_err}");
+}
+
+/// All training images of the agent's replay, HWC bytes.
+fn batch_images(agent: &mut WorldModelAgent) -> Vec<u8> {
+    agent.replay.episodes().flat_map(|e| e.images.iter().copied()).collect()
+}
+
+fn act_sequence(agent: &mut dyn Agent, mode: Mode) -> Vec<Vec<u32>> {
+    let mut out = Vec::new();
+    for (t, tr) in road_episodes(1, 6, 42).into_iter().enumerate() {
+        let obs = Observation { is_first: t == 0, ..tr.obs };
+        out.push(agent.act(&obs, mode).unwrap().0.iter().map(|x| x.to_bits()).collect());
+    }
+    out
+}
+
+fn save_load_round_trip(algo: Algo) {
+    setup();
+    let cfg = smoke(algo, &[]);
+    let build = || {
+        let mut a = agents::build(&cfg, &ObsSpec::default(), &ActionSpec::default()).unwrap();
+        for t in road_episodes(3, 20, 1) {
+            a.observe(&t).unwrap();
+        }
+        a
+    };
+    let mut a = build();
+    a.train(3).unwrap();
+    let dir = std::env::temp_dir().join(format!("agents-ckpt-{algo}-{}", std::process::id()));
+    a.save(&dir).unwrap();
+    let mut b = build(); // fresh weights, same replay contents
+    b.load(&dir).unwrap();
+    for mode in [Mode::Eval, Mode::Explore] {
+        assert_eq!(act_sequence(a.as_mut(), mode), act_sequence(b.as_mut(), mode), "{algo}: actions differ after load ({mode:?})");
+    }
+    let (ma, mb) = (a.train(1).unwrap(), b.train(1).unwrap());
+    assert_eq!(loss_bits(&ma), loss_bits(&mb), "{algo}: next update differs after load: {ma:?} vs {mb:?}");
+    // A checkpoint from another config is refused.
+    let other = smoke(algo, &["seed=99"]);
+    let mut c = agents::build(&other, &ObsSpec::default(), &ActionSpec::default()).unwrap();
+    assert!(c.load(&dir).is_err());
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn save_load_gives_identical_actions_and_next_update_lvm() {
+    save_load_round_trip(Algo::Lvm);
+}
+
+#[test]
+fn save_load_gives_identical_actions_and_next_update_slac() {
+    save_load_round_trip(Algo::Slac);
+}
+
+fn first_losses(algo: Algo, seed: u64, n: usize) -> Vec<Vec<u64>> {
+    let cfg = smoke(algo, &[&format!("seed={seed}")]);
+    let mut a = agents::build(&cfg, &ObsSpec::default(), &ActionSpec::default()).unwrap();
+    for t in road_episodes(3, 20, 1) {
+        a.observe(&t).unwrap();
+    }
+    (0..n).map(|_| loss_bits(&a.train(1).unwrap())).collect()
+}
+
+#[test]
+fn same_seed_same_first_20_updates_bit_for_bit() {
+    setup();
+    for algo in [Algo::Lvm, Algo::Dreamer, Algo::Slac] {
+        let (a, b) = (first_losses(algo, 7, 20), first_losses(algo, 7, 20));
+        assert_eq!(a, b, "{algo}: same seed, different losses");
+        assert_ne!(first_losses(algo, 8, 2), a[..2].to_vec(), "{algo}: the seed has no effect");
+    }
+}
+
+#[test]
+fn exploration_noise_only_when_exploring() {
+    setup();
+    let mut agent = wm_agent(&smoke(Algo::Lvm, &["lvm.expl_noise=0.5"]));
+    let obs = first_obs();
+    let eval: Vec<Action> = (0..3).map(|_| agent.act(&obs, Mode::Eval).unwrap()).collect();
+    let explore: Vec<Action> = (0..3).map(|_| agent.act(&obs, Mode::Explore).unwrap()).collect();
+    // Eval is deterministic given the filter state (posterior sample aside, the state is reset
+    // at each first observation and the posterior noise stream moves on), so compare spreads.
+    let spread = |v: &[Action]| v.windows(2).map(|w| (w[0].0[0] - w[1].0[0]).abs()).sum::<f32>();
+    assert!(spread(&explore) > spread(&eval), "exploration adds no noise: {explore:?} vs {eval:?}");
+    for a in explore.iter().chain(&eval) {
+        assert!(a.0.iter().all(|x| (-1.0..=1.0).contains(x)), "action out of bounds: {a:?}");
+    }
+}
+
+#[test]
+fn slac_alpha_adapts_and_targets_track_critics() {
+    setup();
+    let cfg = smoke(Algo::Slac, &[]);
+    let mut a = agents::slac::SlacAgent::new(&cfg, &ObsSpec::default(), &ActionSpec::default()).unwrap();
+    for t in road_episodes(3, 20, 1) {
+        a.observe(&t).unwrap();
+    }
+    let alpha0 = a.alpha();
+    let m = a.train(5).unwrap();
+    assert_ne!(a.alpha(), alpha0, "α did not move");
+    assert!(m.loss_critic1.unwrap().is_finite() && m.loss_critic2.unwrap().is_finite() && m.entropy.is_some());
+    assert_eq!(m.value_mean, None, "SLAC has no λ-return value to report");
+}
+
+#[test]
+fn spec_mismatch_is_an_error_not_a_panic() {
+    setup();
+    let mut agent = wm_agent(&smoke(Algo::Dreamer, &[]));
+    let bad = Observation { image: vec![0; 10], state: vec![], is_first: true };
+    assert!(agent.act(&bad, Mode::Eval).is_err());
+    let small = ObsSpec { image: ImageSpec { height: 32, width: 32, channels: 3 }, state_dim: 0 };
+    assert!(WorldModelAgent::new(&smoke(Algo::Dreamer, &[]), &small, &ActionSpec::default()).is_err());
+}
