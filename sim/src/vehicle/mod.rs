@@ -1,0 +1,74 @@
+//! Vehicle dynamics behind one interface: the rapier3d ray-cast car (default) and the
+//! analytic dynamic bicycle model with linear tyres (the paper's model).
+//!
+//! Planar coordinates map to rapier's y-up world as `(x, y) → (X = x, Z = −y)`, so a
+//! counter-clockwise planar yaw is a positive rotation about +Y and `angvel().y` is the yaw rate.
+
+mod bicycle;
+mod rapier_car;
+
+pub use bicycle::BicycleModel;
+pub use rapier_car::RapierCar;
+
+use crate::scenario::{DynamicsModel, VehicleConfig};
+use crate::world::Building;
+
+/// What the task reads back from the chassis after a step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VehicleState {
+    /// Centre of gravity in planar coordinates.
+    pub position: [f64; 2],
+    /// Yaw, counter-clockwise from +x.
+    pub heading: f64,
+    /// Velocity along the chassis' forward axis.
+    pub v_long: f64,
+    /// Velocity along the chassis' left axis.
+    pub v_lat: f64,
+    /// Yaw rate ω, positive counter-clockwise (turning left).
+    pub yaw_rate: f64,
+    /// Chassis pose in the 3-D render world (y up): translation and rotation (x, y, z, w).
+    pub body_translation: [f32; 3],
+    pub body_rotation: [f32; 4],
+}
+
+impl VehicleState {
+    /// Side-slip angle β = atan2(v_lat, v_long).
+    pub fn slip(&self) -> f64 {
+        self.v_lat.atan2(self.v_long)
+    }
+}
+
+/// A vehicle model stepped at the control rate with its own sub-steps.
+pub trait Dynamics: Send {
+    /// Places the car at rest on the ground at a planar pose, moving forward at `speed`.
+    fn reset(&mut self, position: [f64; 2], heading: f64, speed: f64);
+    /// Advances one control step of `dt` seconds with longitudinal acceleration command `accel`
+    /// (m/s²; negative brakes, never reverses) and front-wheel angle `steer` (rad, positive left).
+    fn step(&mut self, accel: f64, steer: f64, dt: f64);
+    fn state(&self) -> VehicleState;
+    /// Whether the body touched a building during the last step.
+    fn collided(&self) -> bool;
+}
+
+/// Builds the scenario's dynamics model among the given buildings.
+pub fn make_dynamics(cfg: &VehicleConfig, buildings: &[Building]) -> Box<dyn Dynamics> {
+    match cfg.model {
+        DynamicsModel::Rapier => Box::new(RapierCar::new(cfg, buildings)),
+        DynamicsModel::Bicycle => Box::new(BicycleModel::new(cfg, buildings)),
+    }
+}
+
+/// Height of the chassis' centre of gravity above the ground at static equilibrium.
+fn rest_height(cfg: &VehicleConfig) -> f64 {
+    // Each of four wheels carries m·g/4 = k·x·m  ⇒  static compression x = g/(4k).
+    let sag = (9.81 / (4.0 * cfg.suspension_stiffness)).min(cfg.suspension_rest_m * 0.9);
+    cfg.wheel_radius_m + cfg.suspension_rest_m - sag + attach_depth(cfg)
+}
+
+/// How far below the centre of gravity the suspension attaches to the chassis.
+fn attach_depth(cfg: &VehicleConfig) -> f64 {
+    cfg.height_m * 0.2
+}
+
+#[cfg(test)]
+mod tests;
