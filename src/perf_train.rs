@@ -1,16 +1,97 @@
-//! `bench perf train`: world-model and imagination update timings.
-//! Owned by the agents work (issue 3); placeholder until it lands.
+//! `bench perf train`: seconds per world-model and imagination update on the workload of
+//! `shared/baselines/torch_world_model.py` (Dreamer v1 sizes, fp32), and the achieved GFLOP/s
+//! from the counted conv and matmul FLOPs. The workload itself lives in `agents::perf`.
+
+use agents::device::DeviceChoice;
+use agents::perf::{run as run_workload, PerfSetup};
 
 #[derive(clap::Args, Debug)]
 pub struct PerfTrainArgs {
+    /// Sequences per batch (the paper's size is 50).
     #[arg(long = "B", default_value_t = 16)]
     pub batch: usize,
+    /// Steps per sequence.
     #[arg(long = "T", default_value_t = 50)]
     pub seq_len: usize,
+    /// Imagination horizon.
+    #[arg(long = "H", default_value_t = 15)]
+    pub horizon: usize,
+    /// Timed repetitions (the median is reported) and untimed warm-up updates.
+    #[arg(long, default_value_t = 5)]
+    pub reps: usize,
+    #[arg(long, default_value_t = 2)]
+    pub warmup: usize,
+    /// World-model updates on the fixed batch before timing, to check the loss falls.
+    #[arg(long, default_value_t = 20)]
+    pub sanity: usize,
+    /// libtorch intra-op threads (the baseline uses 2).
+    #[arg(long, default_value_t = 2)]
+    pub threads: i32,
+    #[arg(long, default_value = "cpu")]
+    pub device: DeviceChoice,
+    /// One JSON line instead of the table.
     #[arg(long)]
     pub json: bool,
 }
 
-pub fn run(_args: PerfTrainArgs) -> anyhow::Result<()> {
-    anyhow::bail!("`bench perf train` is not implemented yet (issue 3)")
+pub fn run(args: PerfTrainArgs) -> anyhow::Result<()> {
+    let setup = PerfSetup {
+        batch: args.batch as i64,
+        seq_len: args.seq_len as i64,
+        horizon: args.horizon as i64,
+        reps: args.reps,
+        warmup: args.warmup,
+        threads: args.threads,
+        device: args.device.resolve()?,
+    };
+    let r = run_workload(&setup, args.sanity.max(1));
+    let wm_gflops = r.wm_flops / r.wm_update_s / 1e9;
+    let imag_gflops = r.imag_flops / r.imag_update_s / 1e9;
+    if args.json {
+        let line = serde_json::json!({
+            "B": args.batch,
+            "T": args.seq_len,
+            "H": args.horizon,
+            "threads": args.threads,
+            "wm_update_s": r.wm_update_s,
+            "imag_update_s": r.imag_update_s,
+            "wm_gflops_per_s": wm_gflops,
+            "imag_gflops_per_s": imag_gflops,
+            "peak_rss_mib": r.peak_rss_mib,
+            "sanity_loss_first": r.sanity_loss.0,
+            "sanity_loss_last": r.sanity_loss.1,
+        });
+        println!("{line}");
+    } else {
+        println!("workload: Dreamer v1 world model (depth 32, GRU 200, stoch 30), B={} T={} H={}, fp32, {} threads", args.batch, args.seq_len, args.horizon, args.threads);
+        println!(
+            "sanity: world-model loss {:.3} -> {:.3} over {} updates on a fixed batch",
+            r.sanity_loss.0, r.sanity_loss.1, args.sanity
+        );
+        println!(
+            "{:<22} {:>12} {:>12} {:>10}",
+            "update", "s/update", "GFLOP", "GFLOP/s"
+        );
+        println!(
+            "{:<22} {:>12.4} {:>12.1} {:>10.1}",
+            "world model",
+            r.wm_update_s,
+            r.wm_flops / 1e9,
+            wm_gflops
+        );
+        println!(
+            "{:<22} {:>12.4} {:>12.1} {:>10.1}",
+            "imagination (K=1)",
+            r.imag_update_s,
+            r.imag_flops / 1e9,
+            imag_gflops
+        );
+        if let Some(m) = r.peak_rss_mib {
+            println!("peak resident memory: {m:.0} MiB");
+        }
+        println!(
+            "FLOPs: convs and matmuls counted analytically, forward × 3 for forward + backward."
+        );
+    }
+    Ok(())
 }

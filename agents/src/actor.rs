@@ -50,7 +50,11 @@ impl Actor {
             ActorKind::TanhNormal => 2 * action_dim,
             ActorKind::Deterministic => action_dim,
         };
-        Actor { cfg: cfg.clone(), net: Mlp::new(p, feat, cfg.units, cfg.layers, out, cfg.act), action_dim }
+        Actor {
+            cfg: cfg.clone(),
+            net: Mlp::new(p, feat, cfg.units, cfg.layers, out, cfg.act),
+            action_dim,
+        }
     }
 
     /// Differentiable action for imagination: [N, feat] -> [N, A]. The tanh-normal actor
@@ -59,13 +63,19 @@ impl Actor {
     pub fn imagine(&self, feat: &Tensor, rng: &mut TorchRng) -> PolicyOutput {
         let raw = self.net.forward(feat);
         match self.cfg.kind {
-            ActorKind::Deterministic => PolicyOutput { action: raw.tanh(), entropy: None },
+            ActorKind::Deterministic => PolicyOutput {
+                action: raw.tanh(),
+                entropy: None,
+            },
             ActorKind::TanhNormal => {
                 let (mean, std) = self.mean_std(&raw);
                 let noise = rng.randn(&mean.size(), mean.device());
                 let entropy = (std.log() + 0.5 * (1.0 + (2.0 * std::f64::consts::PI).ln()))
                     .sum_dim_intlist(-1, false, tch::Kind::Float);
-                PolicyOutput { action: (mean + std * noise).tanh(), entropy: Some(entropy) }
+                PolicyOutput {
+                    action: (mean + std * noise).tanh(),
+                    entropy: Some(entropy),
+                }
             }
         }
     }

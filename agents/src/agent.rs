@@ -104,7 +104,9 @@ pub fn build(cfg: &AgentConfig, obs: &ObsSpec, action: &ActionSpec) -> Result<Bo
         tch::set_num_threads(cfg.threads);
     }
     Ok(match cfg.algo {
-        Algo::Lvm | Algo::Dreamer => Box::new(crate::world_model_agent::WorldModelAgent::new(cfg, obs, action)?),
+        Algo::Lvm | Algo::Dreamer => Box::new(crate::world_model_agent::WorldModelAgent::new(
+            cfg, obs, action,
+        )?),
         Algo::Slac => Box::new(crate::slac::SlacAgent::new(cfg, obs, action)?),
     })
 }

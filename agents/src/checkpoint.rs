@@ -7,13 +7,19 @@ use serde::{de::DeserializeOwned, Serialize};
 use std::path::Path;
 
 pub fn save_json<T: Serialize>(path: &Path, value: &T) -> Result<()> {
-    let text = serde_json::to_string_pretty(value).map_err(|e| AgentError::Checkpoint { path: path.into(), reason: e.to_string() })?;
+    let text = serde_json::to_string_pretty(value).map_err(|e| AgentError::Checkpoint {
+        path: path.into(),
+        reason: e.to_string(),
+    })?;
     std::fs::write(path, text).map_err(io_err(path))
 }
 
 pub fn load_json<T: DeserializeOwned>(path: &Path) -> Result<T> {
     let text = std::fs::read_to_string(path).map_err(io_err(path))?;
-    serde_json::from_str(&text).map_err(|e| AgentError::Checkpoint { path: path.into(), reason: e.to_string() })
+    serde_json::from_str(&text).map_err(|e| AgentError::Checkpoint {
+        path: path.into(),
+        reason: e.to_string(),
+    })
 }
 
 pub fn save_config(dir: &Path, cfg: &AgentConfig) -> Result<()> {
@@ -28,14 +34,20 @@ pub fn check_config(dir: &Path, cfg: &AgentConfig) -> Result<()> {
     let text = std::fs::read_to_string(&path).map_err(io_err(&path))?;
     let saved = AgentConfig::from_toml(&text)?;
     if &saved != cfg {
-        return Err(AgentError::Checkpoint { path, reason: "written by an agent with another config".into() });
+        return Err(AgentError::Checkpoint {
+            path,
+            reason: "written by an agent with another config".into(),
+        });
     }
     Ok(())
 }
 
 pub fn load_vars(vs: &mut tch::nn::VarStore, path: &Path) -> Result<()> {
     if !path.exists() {
-        return Err(AgentError::Checkpoint { path: path.into(), reason: "missing".into() });
+        return Err(AgentError::Checkpoint {
+            path: path.into(),
+            reason: "missing".into(),
+        });
     }
     Ok(vs.load(path)?)
 }

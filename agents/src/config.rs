@@ -154,7 +154,11 @@ impl AgentConfig {
         self.threads = 2;
         self.train.replay_capacity = 200_000;
         if let Some(m) = &mut self.model {
-            *m = RssmConfig { depth: 16, dense_units: 200, ..m.clone() };
+            *m = RssmConfig {
+                depth: 16,
+                dense_units: 200,
+                ..m.clone()
+            };
         }
         for imag in [&mut self.lvm, &mut self.dreamer].into_iter().flatten() {
             imag.horizon = 10;
@@ -194,7 +198,15 @@ impl AgentConfig {
             updates_per_train: 2,
         };
         if let Some(m) = &mut self.model {
-            *m = RssmConfig { deter: 32, stoch: 8, hidden: 32, depth: 4, dense_units: 32, free_nats: 0.0, ..m.clone() };
+            *m = RssmConfig {
+                deter: 32,
+                stoch: 8,
+                hidden: 32,
+                depth: 4,
+                dense_units: 32,
+                free_nats: 0.0,
+                ..m.clone()
+            };
         }
         for imag in [&mut self.lvm, &mut self.dreamer].into_iter().flatten() {
             imag.horizon = 5;
@@ -204,7 +216,17 @@ impl AgentConfig {
             imag.critic_layers = 2;
         }
         if let Some(s) = &mut self.slac {
-            *s = SlacConfig { z1: 8, z2: 16, depth: 4, hidden: 32, feature_dim: 32, sac_batch: 8, model_batch: 4, seq_len: 4, ..s.clone() };
+            *s = SlacConfig {
+                z1: 8,
+                z2: 16,
+                depth: 4,
+                hidden: 32,
+                feature_dim: 32,
+                sac_batch: 8,
+                model_batch: 4,
+                seq_len: 4,
+                ..s.clone()
+            };
             self.train.batch = 4;
             self.train.seq_len = 4;
         }
@@ -212,11 +234,14 @@ impl AgentConfig {
 
     /// Applies `key=value` overrides in order, then validates.
     pub fn with_overrides<S: AsRef<str>>(self, overrides: &[S]) -> Result<AgentConfig> {
-        let mut value = toml::Value::try_from(&self).map_err(|e| AgentError::Config(e.to_string()))?;
+        let mut value =
+            toml::Value::try_from(&self).map_err(|e| AgentError::Config(e.to_string()))?;
         for o in overrides {
             set_dotted(&mut value, o.as_ref())?;
         }
-        let cfg: AgentConfig = value.try_into().map_err(|e: toml::de::Error| AgentError::Config(e.message().to_string()))?;
+        let cfg: AgentConfig = value
+            .try_into()
+            .map_err(|e: toml::de::Error| AgentError::Config(e.message().to_string()))?;
         cfg.validate()?;
         Ok(cfg)
     }
@@ -226,7 +251,8 @@ impl AgentConfig {
     }
 
     pub fn from_toml(text: &str) -> Result<AgentConfig> {
-        let cfg: AgentConfig = toml::from_str(text).map_err(|e| AgentError::Config(e.to_string()))?;
+        let cfg: AgentConfig =
+            toml::from_str(text).map_err(|e| AgentError::Config(e.to_string()))?;
         cfg.validate()?;
         Ok(cfg)
     }
@@ -234,10 +260,17 @@ impl AgentConfig {
     /// Checks ranges and that the sections match the algorithm; errors name the field.
     pub fn validate(&self) -> Result<()> {
         let bad = |field: &str, why: &str| Err(AgentError::Config(format!("`{field}` {why}")));
-        let present = [("lvm", self.lvm.is_some()), ("dreamer", self.dreamer.is_some()), ("slac", self.slac.is_some())];
+        let present = [
+            ("lvm", self.lvm.is_some()),
+            ("dreamer", self.dreamer.is_some()),
+            ("slac", self.slac.is_some()),
+        ];
         for (name, is) in present {
             if is != (name == self.algo.to_string()) {
-                return bad(name, &format!("section must be present exactly when algo = {name}"));
+                return bad(
+                    name,
+                    &format!("section must be present exactly when algo = {name}"),
+                );
             }
         }
         if self.model.is_some() == (self.algo == Algo::Slac) {
@@ -254,7 +287,10 @@ impl AgentConfig {
                 return bad("model", "sizes must be >= 1");
             }
             if m.image_std <= 0.0 || m.min_std < 0.0 || m.free_nats < 0.0 || m.lr <= 0.0 {
-                return bad("model", "image_std and lr must be > 0, min_std and free_nats >= 0");
+                return bad(
+                    "model",
+                    "image_std and lr must be > 0, min_std and free_nats >= 0",
+                );
             }
         }
         for (name, imag) in [("lvm", &self.lvm), ("dreamer", &self.dreamer)] {
@@ -300,13 +336,25 @@ fn set_dotted(root: &mut toml::Value, assignment: &str) -> Result<()> {
     for part in key.split('.') {
         let table = match node {
             toml::Value::Table(t) => t,
-            _ => return err(format!("`{}` is a value, not a section: `{key}` has no such key", walked.join("."))),
+            _ => {
+                return err(format!(
+                    "`{}` is a value, not a section: `{key}` has no such key",
+                    walked.join(".")
+                ))
+            }
         };
         if !table.contains_key(part) {
             let mut known: Vec<&str> = table.keys().map(String::as_str).collect();
             known.sort_unstable();
-            let place = if walked.is_empty() { "the top level".to_string() } else { format!("`{}`", walked.join(".")) };
-            return err(format!("unknown key `{key}`: {place} has {}", known.join(", ")));
+            let place = if walked.is_empty() {
+                "the top level".to_string()
+            } else {
+                format!("`{}`", walked.join("."))
+            };
+            return err(format!(
+                "unknown key `{key}`: {place} has {}",
+                known.join(", ")
+            ));
         }
         walked.push(part);
         node = table.get_mut(part).expect("checked");
@@ -337,7 +385,8 @@ mod tests {
         for algo in [Algo::Lvm, Algo::Dreamer, Algo::Slac] {
             for preset in [Preset::Paper, Preset::Cpu, Preset::Smoke] {
                 let cfg = AgentConfig::preset(algo, preset);
-                cfg.validate().unwrap_or_else(|e| panic!("{algo} {preset}: {e}"));
+                cfg.validate()
+                    .unwrap_or_else(|e| panic!("{algo} {preset}: {e}"));
                 let text = cfg.to_toml().unwrap();
                 assert_eq!(AgentConfig::from_toml(&text).unwrap(), cfg, "{text}");
             }
@@ -345,30 +394,87 @@ mod tests {
         let lvm = AgentConfig::preset(Algo::Lvm, Preset::Paper);
         let (m, l) = (lvm.model.unwrap(), lvm.lvm.unwrap());
         assert_eq!((m.deter, m.stoch, m.lr), (256, 60, 1e-3));
-        assert_eq!((l.n_critics, l.actor_lr, l.critic_lr, l.actor.units, l.actor.layers), (2, 1e-4, 1e-4, 256, 2));
+        assert_eq!(
+            (
+                l.n_critics,
+                l.actor_lr,
+                l.critic_lr,
+                l.actor.units,
+                l.actor.layers
+            ),
+            (2, 1e-4, 1e-4, 256, 2)
+        );
         assert!(l.traj_num > 1);
-        let d = AgentConfig::preset(Algo::Dreamer, Preset::Paper).dreamer.unwrap();
-        assert_eq!((d.traj_num, d.n_critics, d.actor.kind), (1, 1, crate::actor::ActorKind::TanhNormal));
+        let d = AgentConfig::preset(Algo::Dreamer, Preset::Paper)
+            .dreamer
+            .unwrap();
+        assert_eq!(
+            (d.traj_num, d.n_critics, d.actor.kind),
+            (1, 1, crate::actor::ActorKind::TanhNormal)
+        );
     }
 
     #[test]
     fn overrides_set_known_keys_and_reject_unknown_keys_and_wrong_types() {
         let base = AgentConfig::preset(Algo::Lvm, Preset::Smoke);
-        let cfg = base.clone().with_overrides(&["lvm.traj_num=8", "model.lr=1", "lvm.actor.act=relu", "seed = 5"]).unwrap();
+        let cfg = base
+            .clone()
+            .with_overrides(&[
+                "lvm.traj_num=8",
+                "model.lr=1",
+                "lvm.actor.act=relu",
+                "seed = 5",
+            ])
+            .unwrap();
         let l = cfg.lvm.as_ref().unwrap();
-        assert_eq!((l.traj_num, cfg.model.as_ref().unwrap().lr, l.actor.act, cfg.seed), (8, 1.0, crate::nets::Activation::Relu, 5));
+        assert_eq!(
+            (
+                l.traj_num,
+                cfg.model.as_ref().unwrap().lr,
+                l.actor.act,
+                cfg.seed
+            ),
+            (8, 1.0, crate::nets::Activation::Relu, 5)
+        );
 
-        let e = base.clone().with_overrides(&["lvm.traj_nm=8"]).unwrap_err().to_string();
-        assert!(e.contains("unknown key `lvm.traj_nm`") && e.contains("traj_num"), "{e}");
-        let e = base.clone().with_overrides(&["dreamer.horizon=3"]).unwrap_err().to_string();
+        let e = base
+            .clone()
+            .with_overrides(&["lvm.traj_nm=8"])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("unknown key `lvm.traj_nm`") && e.contains("traj_num"),
+            "{e}"
+        );
+        let e = base
+            .clone()
+            .with_overrides(&["dreamer.horizon=3"])
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("unknown key `dreamer.horizon`"), "{e}");
-        let e = base.clone().with_overrides(&["lvm.traj_num=many"]).unwrap_err().to_string();
+        let e = base
+            .clone()
+            .with_overrides(&["lvm.traj_num=many"])
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("`lvm.traj_num` expects integer"), "{e}");
-        let e = base.clone().with_overrides(&["lvm.traj_num=2.5"]).unwrap_err().to_string();
+        let e = base
+            .clone()
+            .with_overrides(&["lvm.traj_num=2.5"])
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("expects integer"), "{e}");
-        let e = base.clone().with_overrides(&["lvm.actor.act=sigmoid"]).unwrap_err().to_string();
+        let e = base
+            .clone()
+            .with_overrides(&["lvm.actor.act=sigmoid"])
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("sigmoid"), "{e}");
-        let e = base.clone().with_overrides(&["lvm.n_critics=3"]).unwrap_err().to_string();
+        let e = base
+            .clone()
+            .with_overrides(&["lvm.n_critics=3"])
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("n_critics"), "{e}");
         assert!(base.clone().with_overrides(&["lvm"]).is_err());
         assert!(base.with_overrides(&["algo=slac"]).is_err());

@@ -33,7 +33,9 @@ impl std::str::FromStr for DeviceChoice {
         match s {
             "cpu" => Ok(DeviceChoice::Cpu),
             "cuda" => Ok(DeviceChoice::Cuda),
-            other => Err(AgentError::Config(format!("device `{other}`: expected cpu or cuda"))),
+            other => Err(AgentError::Config(format!(
+                "device `{other}`: expected cpu or cuda"
+            ))),
         }
     }
 }

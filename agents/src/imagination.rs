@@ -77,7 +77,12 @@ impl ImaginationConfig {
         ImaginationConfig {
             traj_num: 4,
             n_critics: 2,
-            actor: ActorConfig { kind: ActorKind::Deterministic, units: 256, layers: 2, ..d.actor },
+            actor: ActorConfig {
+                kind: ActorKind::Deterministic,
+                units: 256,
+                layers: 2,
+                ..d.actor
+            },
             critic_units: 256,
             critic_layers: 2,
             actor_lr: 1e-4,
@@ -117,19 +122,42 @@ pub struct ImaginationLearner {
 }
 
 impl ImaginationLearner {
-    pub fn new(cfg: &ImaginationConfig, feat: i64, action_dim: i64, device: Device, rng: &mut TorchRng) -> ImaginationLearner {
+    pub fn new(
+        cfg: &ImaginationConfig,
+        feat: i64,
+        action_dim: i64,
+        device: Device,
+        rng: &mut TorchRng,
+    ) -> ImaginationLearner {
         let actor_vs = nn::VarStore::new(device);
         let critic_vs = nn::VarStore::new(device);
         let (actor, critics) = rng.with_seeded(|| {
             let actor = Actor::new(&(actor_vs.root() / "actor"), &cfg.actor, feat, action_dim);
             let critics = (0..cfg.n_critics)
-                .map(|i| Mlp::new(&(critic_vs.root() / format!("critic{i}")), feat, cfg.critic_units, cfg.critic_layers, 1, cfg.critic_act))
+                .map(|i| {
+                    Mlp::new(
+                        &(critic_vs.root() / format!("critic{i}")),
+                        feat,
+                        cfg.critic_units,
+                        cfg.critic_layers,
+                        1,
+                        cfg.critic_act,
+                    )
+                })
                 .collect();
             (actor, critics)
         });
         let actor_opt = Adam::new(&actor_vs, cfg.actor_lr, cfg.adam_eps, Some(cfg.grad_clip));
         let critic_opt = Adam::new(&critic_vs, cfg.critic_lr, cfg.adam_eps, Some(cfg.grad_clip));
-        ImaginationLearner { cfg: cfg.clone(), actor_vs, critic_vs, actor, critics, actor_opt, critic_opt }
+        ImaginationLearner {
+            cfg: cfg.clone(),
+            actor_vs,
+            critic_vs,
+            actor,
+            critics,
+            actor_opt,
+            critic_opt,
+        }
     }
 
     /// Rolls the prior H steps from every start state, K times each. `start`: [N, ·].
@@ -145,8 +173,12 @@ impl ImaginationLearner {
             state = wm.imagine_step(&state, &policy.action, rng);
             feats.push(state.feat());
         }
-        let entropy = (!entropies.is_empty()).then(|| entropies.iter().sum::<f64>() / entropies.len() as f64);
-        Rollout { feats: Tensor::stack(&feats, 0), entropy }
+        let entropy =
+            (!entropies.is_empty()).then(|| entropies.iter().sum::<f64>() / entropies.len() as f64);
+        Rollout {
+            feats: Tensor::stack(&feats, 0),
+            entropy,
+        }
     }
 
     /// Critic i's value of states [M, feat] -> [M].
@@ -172,14 +204,21 @@ impl ImaginationLearner {
         let target = min_target(&returns);
         // Weight of step t: probability of still being in the episode, Π_{k<t} d_k (Dreamer v1).
         let ones = Tensor::ones([1, n], (Kind::Float, rollout.feats.device()));
-        let weights = Tensor::cat(&[ones, discount.narrow(0, 0, h - 1)], 0).cumprod(0, Kind::Float).detach();
+        let weights = Tensor::cat(&[ones, discount.narrow(0, 0, h - 1)], 0)
+            .cumprod(0, Kind::Float)
+            .detach();
         let loss = -(&weights * &target).mean(Kind::Float);
         (loss, target.detach(), weights)
     }
 
     /// One imagination update: actor step through the frozen model and critics, then every
     /// critic regressed to the shared target.
-    pub fn update(&mut self, wm: &mut WorldModel, start: &LatentState, rng: &mut TorchRng) -> ImagMetrics {
+    pub fn update(
+        &mut self,
+        wm: &mut WorldModel,
+        start: &LatentState,
+        rng: &mut TorchRng,
+    ) -> ImagMetrics {
         // Frozen: gradients reach the actor through the model and critics, but the model's and
         // critics' weights get none (and their weight gradients are not even computed).
         wm.vs.freeze();
@@ -192,14 +231,22 @@ impl ImaginationLearner {
 
         let h = self.cfg.horizon;
         let size = rollout.feats.size();
-        let states = rollout.feats.narrow(0, 0, h).detach().reshape([h * size[1], size[2]]);
+        let states = rollout
+            .feats
+            .narrow(0, 0, h)
+            .detach()
+            .reshape([h * size[1], size[2]]);
         let losses: Vec<Tensor> = (0..self.critics.len())
             .map(|i| {
                 let v = self.value(i, &states).view([h, size[1]]);
                 (&weights * (v - &target).square() * 0.5).mean(Kind::Float)
             })
             .collect();
-        let total = losses.iter().fold(Tensor::zeros([], (Kind::Float, states.device())), |a, l| a + l);
+        let total = losses
+            .iter()
+            .fold(Tensor::zeros([], (Kind::Float, states.device())), |a, l| {
+                a + l
+            });
         self.critic_opt.backward_step(&total);
         ImagMetrics {
             actor_loss: actor_loss.double_value(&[]),

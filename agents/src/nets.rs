@@ -31,17 +31,34 @@ pub struct Mlp {
 }
 
 impl Mlp {
-    pub fn new(p: &nn::Path, input: i64, units: i64, layers: usize, output: i64, act: Activation) -> Mlp {
+    pub fn new(
+        p: &nn::Path,
+        input: i64,
+        units: i64,
+        layers: usize,
+        output: i64,
+        act: Activation,
+    ) -> Mlp {
         let mut hidden = Vec::with_capacity(layers);
         let mut dims = vec![input];
         let mut d = input;
         for i in 0..layers {
-            hidden.push(nn::linear(p / format!("h{i}"), d, units, Default::default()));
+            hidden.push(nn::linear(
+                p / format!("h{i}"),
+                d,
+                units,
+                Default::default(),
+            ));
             d = units;
             dims.push(d);
         }
         dims.push(output);
-        Mlp { hidden, out: nn::linear(p / "out", d, output, Default::default()), act, dims }
+        Mlp {
+            hidden,
+            out: nn::linear(p / "out", d, output, Default::default()),
+            act,
+            dims,
+        }
     }
 
     /// [N, input] -> [N, output] (any leading dims).
@@ -55,7 +72,10 @@ impl Mlp {
 
     /// Forward FLOPs for one row (2 per multiply-add).
     pub fn flops(&self) -> f64 {
-        self.dims.windows(2).map(|w| 2.0 * (w[0] * w[1]) as f64).sum()
+        self.dims
+            .windows(2)
+            .map(|w| 2.0 * (w[0] * w[1]) as f64)
+            .sum()
     }
 }
 
@@ -70,7 +90,10 @@ pub struct ConvEncoder {
 
 impl ConvEncoder {
     pub fn new(p: &nn::Path, in_channels: i64, depth: i64) -> ConvEncoder {
-        let cfg = nn::ConvConfig { stride: 2, ..Default::default() };
+        let cfg = nn::ConvConfig {
+            stride: 2,
+            ..Default::default()
+        };
         let chans = [in_channels, depth, 2 * depth, 4 * depth, 8 * depth];
         let mut size = 64;
         let mut flops = 0.0;
@@ -81,7 +104,11 @@ impl ConvEncoder {
                 nn::conv2d(p / format!("conv{i}"), chans[i], chans[i + 1], 4, cfg)
             })
             .collect();
-        ConvEncoder { convs, flops, out_dim: 8 * depth * size * size }
+        ConvEncoder {
+            convs,
+            flops,
+            out_dim: 8 * depth * size * size,
+        }
     }
 
     pub fn forward(&self, x: &Tensor) -> Tensor {
@@ -110,7 +137,10 @@ pub struct ConvDecoder {
 impl ConvDecoder {
     pub fn new(p: &nn::Path, feat: i64, depth: i64, out_channels: i64) -> ConvDecoder {
         let width = 32 * depth;
-        let cfg = nn::ConvTransposeConfig { stride: 2, ..Default::default() };
+        let cfg = nn::ConvTransposeConfig {
+            stride: 2,
+            ..Default::default()
+        };
         let chans = [width, 4 * depth, 2 * depth, depth, out_channels];
         let kernels = [5, 5, 6, 6];
         let mut size = 1;
@@ -118,12 +148,24 @@ impl ConvDecoder {
         let deconvs = (0..4)
             .map(|i| {
                 // Each input pixel scatters k×k×Cout multiply-adds per input channel.
-                flops += 2.0 * (chans[i] * size * size * kernels[i] * kernels[i] * chans[i + 1]) as f64;
+                flops +=
+                    2.0 * (chans[i] * size * size * kernels[i] * kernels[i] * chans[i + 1]) as f64;
                 size = (size - 1) * 2 + kernels[i];
-                nn::conv_transpose2d(p / format!("deconv{i}"), chans[i], chans[i + 1], kernels[i], cfg)
+                nn::conv_transpose2d(
+                    p / format!("deconv{i}"),
+                    chans[i],
+                    chans[i + 1],
+                    kernels[i],
+                    cfg,
+                )
             })
             .collect();
-        ConvDecoder { fc: nn::linear(p / "fc", feat, width, Default::default()), deconvs, width, flops }
+        ConvDecoder {
+            fc: nn::linear(p / "fc", feat, width, Default::default()),
+            deconvs,
+            width,
+            flops,
+        }
     }
 
     pub fn forward(&self, feat: &Tensor) -> Tensor {
@@ -168,7 +210,14 @@ impl GruCell {
     }
 
     pub fn forward(&self, x: &Tensor, h: &Tensor) -> Tensor {
-        Tensor::gru_cell(x, h, &self.w_ih, &self.w_hh, Some(&self.b_ih), Some(&self.b_hh))
+        Tensor::gru_cell(
+            x,
+            h,
+            &self.w_ih,
+            &self.w_hh,
+            Some(&self.b_ih),
+            Some(&self.b_hh),
+        )
     }
 
     pub fn flops(&self) -> f64 {

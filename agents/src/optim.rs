@@ -24,10 +24,25 @@ pub struct Adam {
 impl Adam {
     /// Over every trainable variable of `vs`.
     pub fn new(vs: &VarStore, lr: f64, eps: f64, clip: Option<f64>) -> Adam {
-        let params: Vec<(String, Tensor)> =
-            vs.variables().into_iter().filter(|(_, t)| t.requires_grad()).collect::<BTreeMap<_, _>>().into_iter().collect();
+        let params: Vec<(String, Tensor)> = vs
+            .variables()
+            .into_iter()
+            .filter(|(_, t)| t.requires_grad())
+            .collect::<BTreeMap<_, _>>()
+            .into_iter()
+            .collect();
         let zeros = || params.iter().map(|(_, p)| p.zeros_like()).collect();
-        Adam { m: zeros(), v: zeros(), params, step: 0, lr, beta1: 0.9, beta2: 0.999, eps, clip }
+        Adam {
+            m: zeros(),
+            v: zeros(),
+            params,
+            step: 0,
+            lr,
+            beta1: 0.9,
+            beta2: 0.999,
+            eps,
+            clip,
+        }
     }
 
     pub fn zero_grad(&mut self) {
@@ -49,7 +64,10 @@ impl Adam {
         if sq.is_empty() {
             return 0.0;
         }
-        Tensor::stack(&sq, 0).sum(tch::Kind::Float).sqrt().double_value(&[])
+        Tensor::stack(&sq, 0)
+            .sum(tch::Kind::Float)
+            .sqrt()
+            .double_value(&[])
     }
 
     /// Backward pass of `loss`, clipping, and one Adam step. Returns the pre-clip grad norm.
@@ -76,10 +94,12 @@ impl Adam {
                 continue;
             }
             if scale != 1.0 {
-                g = g * scale;
+                g *= scale;
             }
             let _ = self.m[i].lerp_(&g, 1.0 - self.beta1);
-            let _ = self.v[i].g_mul_scalar_(self.beta2).addcmul_(&(&g * (1.0 - self.beta2)), &g);
+            let _ = self.v[i]
+                .g_mul_scalar_(self.beta2)
+                .addcmul_(&(&g * (1.0 - self.beta2)), &g);
             let denom = (self.v[i].sqrt() / bc2.sqrt()) + self.eps;
             let _ = p.addcdiv_(&self.m[i], &(denom * (-bc1 / self.lr)));
         }
@@ -107,7 +127,10 @@ impl Adam {
             path: path.into(),
             reason: format!("optimiser state has no `{k}`"),
         };
-        self.step = saved.get("step").ok_or_else(|| missing("step"))?.int64_value(&[0]);
+        self.step = saved
+            .get("step")
+            .ok_or_else(|| missing("step"))?
+            .int64_value(&[0]);
         for (i, (name, _)) in self.params.iter().enumerate() {
             for (prefix, dst) in [("m", &mut self.m[i]), ("v", &mut self.v[i])] {
                 let key = format!("{prefix}.{name}");

@@ -139,14 +139,20 @@ impl Replay {
 
     /// Number of distinct length-`seq_len` windows inside episodes.
     pub fn num_windows(&self, seq_len: usize) -> usize {
-        self.episodes.iter().map(|e| (e.len + 1).saturating_sub(seq_len)).sum()
+        self.episodes
+            .iter()
+            .map(|e| (e.len + 1).saturating_sub(seq_len))
+            .sum()
     }
 
     /// Samples `batch` sequences of `seq_len` steps, each inside one episode, uniformly over all
     /// such windows (so longer episodes are picked proportionally more often).
     pub fn sample(&mut self, batch: usize, seq_len: usize) -> Result<SequenceBatch> {
-        let windows: Vec<usize> =
-            self.episodes.iter().map(|e| (e.len + 1).saturating_sub(seq_len)).collect();
+        let windows: Vec<usize> = self
+            .episodes
+            .iter()
+            .map(|e| (e.len + 1).saturating_sub(seq_len))
+            .collect();
         let total: usize = windows.iter().sum();
         if total == 0 {
             return Err(AgentError::Replay(format!(
@@ -175,9 +181,12 @@ impl Replay {
             }
             let (ep, start) = (&self.episodes[idx], k);
             let end = start + seq_len;
-            out.images.extend_from_slice(&ep.images[start * img..end * img]);
-            out.states.extend_from_slice(&ep.states[start * sd..end * sd]);
-            out.actions.extend_from_slice(&ep.actions[start * ad..end * ad]);
+            out.images
+                .extend_from_slice(&ep.images[start * img..end * img]);
+            out.states
+                .extend_from_slice(&ep.states[start * sd..end * sd]);
+            out.actions
+                .extend_from_slice(&ep.actions[start * ad..end * ad]);
             out.rewards.extend_from_slice(&ep.rewards[start..end]);
             out.terminals.extend_from_slice(&ep.terminals[start..end]);
             out.origins.push((self.first_id + idx as u64, start));
@@ -186,7 +195,10 @@ impl Replay {
     }
 
     pub fn rng_state(&self) -> ReplayRngState {
-        ReplayRngState { seed: self.seed, word_pos: self.rng.get_word_pos() }
+        ReplayRngState {
+            seed: self.seed,
+            word_pos: self.rng.get_word_pos(),
+        }
     }
 
     pub fn set_rng_state(&mut self, s: &ReplayRngState) {
@@ -204,10 +216,18 @@ impl Replay {
             first_id: u64,
             episodes: &'a VecDeque<Episode>,
         }
-        let saved = Saved { rng: self.rng_state(), first_id: self.first_id, episodes: &self.episodes };
+        let saved = Saved {
+            rng: self.rng_state(),
+            first_id: self.first_id,
+            episodes: &self.episodes,
+        };
         let file = std::fs::File::create(path).map_err(io_err(path))?;
-        serde_json::to_writer(std::io::BufWriter::new(file), &saved)
-            .map_err(|e| AgentError::Checkpoint { path: path.into(), reason: e.to_string() })
+        serde_json::to_writer(std::io::BufWriter::new(file), &saved).map_err(|e| {
+            AgentError::Checkpoint {
+                path: path.into(),
+                reason: e.to_string(),
+            }
+        })
     }
 
     pub fn load(&mut self, path: &Path) -> Result<()> {
@@ -218,8 +238,12 @@ impl Replay {
             episodes: VecDeque<Episode>,
         }
         let file = std::fs::File::open(path).map_err(io_err(path))?;
-        let saved: Saved = serde_json::from_reader(std::io::BufReader::new(file))
-            .map_err(|e| AgentError::Checkpoint { path: path.into(), reason: e.to_string() })?;
+        let saved: Saved = serde_json::from_reader(std::io::BufReader::new(file)).map_err(|e| {
+            AgentError::Checkpoint {
+                path: path.into(),
+                reason: e.to_string(),
+            }
+        })?;
         self.set_rng_state(&saved.rng);
         self.first_id = saved.first_id;
         self.total_steps = saved.episodes.iter().map(|e| e.len).sum();
@@ -234,13 +258,24 @@ mod tests {
     use crate::spec::{Action, ImageSpec, Observation};
 
     fn spec() -> ObsSpec {
-        ObsSpec { image: ImageSpec { height: 2, width: 2, channels: 1 }, state_dim: 0 }
+        ObsSpec {
+            image: ImageSpec {
+                height: 2,
+                width: 2,
+                channels: 1,
+            },
+            state_dim: 0,
+        }
     }
 
     /// A step whose image bytes and reward both encode (episode, step).
     fn step(ep: u8, t: u8, last: bool) -> Transition {
         Transition {
-            obs: Observation { image: vec![ep, t, 0, 0], state: vec![], is_first: t == 0 },
+            obs: Observation {
+                image: vec![ep, t, 0, 0],
+                state: vec![],
+                is_first: t == 0,
+            },
             action: Action(vec![t as f32, 0.0]),
             reward: ep as f32 * 100.0 + t as f32,
             terminated: last,
@@ -268,14 +303,26 @@ mod tests {
             let rows = &b.rewards[i * 4..(i + 1) * 4];
             let ep = (rows[0] / 100.0).floor();
             for (k, &rw) in rows.iter().enumerate() {
-                assert_eq!((rw / 100.0).floor(), ep, "sequence {i} crosses episodes: {rows:?}");
-                assert_eq!(rw - ep * 100.0, rows[0] - ep * 100.0 + k as f32, "not consecutive");
+                assert_eq!(
+                    (rw / 100.0).floor(),
+                    ep,
+                    "sequence {i} crosses episodes: {rows:?}"
+                );
+                assert_eq!(
+                    rw - ep * 100.0,
+                    rows[0] - ep * 100.0 + k as f32,
+                    "not consecutive"
+                );
             }
             assert_ne!(ep, 1.0, "a 3-step episode cannot hold a 4-step window");
             assert_eq!(b.images[i * 16], ep as u8);
             seen.insert(b.origins[i]);
         }
-        assert_eq!(seen.len(), 7, "every window should be drawn in 500 tries: {seen:?}");
+        assert_eq!(
+            seen.len(),
+            7,
+            "every window should be drawn in 500 tries: {seen:?}"
+        );
         // The last step of a sampled window ending an episode is marked terminal.
         assert!(b.terminals.contains(&1.0));
     }
@@ -286,9 +333,16 @@ mod tests {
         fill(&mut r, &[4, 4]);
         assert_eq!((r.len(), r.num_episodes()), (8, 2));
         fill(&mut r, &[0, 0, 4]); // a third episode (index 2 encodes ep id 2)
-        assert_eq!((r.len(), r.num_episodes()), (8, 2), "oldest episode evicted");
+        assert_eq!(
+            (r.len(), r.num_episodes()),
+            (8, 2),
+            "oldest episode evicted"
+        );
         let b = r.sample(50, 4).unwrap();
-        assert!(b.rewards.iter().all(|&x| x >= 100.0), "episode 0 still sampled");
+        assert!(
+            b.rewards.iter().all(|&x| x >= 100.0),
+            "episode 0 still sampled"
+        );
         assert!(b.origins.iter().all(|&(id, _)| id >= 1));
         // The episode being written is never evicted, even when alone over capacity.
         let mut r = Replay::new(spec(), &ActionSpec::default(), 3, 1);
@@ -304,14 +358,21 @@ mod tests {
         let mut b = Replay::new(spec(), &ActionSpec::default(), 100, 3);
         fill(&mut a, &[6, 9]);
         fill(&mut b, &[6, 9]);
-        assert_eq!(a.sample(8, 3).unwrap().origins, b.sample(8, 3).unwrap().origins);
+        assert_eq!(
+            a.sample(8, 3).unwrap().origins,
+            b.sample(8, 3).unwrap().origins
+        );
         let saved = a.rng_state();
         let next = a.sample(8, 3).unwrap().origins;
         b.set_rng_state(&saved);
         assert_eq!(b.sample(8, 3).unwrap().origins, next);
         let mut c = Replay::new(spec(), &ActionSpec::default(), 100, 4);
         fill(&mut c, &[6, 9]);
-        assert_ne!(c.sample(8, 3).unwrap().origins, next, "a different seed, different draws");
+        assert_ne!(
+            c.sample(8, 3).unwrap().origins,
+            next,
+            "a different seed, different draws"
+        );
     }
 
     #[test]

@@ -9,7 +9,13 @@ use tch::Tensor;
 /// `value[t]`), `discount`: [H, N]; `bootstrap`: [N] (the value at the horizon) -> [H, N].
 /// Equal to the paper's `(1−λ) Σ_{n=1}^{H−1} λ^{n−1} V_N^n + λ^{H−1} V_N^H` when the discounts
 /// are γ.
-pub fn lambda_return(reward: &Tensor, next_value: &Tensor, discount: &Tensor, bootstrap: &Tensor, lambda: f64) -> Tensor {
+pub fn lambda_return(
+    reward: &Tensor,
+    next_value: &Tensor,
+    discount: &Tensor,
+    bootstrap: &Tensor,
+    lambda: f64,
+) -> Tensor {
     let horizon = reward.size()[0];
     let mut next = bootstrap.shallow_clone();
     let mut out = Vec::with_capacity(horizon as usize);
@@ -44,20 +50,44 @@ mod tests {
         // R_2 = 3 + 0.9 (0.5·30 + 0.5·30)            = 30
         // R_1 = 2 + 0.9 (0.5·20 + 0.5·30)            = 24.5
         // R_0 = 1 + 0.9 (0.5·10 + 0.5·24.5)          = 16.525
-        let r = lambda_return(&col(&[1., 2., 3.]), &col(&[10., 20., 30.]), &col(&[0.9, 0.9, 0.9]), &Tensor::from_slice(&[30f32]), 0.5);
+        let r = lambda_return(
+            &col(&[1., 2., 3.]),
+            &col(&[10., 20., 30.]),
+            &col(&[0.9, 0.9, 0.9]),
+            &Tensor::from_slice(&[30f32]),
+            0.5,
+        );
         let got: Vec<f32> = r.view([-1]).try_into().unwrap();
         let want = [16.525f32, 24.5, 30.0];
         for (g, w) in got.iter().zip(want) {
             assert!((g - w).abs() < 1e-4, "{got:?} vs {want:?}");
         }
         // λ = 1: discounted Monte-Carlo return plus bootstrap: 1 + .9·2 + .81·3 + .729·30.
-        let mc = lambda_return(&col(&[1., 2., 3.]), &col(&[10., 20., 30.]), &col(&[0.9, 0.9, 0.9]), &Tensor::from_slice(&[30f32]), 1.0);
+        let mc = lambda_return(
+            &col(&[1., 2., 3.]),
+            &col(&[10., 20., 30.]),
+            &col(&[0.9, 0.9, 0.9]),
+            &Tensor::from_slice(&[30f32]),
+            1.0,
+        );
         assert!((mc.double_value(&[0, 0]) - (1.0 + 1.8 + 2.43 + 21.87)).abs() < 1e-4);
         // λ = 0: one-step TD targets r_t + γ V_{t+1}.
-        let td = lambda_return(&col(&[1., 2., 3.]), &col(&[10., 20., 30.]), &col(&[0.9, 0.9, 0.9]), &Tensor::from_slice(&[30f32]), 0.0);
+        let td = lambda_return(
+            &col(&[1., 2., 3.]),
+            &col(&[10., 20., 30.]),
+            &col(&[0.9, 0.9, 0.9]),
+            &Tensor::from_slice(&[30f32]),
+            0.0,
+        );
         assert!((td.double_value(&[1, 0]) - (2.0 + 0.9 * 20.0)).abs() < 1e-4);
         // A terminal discount of 0 cuts the bootstrap: R_2 = r_2.
-        let cut = lambda_return(&col(&[1., 2., 3.]), &col(&[10., 20., 30.]), &col(&[0.9, 0.9, 0.0]), &Tensor::from_slice(&[30f32]), 0.5);
+        let cut = lambda_return(
+            &col(&[1., 2., 3.]),
+            &col(&[10., 20., 30.]),
+            &col(&[0.9, 0.9, 0.0]),
+            &Tensor::from_slice(&[30f32]),
+            0.5,
+        );
         assert!((cut.double_value(&[2, 0]) - 3.0).abs() < 1e-6);
     }
 

@@ -47,7 +47,14 @@ impl RssmConfig {
     /// LVM's table: deter 256, stoch 60, model lr 1e-3; the rest is Dreamer v1's (the paper's
     /// stand-in), with the continuation head on because driving episodes terminate.
     pub fn lvm_paper() -> RssmConfig {
-        RssmConfig { deter: 256, stoch: 60, hidden: 256, lr: 1e-3, use_cont: true, ..Self::dreamer_v1() }
+        RssmConfig {
+            deter: 256,
+            stoch: 60,
+            hidden: 256,
+            lr: 1e-3,
+            use_cont: true,
+            ..Self::dreamer_v1()
+        }
     }
 
     /// danijar/dreamer defaults: deter 200, stoch 30, hidden 200, depth 32, ELU 400 heads,
@@ -100,7 +107,10 @@ impl LatentState {
     }
 
     pub fn detach(&self) -> LatentState {
-        LatentState { deter: self.deter.detach(), stoch: self.stoch.detach() }
+        LatentState {
+            deter: self.deter.detach(),
+            stoch: self.stoch.detach(),
+        }
     }
 
     /// Repeats every state k times consecutively: [N, ·] -> [N·k, ·].
@@ -127,15 +137,33 @@ pub struct WmBatch {
 
 impl WmBatch {
     /// From the replay's HWC u8 layout.
-    pub fn from_replay(b: &crate::replay::SequenceBatch, image: crate::spec::ImageSpec, action_dim: i64, device: Device) -> WmBatch {
+    pub fn from_replay(
+        b: &crate::replay::SequenceBatch,
+        image: crate::spec::ImageSpec,
+        action_dim: i64,
+        device: Device,
+    ) -> WmBatch {
         let (bs, t) = (b.batch as i64, b.seq_len as i64);
-        let (h, w, c) = (image.height as i64, image.width as i64, image.channels as i64);
-        let images = Tensor::from_slice(&b.images).to_device(device).view([bs, t, h, w, c]).permute([0, 1, 4, 2, 3]);
+        let (h, w, c) = (
+            image.height as i64,
+            image.width as i64,
+            image.channels as i64,
+        );
+        let images = Tensor::from_slice(&b.images)
+            .to_device(device)
+            .view([bs, t, h, w, c])
+            .permute([0, 1, 4, 2, 3]);
         WmBatch {
             images: preprocess_image(&images),
-            actions: Tensor::from_slice(&b.actions).to_device(device).view([bs, t, action_dim]),
-            rewards: Tensor::from_slice(&b.rewards).to_device(device).view([bs, t]),
-            terminals: Tensor::from_slice(&b.terminals).to_device(device).view([bs, t]),
+            actions: Tensor::from_slice(&b.actions)
+                .to_device(device)
+                .view([bs, t, action_dim]),
+            rewards: Tensor::from_slice(&b.rewards)
+                .to_device(device)
+                .view([bs, t]),
+            terminals: Tensor::from_slice(&b.terminals)
+                .to_device(device)
+                .view([bs, t]),
         }
     }
 }
@@ -173,25 +201,79 @@ pub struct WorldModel {
 }
 
 impl WorldModel {
-    pub fn new(cfg: &RssmConfig, image_channels: i64, action_dim: i64, device: Device, rng: &mut TorchRng) -> WorldModel {
+    pub fn new(
+        cfg: &RssmConfig,
+        image_channels: i64,
+        action_dim: i64,
+        device: Device,
+        rng: &mut TorchRng,
+    ) -> WorldModel {
         let vs = nn::VarStore::new(device);
         let p = vs.root();
         let feat = cfg.feat_dim();
-        let (encoder, decoder, img_in, gru, prior_net, post_net, reward_head, cont_head) = rng.with_seeded(|| {
-            let encoder = ConvEncoder::new(&(&p / "encoder"), image_channels, cfg.depth);
-            let embed = encoder.out_dim;
-            (
-                encoder,
-                ConvDecoder::new(&(&p / "decoder"), feat, cfg.depth, image_channels),
-                nn::linear(&p / "img_in", cfg.stoch + action_dim, cfg.hidden, Default::default()),
-                GruCell::new(&(&p / "gru"), cfg.hidden, cfg.deter),
-                Mlp::new(&(&p / "prior"), cfg.deter, cfg.hidden, 1, 2 * cfg.stoch, Activation::Elu),
-                Mlp::new(&(&p / "post"), cfg.deter + embed, cfg.hidden, 1, 2 * cfg.stoch, Activation::Elu),
-                Mlp::new(&(&p / "reward"), feat, cfg.dense_units, cfg.reward_layers, 1, cfg.dense_act),
-                cfg.use_cont.then(|| Mlp::new(&(&p / "cont"), feat, cfg.dense_units, cfg.cont_layers, 1, cfg.dense_act)),
-            )
-        });
-        WorldModel { cfg: cfg.clone(), action_dim, vs, encoder, decoder, img_in, gru, prior_net, post_net, reward_head, cont_head }
+        let (encoder, decoder, img_in, gru, prior_net, post_net, reward_head, cont_head) = rng
+            .with_seeded(|| {
+                let encoder = ConvEncoder::new(&(&p / "encoder"), image_channels, cfg.depth);
+                let embed = encoder.out_dim;
+                (
+                    encoder,
+                    ConvDecoder::new(&(&p / "decoder"), feat, cfg.depth, image_channels),
+                    nn::linear(
+                        &p / "img_in",
+                        cfg.stoch + action_dim,
+                        cfg.hidden,
+                        Default::default(),
+                    ),
+                    GruCell::new(&(&p / "gru"), cfg.hidden, cfg.deter),
+                    Mlp::new(
+                        &(&p / "prior"),
+                        cfg.deter,
+                        cfg.hidden,
+                        1,
+                        2 * cfg.stoch,
+                        Activation::Elu,
+                    ),
+                    Mlp::new(
+                        &(&p / "post"),
+                        cfg.deter + embed,
+                        cfg.hidden,
+                        1,
+                        2 * cfg.stoch,
+                        Activation::Elu,
+                    ),
+                    Mlp::new(
+                        &(&p / "reward"),
+                        feat,
+                        cfg.dense_units,
+                        cfg.reward_layers,
+                        1,
+                        cfg.dense_act,
+                    ),
+                    cfg.use_cont.then(|| {
+                        Mlp::new(
+                            &(&p / "cont"),
+                            feat,
+                            cfg.dense_units,
+                            cfg.cont_layers,
+                            1,
+                            cfg.dense_act,
+                        )
+                    }),
+                )
+            });
+        WorldModel {
+            cfg: cfg.clone(),
+            action_dim,
+            vs,
+            encoder,
+            decoder,
+            img_in,
+            gru,
+            prior_net,
+            post_net,
+            reward_head,
+            cont_head,
+        }
     }
 
     /// [N, 3, 64, 64] -> [N, embed].
@@ -202,7 +284,10 @@ impl WorldModel {
     /// One prior step: h_t = GRU(h_{t-1}, [s_{t-1}, a_{t-1}]), p(s_t | h_t).
     /// Returns the new deterministic state [N, deter] and the prior.
     pub fn prior_step(&self, prev: &LatentState, action: &Tensor) -> (Tensor, DiagGaussian) {
-        let x = self.img_in.forward(&Tensor::cat(&[&prev.stoch, action], -1)).elu();
+        let x = self
+            .img_in
+            .forward(&Tensor::cat(&[&prev.stoch, action], -1))
+            .elu();
         let deter = self.gru.forward(&x, &prev.deter);
         let prior = DiagGaussian::from_raw(&self.prior_net.forward(&deter), self.cfg.min_std);
         (deter, prior)
@@ -210,22 +295,42 @@ impl WorldModel {
 
     /// q(s_t | h_t, e_t): [N, deter], [N, embed] -> posterior.
     pub fn posterior(&self, deter: &Tensor, embed: &Tensor) -> DiagGaussian {
-        DiagGaussian::from_raw(&self.post_net.forward(&Tensor::cat(&[deter, embed], -1)), self.cfg.min_std)
+        DiagGaussian::from_raw(
+            &self.post_net.forward(&Tensor::cat(&[deter, embed], -1)),
+            self.cfg.min_std,
+        )
     }
 
     /// An imagination step under `action`: samples s_t from the prior.
-    pub fn imagine_step(&self, prev: &LatentState, action: &Tensor, rng: &mut TorchRng) -> LatentState {
+    pub fn imagine_step(
+        &self,
+        prev: &LatentState,
+        action: &Tensor,
+        rng: &mut TorchRng,
+    ) -> LatentState {
         let (deter, prior) = self.prior_step(prev, action);
         let noise = rng.randn(&prior.mean.size(), self.vs.device());
-        LatentState { stoch: prior.rsample_with(&noise), deter }
+        LatentState {
+            stoch: prior.rsample_with(&noise),
+            deter,
+        }
     }
 
     /// Filtering step used when acting: prior step, then the posterior sample given the embedding.
-    pub fn observe_step(&self, prev: &LatentState, action: &Tensor, embed: &Tensor, rng: &mut TorchRng) -> LatentState {
+    pub fn observe_step(
+        &self,
+        prev: &LatentState,
+        action: &Tensor,
+        embed: &Tensor,
+        rng: &mut TorchRng,
+    ) -> LatentState {
         let (deter, _) = self.prior_step(prev, action);
         let post = self.posterior(&deter, embed);
         let noise = rng.randn(&post.mean.size(), self.vs.device());
-        LatentState { stoch: post.rsample_with(&noise), deter }
+        LatentState {
+            stoch: post.rsample_with(&noise),
+            deter,
+        }
     }
 
     /// Predicted reward: [N, feat] -> [N].
@@ -260,7 +365,10 @@ impl WorldModel {
         for i in 0..t {
             let (deter, prior) = self.prior_step(&state, &batch.actions.select(1, i));
             let post = self.posterior(&deter, &embed.select(1, i));
-            state = LatentState { stoch: post.rsample_with(&noise.get(i)), deter };
+            state = LatentState {
+                stoch: post.rsample_with(&noise.get(i)),
+                deter,
+            };
             kls.push(post.kl(&prior));
             deters.push(state.deter.shallow_clone());
             stochs.push(state.stoch.shallow_clone());
@@ -272,8 +380,14 @@ impl WorldModel {
 
         let recon = self.decode(&feat);
         let inv_var = 1.0 / (self.cfg.image_std * self.cfg.image_std);
-        let recon_loss = ((recon - flat_images).square().sum_dim_intlist([1, 2, 3].as_slice(), false, Kind::Float) * (0.5 * inv_var)).mean(Kind::Float);
-        let reward_loss = ((self.reward(&feat) - batch.rewards.view([b * t])).square() * 0.5).mean(Kind::Float);
+        let recon_loss = ((recon - flat_images).square().sum_dim_intlist(
+            [1, 2, 3].as_slice(),
+            false,
+            Kind::Float,
+        ) * (0.5 * inv_var))
+            .mean(Kind::Float);
+        let reward_loss =
+            ((self.reward(&feat) - batch.rewards.view([b * t])).square() * 0.5).mean(Kind::Float);
         let kl_mean = Tensor::stack(&kls, 1).mean(Kind::Float);
         // Free nats: no gradient while the KL is below the threshold (Dreamer v1).
         let kl_loss = kl_mean.clamp_min(self.cfg.free_nats) * self.cfg.kl_scale;
@@ -282,9 +396,14 @@ impl WorldModel {
         if let Some(head) = &self.cont_head {
             let target = 1.0 - batch.terminals.view([b * t]);
             let logits = head.forward(&feat).squeeze_dim(-1);
-            let cont_loss = logits.binary_cross_entropy_with_logits::<Tensor>(&target, None, None, tch::Reduction::Mean);
+            let cont_loss = logits.binary_cross_entropy_with_logits::<Tensor>(
+                &target,
+                None,
+                None,
+                tch::Reduction::Mean,
+            );
             cont = cont_loss.double_value(&[]);
-            loss = loss + cont_loss * self.cfg.cont_scale;
+            loss += cont_loss * self.cfg.cont_scale;
         }
         WmOutput {
             recon: recon_loss.double_value(&[]),
@@ -292,7 +411,10 @@ impl WorldModel {
             kl: kl_mean.double_value(&[]),
             cont,
             loss,
-            posts: LatentState { deter: deter.detach(), stoch: stoch.detach() },
+            posts: LatentState {
+                deter: deter.detach(),
+                stoch: stoch.detach(),
+            },
         }
     }
 

@@ -128,7 +128,12 @@ struct Latents {
 impl LatentModel {
     fn new(p: &nn::Path, c: &SlacConfig, channels: i64, a: i64) -> LatentModel {
         let encoder = ConvEncoder::new(&(p / "encoder"), channels, c.depth);
-        let enc_fc = nn::linear(p / "enc_fc", encoder.out_dim, c.feature_dim, Default::default());
+        let enc_fc = nn::linear(
+            p / "enc_fc",
+            encoder.out_dim,
+            c.feature_dim,
+            Default::default(),
+        );
         let (f, h) = (c.feature_dim, c.hidden);
         LatentModel {
             encoder,
@@ -145,7 +150,9 @@ impl LatentModel {
 
     /// [N, 3, 64, 64] -> [N, feature_dim].
     fn features(&self, images: &Tensor) -> Tensor {
-        self.enc_fc.forward(&self.encoder.forward(images)).leaky_relu()
+        self.enc_fc
+            .forward(&self.encoder.forward(images))
+            .leaky_relu()
     }
 
     /// Filters a batch: features [B, L, F], actions [B, L, A]. Returns posterior samples and
@@ -154,9 +161,14 @@ impl LatentModel {
         let l = feats.size()[1];
         let device = feats.device();
         let (mut z1s, mut z2s, mut kls) = (Vec::new(), Vec::new(), Vec::new());
-        let sample = |d: &DiagGaussian, rng: &mut TorchRng| d.rsample_with(&rng.randn(&d.mean.size(), device));
+        let sample = |d: &DiagGaussian, rng: &mut TorchRng| {
+            d.rsample_with(&rng.randn(&d.mean.size(), device))
+        };
         let post0 = self.z1_post_init.forward(&feats.select(1, 0));
-        let std_normal = DiagGaussian { mean: post0.mean.zeros_like(), std: post0.std.ones_like() };
+        let std_normal = DiagGaussian {
+            mean: post0.mean.zeros_like(),
+            std: post0.std.ones_like(),
+        };
         kls.push(post0.kl(&std_normal));
         let mut z1 = sample(&post0, rng);
         let mut z2 = sample(&self.z2_init.forward(&z1), rng);
@@ -165,14 +177,25 @@ impl LatentModel {
         for t in 1..l {
             let a = actions.select(1, t);
             let prior = self.z1_prior.forward(&Tensor::cat(&[&z2, &a], -1));
-            let post = self.z1_post.forward(&Tensor::cat(&[&feats.select(1, t), &z2, &a], -1));
+            let post = self
+                .z1_post
+                .forward(&Tensor::cat(&[&feats.select(1, t), &z2, &a], -1));
             kls.push(post.kl(&prior));
             z1 = sample(&post, rng);
-            z2 = sample(&self.z2_step.forward(&Tensor::cat(&[&z1, &z2, &a], -1)), rng);
+            z2 = sample(
+                &self.z2_step.forward(&Tensor::cat(&[&z1, &z2, &a], -1)),
+                rng,
+            );
             z1s.push(z1.shallow_clone());
             z2s.push(z2.shallow_clone());
         }
-        (Latents { z1: Tensor::stack(&z1s, 1), z2: Tensor::stack(&z2s, 1) }, Tensor::stack(&kls, 1))
+        (
+            Latents {
+                z1: Tensor::stack(&z1s, 1),
+                z2: Tensor::stack(&z2s, 1),
+            },
+            Tensor::stack(&kls, 1),
+        )
     }
 }
 
@@ -191,7 +214,8 @@ impl SacActor {
         let u = mean + &std * &eps;
         let action = u.tanh();
         // log N(u; μ, σ) − Σ log(1 − tanh²u), the latter as 2(log 2 − u − softplus(−2u)).
-        let gauss = (eps.square() * -0.5 - log_std - 0.5 * (2.0 * std::f64::consts::PI).ln()).sum_dim_intlist(-1, false, Kind::Float);
+        let gauss = (eps.square() * -0.5 - log_std - 0.5 * (2.0 * std::f64::consts::PI).ln())
+            .sum_dim_intlist(-1, false, Kind::Float);
         let squash = ((-&u * 2.0).softplus() + &u - 2f64.ln()) * 2.0;
         let logp = gauss + squash.sum_dim_intlist(-1, false, Kind::Float);
         (action, logp, mean.tanh())
@@ -235,9 +259,15 @@ pub struct SlacAgent {
 
 impl SlacAgent {
     pub fn new(cfg: &AgentConfig, obs: &ObsSpec, action: &ActionSpec) -> Result<SlacAgent> {
-        let slac = cfg.slac.clone().ok_or_else(|| AgentError::Config("`slac` section missing".into()))?;
+        let slac = cfg
+            .slac
+            .clone()
+            .ok_or_else(|| AgentError::Config("`slac` section missing".into()))?;
         if obs.image.height != 64 || obs.image.width != 64 {
-            return Err(AgentError::Spec(format!("the conv encoder needs 64×64 images, got {:?}", obs.image)));
+            return Err(AgentError::Spec(format!(
+                "the conv encoder needs 64×64 images, got {:?}",
+                obs.image
+            )));
         }
         let device = cfg.device.resolve()?;
         let a = action.dim as i64;
@@ -249,25 +279,54 @@ impl SlacAgent {
         let alpha_vs = nn::VarStore::new(device);
         let hist = slac.feature_dim * (slac.seq_len as i64 - 1) + a * (slac.seq_len as i64 - 2);
         let z = slac.z1 + slac.z2;
-        let q = |p: nn::Path| Mlp::new(&p, z + a, slac.sac_units, slac.sac_layers, 1, Activation::Relu);
+        let q = |p: nn::Path| {
+            Mlp::new(
+                &p,
+                z + a,
+                slac.sac_units,
+                slac.sac_layers,
+                1,
+                Activation::Relu,
+            )
+        };
         let (model, actor, critics, targets) = init.with_seeded(|| {
             (
-                LatentModel::new(&(model_vs.root() / "model"), &slac, obs.image.channels as i64, a),
-                SacActor(Mlp::new(&(actor_vs.root() / "actor"), hist, slac.sac_units, slac.sac_layers, 2 * a, Activation::Relu)),
+                LatentModel::new(
+                    &(model_vs.root() / "model"),
+                    &slac,
+                    obs.image.channels as i64,
+                    a,
+                ),
+                SacActor(Mlp::new(
+                    &(actor_vs.root() / "actor"),
+                    hist,
+                    slac.sac_units,
+                    slac.sac_layers,
+                    2 * a,
+                    Activation::Relu,
+                )),
                 [q(critic_vs.root() / "q0"), q(critic_vs.root() / "q1")],
                 [q(target_vs.root() / "q0"), q(target_vs.root() / "q1")],
             )
         });
         target_vs.copy(&critic_vs)?;
         target_vs.freeze();
-        let log_alpha = alpha_vs.root().var("log_alpha", &[1], nn::Init::Const(slac.init_alpha.ln()));
+        let log_alpha =
+            alpha_vs
+                .root()
+                .var("log_alpha", &[1], nn::Init::Const(slac.init_alpha.ln()));
         Ok(SlacAgent {
             model_opt: Adam::new(&model_vs, slac.model_lr, 1e-8, None),
             actor_opt: Adam::new(&actor_vs, slac.actor_lr, 1e-8, None),
             critic_opt: Adam::new(&critic_vs, slac.critic_lr, 1e-8, None),
             alpha_opt: Adam::new(&alpha_vs, slac.alpha_lr, 1e-8, None),
             target_entropy: -(action.dim as f64),
-            replay: Replay::new(obs.clone(), action, cfg.train.replay_capacity, mix(cfg.seed ^ 0x5e9)),
+            replay: Replay::new(
+                obs.clone(),
+                action,
+                cfg.train.replay_capacity,
+                mix(cfg.seed ^ 0x5e9),
+            ),
             train_rng: TorchRng::new(mix(cfg.seed ^ 0x7a1)),
             act_rng: TorchRng::new(mix(cfg.seed ^ 0xac7)),
             history: VecDeque::new(),
@@ -291,36 +350,63 @@ impl SlacAgent {
 
     fn batch(&mut self, n: usize) -> Result<WmBatch> {
         let b = self.replay.sample(n, self.slac.seq_len)?;
-        Ok(WmBatch::from_replay(&b, self.obs_spec.image, self.action_spec.dim as i64, self.device))
+        Ok(WmBatch::from_replay(
+            &b,
+            self.obs_spec.image,
+            self.action_spec.dim as i64,
+            self.device,
+        ))
     }
 
     /// [B, L, 3, 64, 64] -> [B, L, F].
     fn seq_features(&self, images: &Tensor) -> Tensor {
         let s = images.size();
-        self.model.features(&images.view([s[0] * s[1], s[2], s[3], s[4]])).view([s[0], s[1], -1])
+        self.model
+            .features(&images.view([s[0] * s[1], s[2], s[3], s[4]]))
+            .view([s[0], s[1], -1])
     }
 
     /// One latent-model step. Returns (loss, recon, reward, kl).
     fn model_update(&mut self) -> Result<(f64, f64, f64, f64)> {
         let batch = self.batch(self.slac.model_batch)?;
         let feats = self.seq_features(&batch.images);
-        let (lat, kl) = self.model.posterior(&feats, &batch.actions, &mut self.train_rng);
+        let (lat, kl) = self
+            .model
+            .posterior(&feats, &batch.actions, &mut self.train_rng);
         let s = batch.images.size();
         let (b, l) = (s[0], s[1]);
         let z = Tensor::cat(&[&lat.z1, &lat.z2], -1);
         let recon = self.model.decoder.forward(&z.view([b * l, -1]));
         let inv_var = 1.0 / (self.slac.decoder_std * self.slac.decoder_std);
         let target = batch.images.view([b * l, s[2], s[3], s[4]]);
-        let recon_loss = ((recon - target).square().sum_dim_intlist([1, 2, 3].as_slice(), false, Kind::Float) * (0.5 * inv_var)).mean(Kind::Float);
+        let recon_loss =
+            ((recon - target)
+                .square()
+                .sum_dim_intlist([1, 2, 3].as_slice(), false, Kind::Float)
+                * (0.5 * inv_var))
+                .mean(Kind::Float);
         // r_t from (z_{t−1}, a_t, z_t), t ≥ 1.
-        let zin = Tensor::cat(&[z.narrow(1, 0, l - 1), batch.actions.narrow(1, 1, l - 1), z.narrow(1, 1, l - 1)], -1);
+        let zin = Tensor::cat(
+            &[
+                z.narrow(1, 0, l - 1),
+                batch.actions.narrow(1, 1, l - 1),
+                z.narrow(1, 1, l - 1),
+            ],
+            -1,
+        );
         let r = self.model.reward.forward(&zin);
         let r_target = batch.rewards.narrow(1, 1, l - 1).unsqueeze(-1);
-        let reward_nll = (((&r.mean - r_target) / &r.std).square() * 0.5 + r.std.log()).mean(Kind::Float);
+        let reward_nll =
+            (((&r.mean - r_target) / &r.std).square() * 0.5 + r.std.log()).mean(Kind::Float);
         let kl_mean = kl.sum_dim_intlist(1, false, Kind::Float).mean(Kind::Float) / l as f64;
         let loss = &recon_loss + &reward_nll + &kl_mean;
         self.model_opt.backward_step(&loss);
-        Ok((loss.double_value(&[]), recon_loss.double_value(&[]), reward_nll.double_value(&[]), kl_mean.double_value(&[])))
+        Ok((
+            loss.double_value(&[]),
+            recon_loss.double_value(&[]),
+            reward_nll.double_value(&[]),
+            kl_mean.double_value(&[]),
+        ))
     }
 
     /// Actor inputs [B, hist] for the decisions at steps L−2 (current) and L−1 (next).
@@ -345,7 +431,9 @@ impl SlacAgent {
         // Latents and features are inputs to SAC: no gradient into the model.
         let (z, feats) = tch::no_grad(|| {
             let feats = self.seq_features(&batch.images);
-            let (lat, _) = self.model.posterior(&feats, &batch.actions, &mut self.train_rng);
+            let (lat, _) = self
+                .model
+                .posterior(&feats, &batch.actions, &mut self.train_rng);
             (Tensor::cat(&[&lat.z1, &lat.z2], -1), feats)
         });
         let (h_now, h_next) = self.histories(&feats, &batch.actions);
@@ -358,17 +446,32 @@ impl SlacAgent {
         let target = tch::no_grad(|| {
             let (a_next, logp_next, _) = self.actor.sample(&h_next, &mut self.train_rng);
             let qin = Self::q_input(&z_next, &a_next);
-            let q_next = self.targets[0].forward(&qin).minimum(&self.targets[1].forward(&qin)).squeeze_dim(-1);
+            let q_next = self.targets[0]
+                .forward(&qin)
+                .minimum(&self.targets[1].forward(&qin))
+                .squeeze_dim(-1);
             &reward + not_done * self.slac.gamma * (q_next - &alpha * logp_next)
         });
         let qin = Self::q_input(&z_now, &action);
-        let losses: Vec<Tensor> = self.critics.iter().map(|c| (c.forward(&qin).squeeze_dim(-1) - &target).square().mean(Kind::Float) * 0.5).collect();
+        let losses: Vec<Tensor> = self
+            .critics
+            .iter()
+            .map(|c| {
+                (c.forward(&qin).squeeze_dim(-1) - &target)
+                    .square()
+                    .mean(Kind::Float)
+                    * 0.5
+            })
+            .collect();
         self.critic_opt.backward_step(&(&losses[0] + &losses[1]));
 
         self.critic_vs.freeze();
         let (a_new, logp, _) = self.actor.sample(&h_now, &mut self.train_rng);
         let qin = Self::q_input(&z_now, &a_new);
-        let q = self.critics[0].forward(&qin).minimum(&self.critics[1].forward(&qin)).squeeze_dim(-1);
+        let q = self.critics[0]
+            .forward(&qin)
+            .minimum(&self.critics[1].forward(&qin))
+            .squeeze_dim(-1);
         let actor_loss = (&alpha * &logp - q).mean(Kind::Float);
         self.actor_opt.backward_step(&actor_loss);
         self.critic_vs.unfreeze();
@@ -383,12 +486,12 @@ impl SlacAgent {
                 let _ = t.lerp_(&src[&name], self.slac.tau);
             }
         });
-        Ok(([losses[0].double_value(&[]), losses[1].double_value(&[])], actor_loss.double_value(&[]), alpha.double_value(&[0]), entropy))
-    }
-
-    fn to_spec_range(&self, a: &[f32]) -> Action {
-        let (lo, hi) = (self.action_spec.low, self.action_spec.high);
-        Action(a.iter().map(|x| lo + (x + 1.0) * 0.5 * (hi - lo)).collect())
+        Ok((
+            [losses[0].double_value(&[]), losses[1].double_value(&[])],
+            actor_loss.double_value(&[]),
+            alpha.double_value(&[0]),
+            entropy,
+        ))
     }
 
     /// α now.
@@ -406,25 +509,41 @@ impl Agent for SlacAgent {
             .to_device(self.device)
             .view([1, img.height as i64, img.width as i64, img.channels as i64])
             .permute([0, 3, 1, 2]);
-        let feat = self.model.features(&preprocess_image(&image)).squeeze_dim(0);
+        let feat = self
+            .model
+            .features(&preprocess_image(&image))
+            .squeeze_dim(0);
         let a = self.action_spec.dim as i64;
         let window = self.slac.seq_len - 1;
         if obs.is_first {
             // Pad the history with zeros at an episode start, as slac.pytorch does.
             self.history.clear();
             for _ in 0..window {
-                self.history.push_back((feat.zeros_like(), Tensor::zeros([a], (Kind::Float, self.device))));
+                self.history.push_back((
+                    feat.zeros_like(),
+                    Tensor::zeros([a], (Kind::Float, self.device)),
+                ));
             }
         }
         // Entries are (feature of observation i, action taken at i); the action of the newest
         // entry is filled in below once chosen.
-        self.history.push_back((feat, Tensor::zeros([a], (Kind::Float, self.device))));
+        self.history
+            .push_back((feat, Tensor::zeros([a], (Kind::Float, self.device))));
         while self.history.len() > window {
             self.history.pop_front();
         }
-        let feats: Vec<Tensor> = self.history.iter().map(|(f, _)| f.shallow_clone()).collect();
+        let feats: Vec<Tensor> = self
+            .history
+            .iter()
+            .map(|(f, _)| f.shallow_clone())
+            .collect();
         // As in training: the actions taken at every observation of the window but the last.
-        let acts: Vec<Tensor> = self.history.iter().take(window - 1).map(|(_, a)| a.shallow_clone()).collect();
+        let acts: Vec<Tensor> = self
+            .history
+            .iter()
+            .take(window - 1)
+            .map(|(_, a)| a.shallow_clone())
+            .collect();
         let input = Tensor::cat(&[Tensor::cat(&feats, 0), Tensor::cat(&acts, 0)], 0).unsqueeze(0);
         let (sample, _, mean) = self.actor.sample(&input, &mut self.act_rng);
         let action = match mode {
@@ -437,13 +556,15 @@ impl Agent for SlacAgent {
             last.1 = action.shallow_clone();
         }
         let values: Vec<f32> = action.to_device(Device::Cpu).try_into()?;
-        Ok(self.to_spec_range(&values))
+        Ok(self.action_spec.denormalise(&values))
     }
 
     fn observe(&mut self, t: &Transition) -> Result<()> {
-        let (lo, hi) = (self.action_spec.low, self.action_spec.high);
-        let a = Action(t.action.0.iter().map(|x| (x - lo) / (hi - lo) * 2.0 - 1.0).collect());
-        self.replay.push(&Transition { action: a, ..t.clone() })
+        let a = self.action_spec.normalise(&t.action);
+        self.replay.push(&Transition {
+            action: a,
+            ..t.clone()
+        })
     }
 
     fn train(&mut self, n_updates: usize) -> Result<Metrics> {
@@ -471,7 +592,14 @@ impl Agent for SlacAgent {
         let mut m = Metrics::default();
         for _ in 0..n_updates {
             let (loss, recon, reward, kl) = self.model_update()?;
-            m.accumulate(&Metrics { updates: 1, loss_model: Some(loss), loss_recon: Some(recon), loss_reward: Some(reward), loss_kl: Some(kl), ..Default::default() });
+            m.accumulate(&Metrics {
+                updates: 1,
+                loss_model: Some(loss),
+                loss_recon: Some(recon),
+                loss_reward: Some(reward),
+                loss_kl: Some(kl),
+                ..Default::default()
+            });
         }
         Ok(m)
     }
@@ -482,13 +610,28 @@ impl Agent for SlacAgent {
 
     fn save(&self, dir: &Path) -> Result<()> {
         save_config(dir, &self.cfg)?;
-        for (vs, name) in [(&self.model_vs, "model"), (&self.actor_vs, "actor"), (&self.critic_vs, "critics"), (&self.target_vs, "target_critics"), (&self.alpha_vs, "alpha")] {
+        for (vs, name) in [
+            (&self.model_vs, "model"),
+            (&self.actor_vs, "actor"),
+            (&self.critic_vs, "critics"),
+            (&self.target_vs, "target_critics"),
+            (&self.alpha_vs, "alpha"),
+        ] {
             vs.save(dir.join(format!("{name}.safetensors")))?;
         }
-        for (opt, name) in [(&self.model_opt, "model"), (&self.actor_opt, "actor"), (&self.critic_opt, "critics"), (&self.alpha_opt, "alpha")] {
+        for (opt, name) in [
+            (&self.model_opt, "model"),
+            (&self.actor_opt, "actor"),
+            (&self.critic_opt, "critics"),
+            (&self.alpha_opt, "alpha"),
+        ] {
             opt.save(&dir.join(format!("{name}.adam.safetensors")))?;
         }
-        let rng = SlacRngStates { train: self.train_rng.clone(), act: self.act_rng.clone(), replay: self.replay.rng_state() };
+        let rng = SlacRngStates {
+            train: self.train_rng.clone(),
+            act: self.act_rng.clone(),
+            replay: self.replay.rng_state(),
+        };
         save_json(&dir.join("rng.json"), &rng)?;
         self.replay.save(&dir.join("replay.json"))
     }
@@ -502,7 +645,8 @@ impl Agent for SlacAgent {
         load_vars(&mut self.alpha_vs, &dir.join("alpha.safetensors"))?;
         self.model_opt.load(&dir.join("model.adam.safetensors"))?;
         self.actor_opt.load(&dir.join("actor.adam.safetensors"))?;
-        self.critic_opt.load(&dir.join("critics.adam.safetensors"))?;
+        self.critic_opt
+            .load(&dir.join("critics.adam.safetensors"))?;
         self.alpha_opt.load(&dir.join("alpha.adam.safetensors"))?;
         self.replay.load(&dir.join("replay.json"))?;
         let rng: SlacRngStates = load_json(&dir.join("rng.json"))?;

@@ -14,7 +14,11 @@ pub struct ImageSpec {
 
 impl ImageSpec {
     /// The paper's observation: 64×64 RGB.
-    pub const RGB64: ImageSpec = ImageSpec { height: 64, width: 64, channels: 3 };
+    pub const RGB64: ImageSpec = ImageSpec {
+        height: 64,
+        width: 64,
+        channels: 3,
+    };
 
     pub fn len(&self) -> usize {
         self.height * self.width * self.channels
@@ -35,7 +39,10 @@ pub struct ObsSpec {
 
 impl Default for ObsSpec {
     fn default() -> Self {
-        ObsSpec { image: ImageSpec::RGB64, state_dim: 0 }
+        ObsSpec {
+            image: ImageSpec::RGB64,
+            state_dim: 0,
+        }
     }
 }
 
@@ -51,11 +58,33 @@ pub struct ActionSpec {
 impl Default for ActionSpec {
     /// The paper's action: longitudinal acceleration and steering angle, normalised to [-1, 1].
     fn default() -> Self {
-        ActionSpec { dim: 2, low: -1.0, high: 1.0 }
+        ActionSpec {
+            dim: 2,
+            low: -1.0,
+            high: 1.0,
+        }
     }
 }
 
 impl ActionSpec {
+    /// From the networks' [-1, 1] to the spec's [low, high].
+    pub fn denormalise(&self, a: &[f32]) -> Action {
+        Action(
+            a.iter()
+                .map(|x| self.low + (x + 1.0) * 0.5 * (self.high - self.low))
+                .collect(),
+        )
+    }
+
+    /// From the spec's [low, high] to [-1, 1], the range the models see and store.
+    pub fn normalise(&self, a: &Action) -> Action {
+        Action(
+            a.0.iter()
+                .map(|x| (x - self.low) / (self.high - self.low) * 2.0 - 1.0)
+                .collect(),
+        )
+    }
+
     /// Clamps every component into the bounds.
     pub fn clip(&self, action: &mut Action) {
         for a in &mut action.0 {
@@ -126,7 +155,10 @@ impl Transition {
     /// The first transition of an episode, from the reset observation.
     pub fn first(obs: Observation, action_dim: usize) -> Transition {
         Transition {
-            obs: Observation { is_first: true, ..obs },
+            obs: Observation {
+                is_first: true,
+                ..obs
+            },
             action: Action(vec![0.0; action_dim]),
             reward: 0.0,
             terminated: false,

@@ -6,10 +6,10 @@ use crate::checkpoint::{check_config, load_json, load_vars, save_config, save_js
 use crate::config::{AgentConfig, Algo};
 use crate::error::{AgentError, Result};
 use crate::imagination::{ImagMetrics, ImaginationLearner};
+use crate::optim::Adam;
 use crate::replay::{Replay, ReplayRngState};
 use crate::rng::TorchRng;
 use crate::rssm::{preprocess_image, LatentState, WmBatch, WmOutput, WorldModel};
-use crate::optim::Adam;
 use crate::spec::{Action, ActionSpec, Mode, ObsSpec, Observation, Transition};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -42,22 +42,42 @@ struct RngStates {
 
 impl WorldModelAgent {
     pub fn new(cfg: &AgentConfig, obs: &ObsSpec, action: &ActionSpec) -> Result<WorldModelAgent> {
-        let model_cfg = cfg.model.as_ref().ok_or_else(|| AgentError::Config("`model` section missing".into()))?;
+        let model_cfg = cfg
+            .model
+            .as_ref()
+            .ok_or_else(|| AgentError::Config("`model` section missing".into()))?;
         let imag_cfg = match cfg.algo {
             Algo::Lvm => cfg.lvm.as_ref(),
             Algo::Dreamer => cfg.dreamer.as_ref(),
             Algo::Slac => None,
         }
-        .ok_or_else(|| AgentError::Config(format!("no imagination section for algo {}", cfg.algo)))?;
+        .ok_or_else(|| {
+            AgentError::Config(format!("no imagination section for algo {}", cfg.algo))
+        })?;
         if obs.image.height != 64 || obs.image.width != 64 {
-            return Err(AgentError::Spec(format!("the conv encoder needs 64×64 images, got {:?}", obs.image)));
+            return Err(AgentError::Spec(format!(
+                "the conv encoder needs 64×64 images, got {:?}",
+                obs.image
+            )));
         }
         let device = cfg.device.resolve()?;
         let mut init_rng = TorchRng::new(crate::rng::mix(cfg.seed ^ 0x1417));
         let a = action.dim as i64;
-        let wm = WorldModel::new(model_cfg, obs.image.channels as i64, a, device, &mut init_rng);
-        let learner = ImaginationLearner::new(imag_cfg, model_cfg.feat_dim(), a, device, &mut init_rng);
-        let wm_opt = Adam::new(&wm.vs, model_cfg.lr, model_cfg.adam_eps, Some(model_cfg.grad_clip));
+        let wm = WorldModel::new(
+            model_cfg,
+            obs.image.channels as i64,
+            a,
+            device,
+            &mut init_rng,
+        );
+        let learner =
+            ImaginationLearner::new(imag_cfg, model_cfg.feat_dim(), a, device, &mut init_rng);
+        let wm_opt = Adam::new(
+            &wm.vs,
+            model_cfg.lr,
+            model_cfg.adam_eps,
+            Some(model_cfg.grad_clip),
+        );
         Ok(WorldModelAgent {
             cfg: cfg.clone(),
             obs_spec: obs.clone(),
@@ -66,7 +86,12 @@ impl WorldModelAgent {
             wm,
             wm_opt,
             learner,
-            replay: Replay::new(obs.clone(), action, cfg.train.replay_capacity, crate::rng::mix(cfg.seed ^ 0x5e9)),
+            replay: Replay::new(
+                obs.clone(),
+                action,
+                cfg.train.replay_capacity,
+                crate::rng::mix(cfg.seed ^ 0x5e9),
+            ),
             train_rng: TorchRng::new(crate::rng::mix(cfg.seed ^ 0x7a1)),
             act_rng: TorchRng::new(crate::rng::mix(cfg.seed ^ 0xac7)),
             act_state: None,
@@ -75,8 +100,15 @@ impl WorldModelAgent {
 
     /// A replay batch as tensors.
     pub fn sample_batch(&mut self) -> Result<WmBatch> {
-        let b = self.replay.sample(self.cfg.train.batch, self.cfg.train.seq_len)?;
-        Ok(WmBatch::from_replay(&b, self.obs_spec.image, self.action_spec.dim as i64, self.device))
+        let b = self
+            .replay
+            .sample(self.cfg.train.batch, self.cfg.train.seq_len)?;
+        Ok(WmBatch::from_replay(
+            &b,
+            self.obs_spec.image,
+            self.action_spec.dim as i64,
+            self.device,
+        ))
     }
 
     /// One world-model gradient step; returns its output (posterior states for imagination).
@@ -88,7 +120,8 @@ impl WorldModelAgent {
 
     /// One actor-critic step in imagination from the given posterior states.
     pub fn imagination_step(&mut self, starts: &LatentState) -> ImagMetrics {
-        self.learner.update(&mut self.wm, starts, &mut self.train_rng)
+        self.learner
+            .update(&mut self.wm, starts, &mut self.train_rng)
     }
 
     fn model_metrics(out: &WmOutput) -> Metrics {
@@ -100,17 +133,6 @@ impl WorldModelAgent {
             loss_kl: Some(out.kl),
             ..Default::default()
         }
-    }
-
-    /// Maps the actor's [-1, 1] output to the spec's bounds.
-    fn to_spec_range(&self, a: &[f32]) -> Action {
-        let (lo, hi) = (self.action_spec.low, self.action_spec.high);
-        Action(a.iter().map(|x| lo + (x + 1.0) * 0.5 * (hi - lo)).collect())
-    }
-
-    fn from_spec_range(&self, a: &Action) -> Vec<f32> {
-        let (lo, hi) = (self.action_spec.low, self.action_spec.high);
-        a.0.iter().map(|x| (x - lo) / (hi - lo) * 2.0 - 1.0).collect()
     }
 }
 
@@ -131,20 +153,28 @@ impl Agent for WorldModelAgent {
                 Tensor::zeros([1, self.action_spec.dim as i64], (Kind::Float, self.device)),
             ),
         };
-        let state = self.wm.observe_step(&prev, &prev_action, &embed, &mut self.act_rng);
+        let state = self
+            .wm
+            .observe_step(&prev, &prev_action, &embed, &mut self.act_rng);
         let noise = match mode {
             Mode::Explore => Some(self.learner.cfg.expl_noise),
             Mode::Eval => None,
         };
-        let action = self.learner.actor.act(&state.feat(), noise, &mut self.act_rng);
+        let action = self
+            .learner
+            .actor
+            .act(&state.feat(), noise, &mut self.act_rng);
         let values: Vec<f32> = action.view([-1]).to_device(Device::Cpu).try_into()?;
         self.act_state = Some((state, action));
-        Ok(self.to_spec_range(&values))
+        Ok(self.action_spec.denormalise(&values))
     }
 
     fn observe(&mut self, t: &Transition) -> Result<()> {
         // Stored normalised to [-1, 1], the range the model sees.
-        let normalised = Transition { action: Action(self.from_spec_range(&t.action)), ..t.clone() };
+        let normalised = Transition {
+            action: self.action_spec.normalise(&t.action),
+            ..t.clone()
+        };
         self.replay.push(&normalised)
     }
 
@@ -183,11 +213,22 @@ impl Agent for WorldModelAgent {
         save_config(dir, &self.cfg)?;
         self.wm.vs.save(dir.join("world_model.safetensors"))?;
         self.learner.actor_vs.save(dir.join("actor.safetensors"))?;
-        self.learner.critic_vs.save(dir.join("critics.safetensors"))?;
-        self.wm_opt.save(&dir.join("world_model.adam.safetensors"))?;
-        self.learner.actor_opt.save(&dir.join("actor.adam.safetensors"))?;
-        self.learner.critic_opt.save(&dir.join("critics.adam.safetensors"))?;
-        let rng = RngStates { train: self.train_rng.clone(), act: self.act_rng.clone(), replay: self.replay.rng_state() };
+        self.learner
+            .critic_vs
+            .save(dir.join("critics.safetensors"))?;
+        self.wm_opt
+            .save(&dir.join("world_model.adam.safetensors"))?;
+        self.learner
+            .actor_opt
+            .save(&dir.join("actor.adam.safetensors"))?;
+        self.learner
+            .critic_opt
+            .save(&dir.join("critics.adam.safetensors"))?;
+        let rng = RngStates {
+            train: self.train_rng.clone(),
+            act: self.act_rng.clone(),
+            replay: self.replay.rng_state(),
+        };
         save_json(&dir.join("rng.json"), &rng)?;
         self.replay.save(&dir.join("replay.json"))
     }
@@ -196,10 +237,18 @@ impl Agent for WorldModelAgent {
         check_config(dir, &self.cfg)?;
         load_vars(&mut self.wm.vs, &dir.join("world_model.safetensors"))?;
         load_vars(&mut self.learner.actor_vs, &dir.join("actor.safetensors"))?;
-        load_vars(&mut self.learner.critic_vs, &dir.join("critics.safetensors"))?;
-        self.wm_opt.load(&dir.join("world_model.adam.safetensors"))?;
-        self.learner.actor_opt.load(&dir.join("actor.adam.safetensors"))?;
-        self.learner.critic_opt.load(&dir.join("critics.adam.safetensors"))?;
+        load_vars(
+            &mut self.learner.critic_vs,
+            &dir.join("critics.safetensors"),
+        )?;
+        self.wm_opt
+            .load(&dir.join("world_model.adam.safetensors"))?;
+        self.learner
+            .actor_opt
+            .load(&dir.join("actor.adam.safetensors"))?;
+        self.learner
+            .critic_opt
+            .load(&dir.join("critics.adam.safetensors"))?;
         self.replay.load(&dir.join("replay.json"))?;
         let rng: RngStates = load_json(&dir.join("rng.json"))?;
         self.train_rng = rng.train;

@@ -53,12 +53,22 @@ fn road_episodes(n: usize, len: usize, seed: u64) -> Vec<Transition> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut out = Vec::new();
     for _ in 0..n {
-        let (mut offset, mut heading) = (rng.random_range(-0.3..0.3f32), rng.random_range(-0.1..0.1f32));
+        let (mut offset, mut heading) = (
+            rng.random_range(-0.3..0.3f32),
+            rng.random_range(-0.1..0.1f32),
+        );
         let light = rng.random_range(0.7..1.2f32);
-        let obs = |o, h, t| Observation { image: road_frame(o, h, light, t), state: vec![], is_first: t == 0 };
+        let obs = |o, h, t| Observation {
+            image: road_frame(o, h, light, t),
+            state: vec![],
+            is_first: t == 0,
+        };
         out.push(Transition::first(obs(offset, heading, 0), 2));
         for t in 1..len {
-            let action = [rng.random_range(-1.0..1.0f32), rng.random_range(-1.0..1.0f32)];
+            let action = [
+                rng.random_range(-1.0..1.0f32),
+                rng.random_range(-1.0..1.0f32),
+            ];
             heading = (heading + 0.05 * action[1]).clamp(-0.5, 0.5);
             offset += 0.1 * heading;
             let terminated = offset.abs() > 1.0;
@@ -78,7 +88,9 @@ fn road_episodes(n: usize, len: usize, seed: u64) -> Vec<Transition> {
 }
 
 fn smoke(algo: Algo, overrides: &[&str]) -> AgentConfig {
-    AgentConfig::preset(algo, Preset::Smoke).with_overrides(overrides).unwrap()
+    AgentConfig::preset(algo, Preset::Smoke)
+        .with_overrides(overrides)
+        .unwrap()
 }
 
 fn wm_agent(cfg: &AgentConfig) -> WorldModelAgent {
@@ -90,12 +102,19 @@ fn wm_agent(cfg: &AgentConfig) -> WorldModelAgent {
 }
 
 fn first_obs() -> Observation {
-    Observation { image: road_frame(0.1, 0.0, 1.0, 0), state: vec![], is_first: true }
+    Observation {
+        image: road_frame(0.1, 0.0, 1.0, 0),
+        state: vec![],
+        is_first: true,
+    }
 }
 
 /// The bits of every loss the update reports.
 fn loss_bits(m: &agents::Metrics) -> Vec<u64> {
-    m.values().iter().map(|v| v.map_or(u64::MAX, f64::to_bits)).collect()
+    m.values()
+        .iter()
+        .map(|v| v.map_or(u64::MAX, f64::to_bits))
+        .collect()
 }
 
 #[test]
@@ -105,7 +124,13 @@ fn actor_gradients_reach_the_actor_and_never_the_world_model() {
     let batch = agent.sample_batch().unwrap();
     let out = agent.model_step(&batch);
     agent.wm_opt.zero_grad();
-    let before: Vec<Tensor> = agent.wm.vs.trainable_variables().iter().map(|t| t.copy()).collect();
+    let before: Vec<Tensor> = agent
+        .wm
+        .vs
+        .trainable_variables()
+        .iter()
+        .map(|t| t.copy())
+        .collect();
     agent.imagination_step(&out.posts);
     let mut actor_grad = 0.0;
     for p in agent.learner.actor_vs.trainable_variables() {
@@ -116,9 +141,18 @@ fn actor_gradients_reach_the_actor_and_never_the_world_model() {
     assert!(actor_grad > 0.0, "actor gradients are all zero");
     for (p, old) in agent.wm.vs.trainable_variables().iter().zip(&before) {
         let g = p.grad();
-        assert!(!g.defined() || g.abs().sum(Kind::Float).double_value(&[]) == 0.0, "world model got an actor gradient");
-        assert!(p.equal(old), "world-model weights changed during the actor step");
-        assert!(p.requires_grad(), "world model left frozen after imagination");
+        assert!(
+            !g.defined() || g.abs().sum(Kind::Float).double_value(&[]) == 0.0,
+            "world model got an actor gradient"
+        );
+        assert!(
+            p.equal(old),
+            "world-model weights changed during the actor step"
+        );
+        assert!(
+            p.requires_grad(),
+            "world model left frozen after imagination"
+        );
     }
 }
 
@@ -137,15 +171,26 @@ fn k_rollouts_per_start_are_distinct() {
     let feats = roll.feats.view([h + 1, starts, 4, f]);
     // Step 0: the 4 copies of each start are the same posterior state.
     let s0 = feats.get(0);
-    assert!(s0.narrow(1, 1, 3).allclose(&s0.narrow(1, 0, 1).expand([starts, 3, f], false), 0.0, 0.0, false));
+    assert!(s0.narrow(1, 1, 3).allclose(
+        &s0.narrow(1, 0, 1).expand([starts, 3, f], false),
+        0.0,
+        0.0,
+        false
+    ));
     // Step 1 onwards: every pair of rollouts from a start differs (independent latent noise).
     for step in [1, h] {
         let s = feats.get(step);
         for i in 0..4 {
             for j in (i + 1)..4 {
-                let diff = (s.select(1, i) - s.select(1, j)).abs().sum_dim_intlist(-1, false, Kind::Float);
+                let diff =
+                    (s.select(1, i) - s.select(1, j))
+                        .abs()
+                        .sum_dim_intlist(-1, false, Kind::Float);
                 let min = diff.min().double_value(&[]);
-                assert!(min > 1e-4, "rollouts {i} and {j} coincide at step {step} (min diff {min})");
+                assert!(
+                    min > 1e-4,
+                    "rollouts {i} and {j} coincide at step {step} (min diff {min})"
+                );
             }
         }
     }
@@ -154,7 +199,15 @@ fn k_rollouts_per_start_are_distinct() {
 #[test]
 fn world_model_learns_road_frames() {
     setup();
-    let cfg = smoke(Algo::Dreamer, &["model.lr=0.002", "train.batch=8", "model.depth=8", "model.stoch=16"]);
+    let cfg = smoke(
+        Algo::Dreamer,
+        &[
+            "model.lr=0.002",
+            "train.batch=8",
+            "model.depth=8",
+            "model.stoch=16",
+        ],
+    );
     let mut agent = wm_agent(&cfg);
     let batch = agent.sample_batch().unwrap();
     let first = agent.model_step(&batch).loss.double_value(&[]);
@@ -171,34 +224,70 @@ fn world_model_learns_road_frames() {
     // A held-out frame (unseen offset, heading and light), filtered for 8 steps, then decoded.
     let _guard = tch::no_grad_guard();
     let frames: Vec<Vec<u8>> = (0..8).map(|t| road_frame(-0.45, 0.2, 0.9, t)).collect();
-    let imgs = Tensor::from_slice(&frames.concat()).view([8, 64, 64, 3]).permute([0, 3, 1, 2]);
+    let imgs = Tensor::from_slice(&frames.concat())
+        .view([8, 64, 64, 3])
+        .permute([0, 3, 1, 2]);
     let x = agents::rssm::preprocess_image(&imgs);
     let embed = agent.wm.embed(&x);
     let mut rng = TorchRng::new(9);
     let mut state = agents::rssm::LatentState::zeros(&agent.wm.cfg, 1, tch::Device::Cpu);
     for t in 0..8 {
-        state = agent.wm.observe_step(&state, &Tensor::zeros([1, 2], (Kind::Float, tch::Device::Cpu)), &embed.narrow(0, t, 1), &mut rng);
+        state = agent.wm.observe_step(
+            &state,
+            &Tensor::zeros([1, 2], (Kind::Float, tch::Device::Cpu)),
+            &embed.narrow(0, t, 1),
+            &mut rng,
+        );
     }
     let recon = agent.wm.decode(&state.feat());
     let target = x.narrow(0, 7, 1);
-    let model_err = (&recon - &target).square().mean(Kind::Float).double_value(&[]);
-    let mean_frame = agents::rssm::preprocess_image(&Tensor::from_slice(&batch_images(&mut agent)).view([-1, 64, 64, 3]).permute([0, 3, 1, 2])).mean_dim(0, true, Kind::Float);
-    let mean_err = (mean_frame - &target).square().mean(Kind::Float).double_value(&[]);
+    let model_err = (&recon - &target)
+        .square()
+        .mean(Kind::Float)
+        .double_value(&[]);
+    let mean_frame = agents::rssm::preprocess_image(
+        &Tensor::from_slice(&batch_images(&mut agent))
+            .view([-1, 64, 64, 3])
+            .permute([0, 3, 1, 2]),
+    )
+    .mean_dim(0, true, Kind::Float);
+    let mean_err = (mean_frame - &target)
+        .square()
+        .mean(Kind::Float)
+        .double_value(&[]);
     eprintln!("loss {first:.1} -> {last:.1}; held-out frame MSE {model_err:.5} vs mean frame {mean_err:.5}");
     // Stated margin: at least 5% below the mean frame's error (measured: 0.0083 vs 0.0090).
-    assert!(model_err < 0.95 * mean_err, "reconstruction error {model_err} vs mean-frame error {mean_err}");
+    assert!(
+        model_err < 0.95 * mean_err,
+        "reconstruction error {model_err} vs mean-frame error {mean_err}"
+    );
 }
 
 /// All training images of the agent's replay, HWC bytes.
 fn batch_images(agent: &mut WorldModelAgent) -> Vec<u8> {
-    agent.replay.episodes().flat_map(|e| e.images.iter().copied()).collect()
+    agent
+        .replay
+        .episodes()
+        .flat_map(|e| e.images.iter().copied())
+        .collect()
 }
 
 fn act_sequence(agent: &mut dyn Agent, mode: Mode) -> Vec<Vec<u32>> {
     let mut out = Vec::new();
     for (t, tr) in road_episodes(1, 6, 42).into_iter().enumerate() {
-        let obs = Observation { is_first: t == 0, ..tr.obs };
-        out.push(agent.act(&obs, mode).unwrap().0.iter().map(|x| x.to_bits()).collect());
+        let obs = Observation {
+            is_first: t == 0,
+            ..tr.obs
+        };
+        out.push(
+            agent
+                .act(&obs, mode)
+                .unwrap()
+                .0
+                .iter()
+                .map(|x| x.to_bits())
+                .collect(),
+        );
     }
     out
 }
@@ -220,10 +309,18 @@ fn save_load_round_trip(algo: Algo) {
     let mut b = build(); // fresh weights, same replay contents
     b.load(&dir).unwrap();
     for mode in [Mode::Eval, Mode::Explore] {
-        assert_eq!(act_sequence(a.as_mut(), mode), act_sequence(b.as_mut(), mode), "{algo}: actions differ after load ({mode:?})");
+        assert_eq!(
+            act_sequence(a.as_mut(), mode),
+            act_sequence(b.as_mut(), mode),
+            "{algo}: actions differ after load ({mode:?})"
+        );
     }
     let (ma, mb) = (a.train(1).unwrap(), b.train(1).unwrap());
-    assert_eq!(loss_bits(&ma), loss_bits(&mb), "{algo}: next update differs after load: {ma:?} vs {mb:?}");
+    assert_eq!(
+        loss_bits(&ma),
+        loss_bits(&mb),
+        "{algo}: next update differs after load: {ma:?} vs {mb:?}"
+    );
     // A checkpoint from another config is refused.
     let other = smoke(algo, &["seed=99"]);
     let mut c = agents::build(&other, &ObsSpec::default(), &ActionSpec::default()).unwrap();
@@ -256,7 +353,11 @@ fn same_seed_same_first_20_updates_bit_for_bit() {
     for algo in [Algo::Lvm, Algo::Dreamer, Algo::Slac] {
         let (a, b) = (first_losses(algo, 7, 20), first_losses(algo, 7, 20));
         assert_eq!(a, b, "{algo}: same seed, different losses");
-        assert_ne!(first_losses(algo, 8, 2), a[..2].to_vec(), "{algo}: the seed has no effect");
+        assert_ne!(
+            first_losses(algo, 8, 2),
+            a[..2].to_vec(),
+            "{algo}: the seed has no effect"
+        );
     }
 }
 
@@ -265,14 +366,28 @@ fn exploration_noise_only_when_exploring() {
     setup();
     let mut agent = wm_agent(&smoke(Algo::Lvm, &["lvm.expl_noise=0.5"]));
     let obs = first_obs();
-    let eval: Vec<Action> = (0..3).map(|_| agent.act(&obs, Mode::Eval).unwrap()).collect();
-    let explore: Vec<Action> = (0..3).map(|_| agent.act(&obs, Mode::Explore).unwrap()).collect();
+    let eval: Vec<Action> = (0..3)
+        .map(|_| agent.act(&obs, Mode::Eval).unwrap())
+        .collect();
+    let explore: Vec<Action> = (0..3)
+        .map(|_| agent.act(&obs, Mode::Explore).unwrap())
+        .collect();
     // Eval is deterministic given the filter state (posterior sample aside, the state is reset
     // at each first observation and the posterior noise stream moves on), so compare spreads.
-    let spread = |v: &[Action]| v.windows(2).map(|w| (w[0].0[0] - w[1].0[0]).abs()).sum::<f32>();
-    assert!(spread(&explore) > spread(&eval), "exploration adds no noise: {explore:?} vs {eval:?}");
+    let spread = |v: &[Action]| {
+        v.windows(2)
+            .map(|w| (w[0].0[0] - w[1].0[0]).abs())
+            .sum::<f32>()
+    };
+    assert!(
+        spread(&explore) > spread(&eval),
+        "exploration adds no noise: {explore:?} vs {eval:?}"
+    );
     for a in explore.iter().chain(&eval) {
-        assert!(a.0.iter().all(|x| (-1.0..=1.0).contains(x)), "action out of bounds: {a:?}");
+        assert!(
+            a.0.iter().all(|x| (-1.0..=1.0).contains(x)),
+            "action out of bounds: {a:?}"
+        );
     }
 }
 
@@ -280,14 +395,19 @@ fn exploration_noise_only_when_exploring() {
 fn slac_alpha_adapts_and_targets_track_critics() {
     setup();
     let cfg = smoke(Algo::Slac, &[]);
-    let mut a = agents::slac::SlacAgent::new(&cfg, &ObsSpec::default(), &ActionSpec::default()).unwrap();
+    let mut a =
+        agents::slac::SlacAgent::new(&cfg, &ObsSpec::default(), &ActionSpec::default()).unwrap();
     for t in road_episodes(3, 20, 1) {
         a.observe(&t).unwrap();
     }
     let alpha0 = a.alpha();
     let m = a.train(5).unwrap();
     assert_ne!(a.alpha(), alpha0, "α did not move");
-    assert!(m.loss_critic1.unwrap().is_finite() && m.loss_critic2.unwrap().is_finite() && m.entropy.is_some());
+    assert!(
+        m.loss_critic1.unwrap().is_finite()
+            && m.loss_critic2.unwrap().is_finite()
+            && m.entropy.is_some()
+    );
     assert_eq!(m.value_mean, None, "SLAC has no λ-return value to report");
 }
 
@@ -295,8 +415,21 @@ fn slac_alpha_adapts_and_targets_track_critics() {
 fn spec_mismatch_is_an_error_not_a_panic() {
     setup();
     let mut agent = wm_agent(&smoke(Algo::Dreamer, &[]));
-    let bad = Observation { image: vec![0; 10], state: vec![], is_first: true };
+    let bad = Observation {
+        image: vec![0; 10],
+        state: vec![],
+        is_first: true,
+    };
     assert!(agent.act(&bad, Mode::Eval).is_err());
-    let small = ObsSpec { image: ImageSpec { height: 32, width: 32, channels: 3 }, state_dim: 0 };
-    assert!(WorldModelAgent::new(&smoke(Algo::Dreamer, &[]), &small, &ActionSpec::default()).is_err());
+    let small = ObsSpec {
+        image: ImageSpec {
+            height: 32,
+            width: 32,
+            channels: 3,
+        },
+        state_dim: 0,
+    };
+    assert!(
+        WorldModelAgent::new(&smoke(Algo::Dreamer, &[]), &small, &ActionSpec::default()).is_err()
+    );
 }
