@@ -1,6 +1,7 @@
 //! `bench`: the command-line front end. Wires the `sim` and `agents` crates together.
 
 mod config_cmd;
+mod io;
 mod perf_sim;
 mod perf_train;
 mod scenarios_cmd;

@@ -3,7 +3,7 @@
 //! from the counted conv and matmul FLOPs. The workload itself lives in `agents::perf`.
 
 use agents::device::DeviceChoice;
-use agents::perf::{run as run_workload, PerfSetup};
+use agents::perf::{baseline_imagination, baseline_model, run as run_workload, PerfSetup};
 
 #[derive(clap::Args, Debug)]
 pub struct PerfTrainArgs {
@@ -29,13 +29,48 @@ pub struct PerfTrainArgs {
     pub threads: i32,
     #[arg(long, default_value = "cpu")]
     pub device: DeviceChoice,
+    /// Time an algorithm's own networks from a preset instead of the baseline's
+    /// (e.g. `--algo lvm --preset paper`: deter 256, stoch 60, K = 4, two critics).
+    #[arg(long)]
+    pub algo: Option<String>,
+    #[arg(long, default_value = "paper")]
+    pub preset: String,
     /// One JSON line instead of the table.
     #[arg(long)]
     pub json: bool,
 }
 
 pub fn run(args: PerfTrainArgs) -> anyhow::Result<()> {
+    let (model, imagination, label) = match &args.algo {
+        None => (
+            baseline_model(),
+            baseline_imagination(args.horizon as i64),
+            "Dreamer v1 world model as in the PyTorch baseline (depth 32, GRU 200, stoch 30)"
+                .to_string(),
+        ),
+        Some(algo) => {
+            let mut cfg = crate::config_cmd::resolve(algo, &args.preset, None, &[])?;
+            let imag = cfg.lvm.take().or(cfg.dreamer.take()).ok_or_else(|| {
+                anyhow::anyhow!("perf train times world-model agents: --algo lvm or dreamer")
+            })?;
+            let model = cfg.model.take().expect("lvm and dreamer have a model");
+            let label = format!(
+                "{algo} {} networks (deter {}, stoch {}, K={}, {} critic(s))",
+                args.preset, model.deter, model.stoch, imag.traj_num, imag.n_critics
+            );
+            (
+                model,
+                agents::imagination::ImaginationConfig {
+                    horizon: args.horizon as i64,
+                    ..imag
+                },
+                label,
+            )
+        }
+    };
     let setup = PerfSetup {
+        model,
+        imagination,
         batch: args.batch as i64,
         seq_len: args.seq_len as i64,
         horizon: args.horizon as i64,
@@ -49,6 +84,7 @@ pub fn run(args: PerfTrainArgs) -> anyhow::Result<()> {
     let imag_gflops = r.imag_flops / r.imag_update_s / 1e9;
     if args.json {
         let line = serde_json::json!({
+            "workload": label,
             "B": args.batch,
             "T": args.seq_len,
             "H": args.horizon,
@@ -63,7 +99,10 @@ pub fn run(args: PerfTrainArgs) -> anyhow::Result<()> {
         });
         println!("{line}");
     } else {
-        println!("workload: Dreamer v1 world model (depth 32, GRU 200, stoch 30), B={} T={} H={}, fp32, {} threads", args.batch, args.seq_len, args.horizon, args.threads);
+        println!(
+            "workload: {label}, B={} T={} H={}, fp32, {} threads",
+            args.batch, args.seq_len, args.horizon, args.threads
+        );
         println!(
             "sanity: world-model loss {:.3} -> {:.3} over {} updates on a fixed batch",
             r.sanity_loss.0, r.sanity_loss.1, args.sanity
@@ -81,7 +120,7 @@ pub fn run(args: PerfTrainArgs) -> anyhow::Result<()> {
         );
         println!(
             "{:<22} {:>12.4} {:>12.1} {:>10.1}",
-            "imagination (K=1)",
+            "imagination",
             r.imag_update_s,
             r.imag_flops / 1e9,
             imag_gflops

@@ -2,10 +2,23 @@
 //!
 //! The crate knows nothing of learning. It loads a scenario ([`scenario`]), builds the road
 //! ([`road`]) and the city beside it ([`world`]), steps a vehicle ([`vehicle`]), scores it
-//! ([`reward`]), renders the front camera ([`render`]) and exposes a seeded, Gymnasium-shaped
-//! [`env::Env`] plus a batched [`vec_env::VecEnv`].
+//! ([`reward`]), lights ([`lighting`]) and renders ([`render`]) the front camera, and exposes
+//! a seeded, Gymnasium-shaped [`env::Env`], a batched [`vec_env::VecEnv`], scripted
+//! [`policy`] baselines and the env checker [`check::check_env`].
 
+pub mod check;
+pub mod env;
+pub mod lighting;
+pub mod policy;
+pub mod render;
+pub mod reward;
 pub mod road;
 pub mod scenario;
+pub mod vec_env;
 pub mod vehicle;
 pub mod world;
+
+pub use check::check_env;
+pub use env::{Action, DrivingEnv, Env, EnvError, EnvSpec, Info, Obs, Step};
+pub use scenario::{LoadedScenario, Scenario, ScenarioError};
+pub use vec_env::VecEnv;

@@ -18,6 +18,8 @@ pub fn wrap_angle(a: f64) -> f64 {
     }
 }
 
+// Straights join the ring when road kinds beyond it arrive; the geometry is tested already.
+#[cfg_attr(not(test), allow(dead_code))]
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Segment {
     Straight {

@@ -59,7 +59,7 @@ pub fn make_dynamics(cfg: &VehicleConfig, buildings: &[Building]) -> Box<dyn Dyn
 }
 
 /// Height of the chassis' centre of gravity above the ground at static equilibrium.
-fn rest_height(cfg: &VehicleConfig) -> f64 {
+pub(crate) fn rest_height(cfg: &VehicleConfig) -> f64 {
     // Each of four wheels carries m·g/4 = k·x·m  ⇒  static compression x = g/(4k).
     let sag = (9.81 / (4.0 * cfg.suspension_stiffness)).min(cfg.suspension_rest_m * 0.9);
     cfg.wheel_radius_m + cfg.suspension_rest_m - sag + attach_depth(cfg)

@@ -1,0 +1,444 @@
+//! Off-screen wgpu renderer for the 64×64 front camera.
+//!
+//! All cameras of a batch render into one atlas texture (one 64×64 tile each) in a single
+//! render pass and come back in one readback. Headless: no window, no display; on machines
+//! without a GPU Mesa's software Vulkan driver (lavapipe) serves. `WGPU_BACKEND=gl|vulkan`
+//! picks a backend.
+
+pub mod mesh;
+
+use crate::lighting::Light;
+use crate::scenario::CameraConfig;
+use bytemuck::{Pod, Zeroable};
+use glam::{Quat, Vec3};
+use mesh::{SceneMesh, Vertex};
+use std::sync::{Arc, OnceLock};
+
+/// Side of the square camera image in pixels.
+pub const IMAGE_SIZE: u32 = 64;
+/// Bytes of one RGB observation (HWC, u8).
+pub const IMAGE_BYTES: usize = (IMAGE_SIZE * IMAGE_SIZE * 3) as usize;
+const NEAR_M: f32 = 0.1;
+const COLOUR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
+const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+
+#[derive(Debug, Clone, thiserror::Error)]
+pub enum RenderError {
+    #[error("no graphics adapter: {0} (run scripts/setup to install Mesa's software Vulkan driver)")]
+    NoAdapter(String),
+    #[error("cannot open the graphics device: {0}")]
+    Device(String),
+    #[error("reading the frame back failed: {0}")]
+    Readback(String),
+}
+
+/// The process-wide device: opening one costs ~100 ms, every renderer shares it.
+pub struct Gpu {
+    pub device: wgpu::Device,
+    pub queue: wgpu::Queue,
+    pub adapter_info: wgpu::AdapterInfo,
+}
+
+static GPU: OnceLock<Result<Arc<Gpu>, RenderError>> = OnceLock::new();
+
+/// Opens (once) and returns the shared headless device.
+pub fn gpu() -> Result<Arc<Gpu>, RenderError> {
+    GPU.get_or_init(open_gpu).clone()
+}
+
+fn open_gpu() -> Result<Arc<Gpu>, RenderError> {
+    let mut desc = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
+    if std::env::var_os("WGPU_BACKEND").is_none() {
+        desc.backends = wgpu::Backends::VULKAN | wgpu::Backends::GL;
+    }
+    let instance = wgpu::Instance::new(desc);
+    let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
+        power_preference: wgpu::PowerPreference::HighPerformance,
+        force_fallback_adapter: false,
+        compatible_surface: None,
+        ..Default::default()
+    }))
+    .map_err(|e| RenderError::NoAdapter(e.to_string()))?;
+    let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+        label: Some("sim"),
+        required_limits: wgpu::Limits::downlevel_defaults().using_resolution(adapter.limits()),
+        ..Default::default()
+    }))
+    .map_err(|e| RenderError::Device(e.to_string()))?;
+    Ok(Arc::new(Gpu {
+        device,
+        queue,
+        adapter_info: adapter.get_info(),
+    }))
+}
+
+/// Where one camera is and what light it sees.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CameraView {
+    /// Chassis pose in the render world.
+    pub body_translation: [f32; 3],
+    pub body_rotation: [f32; 4],
+    /// Camera mount relative to the chassis' centre of gravity (chassis frame, x forward, y up).
+    pub mount: [f32; 3],
+    pub light: Light,
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct CameraUniform {
+    view_proj: [[f32; 4]; 4],
+    inv_view_proj: [[f32; 4]; 4],
+    eye: [f32; 4],
+    sun_dir: [f32; 4],
+    sun: [f32; 4],
+    ambient: [f32; 4],
+    sky_zenith: [f32; 4],
+    sky_horizon: [f32; 4],
+}
+
+fn rgb1(c: [f32; 3]) -> [f32; 4] {
+    [c[0], c[1], c[2], 1.0]
+}
+
+impl CameraUniform {
+    fn new(cfg: &CameraConfig, view: &CameraView) -> CameraUniform {
+        let rot = Quat::from_array(view.body_rotation);
+        let eye = Vec3::from_array(view.body_translation) + rot * Vec3::from_array(view.mount);
+        let pitch = (cfg.pitch_down_deg as f32).to_radians();
+        let dir = rot * Vec3::new(pitch.cos(), -pitch.sin(), 0.0);
+        let up = rot * Vec3::new(pitch.sin(), pitch.cos(), 0.0);
+        let far = cfg.far_m as f32;
+        // wgpu's clip space is Direct3D's: depth in [0, 1], y up.
+        let proj = glam::camera::rh::proj::directx::perspective((cfg.fov_deg as f32).to_radians(), 1.0, NEAR_M, far);
+        let view_proj = proj * glam::camera::rh::view::look_to_mat4(eye, dir, up);
+        let l = &view.light;
+        CameraUniform {
+            view_proj: view_proj.to_cols_array_2d(),
+            inv_view_proj: view_proj.inverse().to_cols_array_2d(),
+            eye: [eye.x, eye.y, eye.z, far],
+            sun_dir: rgb1(l.sun_dir),
+            sun: rgb1(l.sun),
+            ambient: rgb1(l.ambient),
+            sky_zenith: rgb1(l.sky_zenith),
+            sky_horizon: rgb1(l.sky_horizon),
+        }
+    }
+}
+
+/// Renders batches of up to `capacity` cameras of one scene.
+pub struct Renderer {
+    gpu: Arc<Gpu>,
+    camera: CameraConfig,
+    capacity: usize,
+    cols: u32,
+    uniform_stride: u64,
+    uniforms: wgpu::Buffer,
+    bind_group: wgpu::BindGroup,
+    scene_pipeline: wgpu::RenderPipeline,
+    sky_pipeline: wgpu::RenderPipeline,
+    vertices: wgpu::Buffer,
+    indices: wgpu::Buffer,
+    index_count: u32,
+    colour_view: wgpu::TextureView,
+    depth_view: wgpu::TextureView,
+    atlas: wgpu::Texture,
+    readback: wgpu::Buffer,
+    bytes_per_row: u32,
+    staging: Vec<u8>,
+}
+
+impl Renderer {
+    pub fn new(
+        scene: &SceneMesh,
+        camera: &CameraConfig,
+        capacity: usize,
+    ) -> Result<Renderer, RenderError> {
+        let gpu = gpu()?;
+        let device = &gpu.device;
+        let capacity = capacity.max(1);
+        let cols = (capacity as f64).sqrt().ceil() as u32;
+        let rows = (capacity as u32).div_ceil(cols);
+        let (width, height) = (cols * IMAGE_SIZE, rows * IMAGE_SIZE);
+        let align = device.limits().min_uniform_buffer_offset_alignment as u64;
+        let uniform_stride = (std::mem::size_of::<CameraUniform>() as u64).div_ceil(align) * align;
+
+        let uniforms = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("cameras"),
+            size: uniform_stride * capacity as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("camera"),
+            entries: &[wgpu::BindGroupLayoutEntry {
+                binding: 0,
+                visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
+                ty: wgpu::BindingType::Buffer {
+                    ty: wgpu::BufferBindingType::Uniform,
+                    has_dynamic_offset: true,
+                    min_binding_size: wgpu::BufferSize::new(
+                        std::mem::size_of::<CameraUniform>() as u64
+                    ),
+                },
+                count: None,
+            }],
+        });
+        let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("camera"),
+            layout: &layout,
+            entries: &[wgpu::BindGroupEntry {
+                binding: 0,
+                resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                    buffer: &uniforms,
+                    offset: 0,
+                    size: wgpu::BufferSize::new(std::mem::size_of::<CameraUniform>() as u64),
+                }),
+            }],
+        });
+        let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("scene"),
+            source: wgpu::ShaderSource::Wgsl(include_str!("shader.wgsl").into()),
+        });
+        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("scene"),
+            bind_group_layouts: &[Some(&layout)],
+            immediate_size: 0,
+        });
+        let vertex_layout = wgpu::VertexBufferLayout {
+            array_stride: std::mem::size_of::<Vertex>() as u64,
+            step_mode: wgpu::VertexStepMode::Vertex,
+            attributes: &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Float32x4],
+        };
+        let make_pipeline = |vs: &str, fs: &str, buffers: &[Option<wgpu::VertexBufferLayout>], depth_write: bool| {
+            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                label: Some(vs),
+                layout: Some(&pipeline_layout),
+                vertex: wgpu::VertexState {
+                    module: &shader,
+                    entry_point: Some(vs),
+                    compilation_options: Default::default(),
+                    buffers,
+                },
+                primitive: wgpu::PrimitiveState {
+                    topology: wgpu::PrimitiveTopology::TriangleList,
+                    cull_mode: None,
+                    ..Default::default()
+                },
+                depth_stencil: Some(wgpu::DepthStencilState {
+                    format: DEPTH_FORMAT,
+                    depth_write_enabled: Some(depth_write),
+                    depth_compare: Some(if depth_write {
+                        wgpu::CompareFunction::Less
+                    } else {
+                        wgpu::CompareFunction::Always
+                    }),
+                    stencil: Default::default(),
+                    bias: Default::default(),
+                }),
+                multisample: Default::default(),
+                fragment: Some(wgpu::FragmentState {
+                    module: &shader,
+                    entry_point: Some(fs),
+                    compilation_options: Default::default(),
+                    targets: &[Some(COLOUR_FORMAT.into())],
+                }),
+                multiview_mask: None,
+                cache: None,
+            })
+        };
+        let scene_pipeline = make_pipeline("vs_scene", "fs_scene", &[Some(vertex_layout)], true);
+        let sky_pipeline = make_pipeline("vs_sky", "fs_sky", &[], false);
+
+        use wgpu::util::DeviceExt;
+        let vertices = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("scene vertices"),
+            contents: bytemuck::cast_slice(&scene.vertices),
+            usage: wgpu::BufferUsages::VERTEX,
+        });
+        let indices = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("scene indices"),
+            contents: bytemuck::cast_slice(&scene.indices),
+            usage: wgpu::BufferUsages::INDEX,
+        });
+        let target = |label: &str, format: wgpu::TextureFormat, usage: wgpu::TextureUsages| {
+            device.create_texture(&wgpu::TextureDescriptor {
+                label: Some(label),
+                size: wgpu::Extent3d {
+                    width,
+                    height,
+                    depth_or_array_layers: 1,
+                },
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format,
+                usage,
+                view_formats: &[],
+            })
+        };
+        let atlas = target(
+            "atlas",
+            COLOUR_FORMAT,
+            wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+        );
+        let depth = target("depth", DEPTH_FORMAT, wgpu::TextureUsages::RENDER_ATTACHMENT);
+        let bytes_per_row = (width * 4).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT)
+            * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
+        let readback = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("readback"),
+            size: bytes_per_row as u64 * height as u64,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        Ok(Renderer {
+            camera: camera.clone(),
+            capacity,
+            cols,
+            uniform_stride,
+            uniforms,
+            bind_group,
+            scene_pipeline,
+            sky_pipeline,
+            vertices,
+            indices,
+            index_count: scene.indices.len() as u32,
+            colour_view: atlas.create_view(&Default::default()),
+            depth_view: depth.create_view(&Default::default()),
+            atlas,
+            readback,
+            bytes_per_row,
+            staging: vec![0; uniform_stride as usize * capacity],
+            gpu,
+        })
+    }
+
+    pub fn capacity(&self) -> usize {
+        self.capacity
+    }
+
+    pub fn adapter_info(&self) -> &wgpu::AdapterInfo {
+        &self.gpu.adapter_info
+    }
+
+    /// Renders every view into `out[i]` (64×64×3 RGB, row-major from the top-left).
+    pub fn render(&mut self, views: &[CameraView], out: &mut [Vec<u8>]) -> Result<(), RenderError> {
+        assert!(views.len() <= self.capacity, "batch larger than the renderer's capacity");
+        assert_eq!(views.len(), out.len());
+        if views.is_empty() {
+            return Ok(());
+        }
+        for (i, view) in views.iter().enumerate() {
+            let u = CameraUniform::new(&self.camera, view);
+            let at = i * self.uniform_stride as usize;
+            self.staging[at..at + std::mem::size_of::<CameraUniform>()]
+                .copy_from_slice(bytemuck::bytes_of(&u));
+        }
+        let gpu = &self.gpu;
+        gpu.queue.write_buffer(
+            &self.uniforms,
+            0,
+            &self.staging[..views.len() * self.uniform_stride as usize],
+        );
+        let mut encoder = gpu
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("frame") });
+        {
+            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("cameras"),
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view: &self.colour_view,
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(wgpu::Color::BLACK),
+                        store: wgpu::StoreOp::Store,
+                    },
+                })],
+                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                    view: &self.depth_view,
+                    depth_ops: Some(wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(1.0),
+                        store: wgpu::StoreOp::Discard,
+                    }),
+                    stencil_ops: None,
+                }),
+                ..Default::default()
+            });
+            pass.set_vertex_buffer(0, self.vertices.slice(..));
+            pass.set_index_buffer(self.indices.slice(..), wgpu::IndexFormat::Uint32);
+            for i in 0..views.len() {
+                let (x, y) = self.tile_origin(i);
+                let size = IMAGE_SIZE as f32;
+                pass.set_viewport(x as f32, y as f32, size, size, 0.0, 1.0);
+                pass.set_scissor_rect(x, y, IMAGE_SIZE, IMAGE_SIZE);
+                pass.set_bind_group(0, &self.bind_group, &[(i as u64 * self.uniform_stride) as u32]);
+                pass.set_pipeline(&self.sky_pipeline);
+                pass.draw(0..3, 0..1);
+                pass.set_pipeline(&self.scene_pipeline);
+                pass.draw_indexed(0..self.index_count, 0, 0..1);
+            }
+        }
+        let rows_used = (views.len() as u32).div_ceil(self.cols);
+        encoder.copy_texture_to_buffer(
+            wgpu::TexelCopyTextureInfo {
+                texture: &self.atlas,
+                mip_level: 0,
+                origin: wgpu::Origin3d::ZERO,
+                aspect: wgpu::TextureAspect::All,
+            },
+            wgpu::TexelCopyBufferInfo {
+                buffer: &self.readback,
+                layout: wgpu::TexelCopyBufferLayout {
+                    offset: 0,
+                    bytes_per_row: Some(self.bytes_per_row),
+                    rows_per_image: None,
+                },
+            },
+            wgpu::Extent3d {
+                width: self.cols * IMAGE_SIZE,
+                height: rows_used * IMAGE_SIZE,
+                depth_or_array_layers: 1,
+            },
+        );
+        let submission = gpu.queue.submit([encoder.finish()]);
+        let used = self.bytes_per_row as u64 * (rows_used * IMAGE_SIZE) as u64;
+        let slice = self.readback.slice(..used);
+        let (tx, rx) = std::sync::mpsc::channel();
+        slice.map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r);
+        });
+        gpu.device
+            .poll(wgpu::PollType::Wait {
+                submission_index: Some(submission),
+                timeout: None,
+            })
+            .map_err(|e| RenderError::Readback(e.to_string()))?;
+        rx.recv()
+            .map_err(|e| RenderError::Readback(e.to_string()))?
+            .map_err(|e| RenderError::Readback(e.to_string()))?;
+        {
+            let data = slice
+                .get_mapped_range()
+                .map_err(|e| RenderError::Readback(e.to_string()))?;
+            for (i, image) in out.iter_mut().enumerate() {
+                image.resize(IMAGE_BYTES, 0);
+                let (x0, y0) = self.tile_origin(i);
+                for row in 0..IMAGE_SIZE as usize {
+                    let src = (y0 as usize + row) * self.bytes_per_row as usize + x0 as usize * 4;
+                    let src = &data[src..src + IMAGE_SIZE as usize * 4];
+                    let dst = &mut image[row * IMAGE_SIZE as usize * 3..][..IMAGE_SIZE as usize * 3];
+                    for (d, s) in dst.chunks_exact_mut(3).zip(src.chunks_exact(4)) {
+                        d.copy_from_slice(&s[..3]);
+                    }
+                }
+            }
+        }
+        self.readback.unmap();
+        Ok(())
+    }
+
+    fn tile_origin(&self, i: usize) -> (u32, u32) {
+        let i = i as u32;
+        ((i % self.cols) * IMAGE_SIZE, (i / self.cols) * IMAGE_SIZE)
+    }
+}

@@ -1,0 +1,134 @@
+//! A batch of envs of one scenario, stepped together and rendered in one submission.
+//!
+//! Auto-reset follows Gymnasium's "next-step" rule: the step that ends an episode returns its
+//! final observation; the following `step` of that env ignores its action, starts a new
+//! episode and returns its first observation (`is_first`, reward 0). Env `i` is seeded
+//! `base + i` for its first episode and `base + i + k·n` for its k-th after that, so every
+//! episode of the batch has its own seed and the batch is reproducible from `base`.
+
+use crate::env::{Action, Car, EnvError, EnvSpec, Info, Obs, Step, World};
+use crate::render::{Renderer, IMAGE_BYTES};
+use crate::scenario::Scenario;
+use std::sync::Arc;
+
+pub struct VecEnv {
+    cars: Vec<Car>,
+    renderer: Renderer,
+    base_seed: u64,
+    episodes: Vec<u64>,
+    frames: Vec<Vec<u8>>,
+    started: bool,
+}
+
+impl VecEnv {
+    pub fn new(scenario: &Scenario, n: usize) -> Result<VecEnv, EnvError> {
+        assert!(n >= 1, "a VecEnv needs at least one env");
+        let world = World::new(scenario);
+        let renderer = world.renderer(n)?;
+        Ok(VecEnv {
+            cars: (0..n).map(|_| Car::new(Arc::clone(&world))).collect(),
+            renderer,
+            base_seed: 0,
+            episodes: vec![0; n],
+            frames: vec![vec![0; IMAGE_BYTES]; n],
+            started: false,
+        })
+    }
+
+    pub fn len(&self) -> usize {
+        self.cars.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.cars.is_empty()
+    }
+
+    pub fn spec(&self) -> EnvSpec {
+        self.cars[0].world().spec()
+    }
+
+    fn episode_seed(&self, i: usize) -> u64 {
+        let n = self.cars.len() as u64;
+        self.base_seed
+            .wrapping_add(i as u64)
+            .wrapping_add(self.episodes[i].wrapping_mul(n))
+    }
+
+    /// Resets every env; env `i` gets seed `base + i`.
+    pub fn reset(&mut self, base_seed: u64) -> Result<Vec<(Obs, Info)>, EnvError> {
+        self.base_seed = base_seed;
+        self.episodes.iter_mut().for_each(|e| *e = 0);
+        let infos: Vec<Info> = (0..self.cars.len())
+            .map(|i| {
+                let seed = self.episode_seed(i);
+                self.cars[i].reset(seed)
+            })
+            .collect();
+        self.started = true;
+        self.render()?;
+        Ok(infos
+            .into_iter()
+            .enumerate()
+            .map(|(i, info)| (self.obs(i, true), info))
+            .collect())
+    }
+
+    /// Steps every env with its action (ignored for envs that auto-reset this step).
+    pub fn step(&mut self, actions: &[Action]) -> Result<Vec<Step>, EnvError> {
+        if !self.started {
+            return Err(EnvError::NotReset);
+        }
+        assert_eq!(actions.len(), self.cars.len(), "one action per env");
+        // Validate the whole batch first, so a bad action leaves every env untouched.
+        for (i, a) in actions.iter().enumerate() {
+            if !self.cars[i].done() && !(a.accel.is_finite() && a.steer.is_finite()) {
+                return Err(EnvError::InvalidAction {
+                    action: *a,
+                    reason: format!("env {i}: acceleration and steering must be finite numbers"),
+                });
+            }
+        }
+        let mut partial = Vec::with_capacity(self.cars.len());
+        for (i, a) in actions.iter().enumerate() {
+            if self.cars[i].done() {
+                self.episodes[i] += 1;
+                let seed = self.episode_seed(i);
+                let info = self.cars[i].reset(seed);
+                partial.push((0.0, false, false, info, true));
+            } else {
+                let (reward, terminated, truncated) = self.cars[i].advance(a)?;
+                partial.push((reward, terminated, truncated, *self.cars[i].info(), false));
+            }
+        }
+        self.render()?;
+        Ok(partial
+            .into_iter()
+            .enumerate()
+            .map(|(i, (reward, terminated, truncated, info, is_first))| Step {
+                obs: self.obs(i, is_first),
+                reward,
+                terminated,
+                truncated,
+                info,
+            })
+            .collect())
+    }
+
+    fn render(&mut self) -> Result<(), EnvError> {
+        let views: Vec<_> = self.cars.iter().map(|c| c.camera_view()).collect();
+        self.renderer.render(&views, &mut self.frames)?;
+        Ok(())
+    }
+
+    fn obs(&self, i: usize, is_first: bool) -> Obs {
+        Obs {
+            image: self.frames[i].clone(),
+            state: self.cars[i].state_vector(),
+            is_first,
+        }
+    }
+
+    pub fn cars(&self) -> &[Car] {
+        &self.cars
+    }
+}
