@@ -20,11 +20,27 @@ pub struct Vertex {
     pub colour: [f32; 4],
 }
 
+/// A piece of the scene that is drawn or skipped as a whole, by its bounding sphere.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Chunk {
+    pub first_index: u32,
+    pub index_count: u32,
+    pub centre: [f32; 3],
+    /// Infinite for pieces every camera sees (the ground).
+    pub radius: f32,
+}
+
+/// The static scene: one vertex and index buffer, cut into chunks along the road so that a
+/// camera only pays for the geometry in front of it.
 #[derive(Debug, Clone, Default)]
 pub struct SceneMesh {
     pub vertices: Vec<Vertex>,
     pub indices: Vec<u32>,
+    pub chunks: Vec<Chunk>,
 }
+
+/// Along-road length of one chunk.
+const CHUNK_M: f64 = 20.0;
 
 const ASPHALT: [f32; 3] = [0.20, 0.20, 0.22];
 const PAINT: [f32; 3] = [0.92, 0.92, 0.90];
@@ -54,20 +70,55 @@ impl SceneMesh {
             .extend_from_slice(&[base, base + 1, base + 2, base, base + 2, base + 3]);
     }
 
-    /// A flat band along the road between two left-offsets, from arc length `s0` to `s1`.
+    /// A flat band along the road between two left-offsets, from arc length `s0` to `s1`,
+    /// as a strip of quads sharing their edges.
+    #[allow(clippy::too_many_arguments)]
     fn band(&mut self, road: &Road, s0: f64, s1: f64, left: f64, right: f64, y: f32, colour: [f32; 3]) {
         let steps = samples_between(road, s0, s1);
-        for k in 0..steps {
-            let a = s0 + (s1 - s0) * k as f64 / steps as f64;
-            let b = s0 + (s1 - s0) * (k + 1) as f64 / steps as f64;
-            let corners = [
-                to_world(road.point_at(a, right).0, y),
-                to_world(road.point_at(b, right).0, y),
-                to_world(road.point_at(b, left).0, y),
-                to_world(road.point_at(a, left).0, y),
-            ];
-            self.quad(corners, [0.0, 1.0, 0.0], colour, MATERIAL_PLAIN);
+        let base = self.vertices.len() as u32;
+        for k in 0..=steps {
+            let s = s0 + (s1 - s0) * k as f64 / steps as f64;
+            for offset in [right, left] {
+                self.vertices.push(Vertex {
+                    position: to_world(road.point_at(s, offset).0, y),
+                    normal: [0.0, 1.0, 0.0],
+                    colour: [colour[0], colour[1], colour[2], MATERIAL_PLAIN],
+                });
+            }
         }
+        for k in 0..steps as u32 {
+            let (r0, l0, r1, l1) = (base + 2 * k, base + 2 * k + 1, base + 2 * k + 2, base + 2 * k + 3);
+            self.indices.extend_from_slice(&[r0, r1, l1, r0, l1, l0]);
+        }
+    }
+
+    /// Closes the geometry added since `first_index` into a chunk.
+    fn close_chunk(&mut self, first_index: usize, always_visible: bool) {
+        let idx = &self.indices[first_index..];
+        if idx.is_empty() {
+            return;
+        }
+        let (mut lo, mut hi) = ([f32::MAX; 3], [f32::MIN; 3]);
+        for &i in idx {
+            let p = self.vertices[i as usize].position;
+            for k in 0..3 {
+                lo[k] = lo[k].min(p[k]);
+                hi[k] = hi[k].max(p[k]);
+            }
+        }
+        let centre = [0, 1, 2].map(|k| (lo[k] + hi[k]) / 2.0);
+        let radius = [0, 1, 2]
+            .map(|k| (hi[k] - lo[k]) / 2.0)
+            .iter()
+            .map(|h| h * h)
+            .sum::<f32>()
+            .sqrt();
+        self.chunks.push(Chunk {
+            first_index: first_index as u32,
+            index_count: idx.len() as u32,
+            centre,
+            radius: if always_visible { f32::INFINITY } else { radius },
+        });
     }
 
     fn building(&mut self, b: &Building) {
@@ -115,28 +166,41 @@ pub fn build_scene(road: &Road, cfg: &RoadConfig, buildings: &[Building]) -> Sce
         GRASS,
         MATERIAL_GRASS,
     );
+    m.close_chunk(0, true);
     let len = road.length();
     let hw = road.half_width();
     let mw = cfg.marking_width_m;
-    m.band(road, 0.0, len, hw + 1.5, hw, ROAD_Y * 0.5, SIDEWALK);
-    m.band(road, 0.0, len, -hw, -hw - 1.5, ROAD_Y * 0.5, SIDEWALK);
-    m.band(road, 0.0, len, hw, -hw, ROAD_Y, ASPHALT);
-    // Solid edge lines just inside both edges.
-    m.band(road, 0.0, len, hw - 0.1, hw - 0.1 - mw, PAINT_Y, PAINT);
-    m.band(road, 0.0, len, -hw + 0.1 + mw, -hw + 0.1, PAINT_Y, PAINT);
-    // Dashed lines between lanes.
     let dash = cfg.dash_length_m;
-    let dashes = (len / (2.0 * dash)).floor() as usize;
+    let dashes = (len / (2.0 * dash)).floor().max(1.0) as usize;
     let period = len / dashes as f64;
-    for lane in 1..road.lanes {
-        let offset = road.lane_offset(lane) - road.lane_width / 2.0;
-        for k in 0..dashes {
-            let s0 = k as f64 * period;
-            m.band(road, s0, s0 + dash, offset + mw / 2.0, offset - mw / 2.0, PAINT_Y, PAINT);
+    let chunks = (len / CHUNK_M).ceil().max(1.0) as usize;
+    let chunk_len = len / chunks as f64;
+    for c in 0..chunks {
+        let first = m.indices.len();
+        let (a, b) = (c as f64 * chunk_len, (c + 1) as f64 * chunk_len);
+        m.band(road, a, b, hw + 1.5, hw, ROAD_Y * 0.5, SIDEWALK);
+        m.band(road, a, b, -hw, -hw - 1.5, ROAD_Y * 0.5, SIDEWALK);
+        m.band(road, a, b, hw, -hw, ROAD_Y, ASPHALT);
+        // Solid edge lines just inside both edges.
+        m.band(road, a, b, hw - 0.1, hw - 0.1 - mw, PAINT_Y, PAINT);
+        m.band(road, a, b, -hw + 0.1 + mw, -hw + 0.1, PAINT_Y, PAINT);
+        // Dashed lines between lanes: each dash belongs to the chunk where it starts.
+        for lane in 1..road.lanes {
+            let offset = road.lane_offset(lane) - road.lane_width / 2.0;
+            for k in 0..dashes {
+                let s0 = k as f64 * period;
+                if s0 >= a && s0 < b {
+                    m.band(road, s0, s0 + dash, offset + mw / 2.0, offset - mw / 2.0, PAINT_Y, PAINT);
+                }
+            }
         }
-    }
-    for b in buildings {
-        m.building(b);
+        for bld in buildings {
+            let s = road.frenet(bld.centre, 0.0).s;
+            if s >= a && s < b {
+                m.building(bld);
+            }
+        }
+        m.close_chunk(first, false);
     }
     m
 }
@@ -158,5 +222,13 @@ mod tests {
         // Vertex work is paid per camera: keep the scene to a few thousand vertices.
         assert!(m.vertices.len() < 12_000, "{} vertices", m.vertices.len());
         assert!(m.vertices.iter().all(|v| v.position.iter().all(|x| x.is_finite())));
+        // Chunks tile the index buffer exactly, in order.
+        let mut next = 0;
+        for c in &m.chunks {
+            assert_eq!(c.first_index, next);
+            next += c.index_count;
+        }
+        assert_eq!(next as usize, m.indices.len());
+        assert!(m.chunks.len() > 10);
     }
 }

@@ -11,7 +11,7 @@ use crate::lighting::Light;
 use crate::scenario::CameraConfig;
 use bytemuck::{Pod, Zeroable};
 use glam::{Quat, Vec3};
-use mesh::{SceneMesh, Vertex};
+use mesh::{Chunk, SceneMesh, Vertex};
 use std::sync::{Arc, OnceLock};
 
 /// Side of the square camera image in pixels.
@@ -138,7 +138,7 @@ pub struct Renderer {
     sky_pipeline: wgpu::RenderPipeline,
     vertices: wgpu::Buffer,
     indices: wgpu::Buffer,
-    index_count: u32,
+    chunks: Vec<Chunk>,
     colour_view: wgpu::TextureView,
     depth_view: wgpu::TextureView,
     atlas: wgpu::Texture,
@@ -230,7 +230,7 @@ impl Renderer {
                     depth_compare: Some(if depth_write {
                         wgpu::CompareFunction::Less
                     } else {
-                        wgpu::CompareFunction::Always
+                        wgpu::CompareFunction::LessEqual
                     }),
                     stencil: Default::default(),
                     bias: Default::default(),
@@ -301,7 +301,7 @@ impl Renderer {
             sky_pipeline,
             vertices,
             indices,
-            index_count: scene.indices.len() as u32,
+            chunks: scene.chunks.clone(),
             colour_view: atlas.create_view(&Default::default()),
             depth_view: depth.create_view(&Default::default()),
             atlas,
@@ -327,8 +327,14 @@ impl Renderer {
         if views.is_empty() {
             return Ok(());
         }
+        let mut draws: Vec<Vec<std::ops::Range<u32>>> = Vec::with_capacity(views.len());
         for (i, view) in views.iter().enumerate() {
             let u = CameraUniform::new(&self.camera, view);
+            draws.push(visible_ranges(
+                &self.chunks,
+                &u.view_proj,
+                Vec3::new(u.eye[0], u.eye[1], u.eye[2]),
+            ));
             let at = i * self.uniform_stride as usize;
             self.staging[at..at + std::mem::size_of::<CameraUniform>()]
                 .copy_from_slice(bytemuck::bytes_of(&u));
@@ -372,10 +378,13 @@ impl Renderer {
                 pass.set_viewport(x as f32, y as f32, size, size, 0.0, 1.0);
                 pass.set_scissor_rect(x, y, IMAGE_SIZE, IMAGE_SIZE);
                 pass.set_bind_group(0, &self.bind_group, &[(i as u64 * self.uniform_stride) as u32]);
+                pass.set_pipeline(&self.scene_pipeline);
+                for range in &draws[i] {
+                    pass.draw_indexed(range.clone(), 0, 0..1);
+                }
+                // The sky last, only where nothing was drawn (depth still at the far plane).
                 pass.set_pipeline(&self.sky_pipeline);
                 pass.draw(0..3, 0..1);
-                pass.set_pipeline(&self.scene_pipeline);
-                pass.draw_indexed(0..self.index_count, 0, 0..1);
             }
         }
         let rows_used = (views.len() as u32).div_ceil(self.cols);
@@ -441,4 +450,33 @@ impl Renderer {
         let i = i as u32;
         ((i % self.cols) * IMAGE_SIZE, (i / self.cols) * IMAGE_SIZE)
     }
+}
+
+/// Index ranges of the chunks inside the view frustum, nearest first and the ground last:
+/// front-to-back order lets the rasteriser's early depth test skip hidden fragments.
+fn visible_ranges(chunks: &[Chunk], view_proj: &[[f32; 4]; 4], eye: Vec3) -> Vec<std::ops::Range<u32>> {
+    let m = glam::Mat4::from_cols_array_2d(view_proj);
+    let (r0, r1, r2, r3) = (m.row(0), m.row(1), m.row(2), m.row(3));
+    // Gribb–Hartmann planes for a [0, 1] depth range: left, right, bottom, top, near, far.
+    let planes = [r3 + r0, r3 - r0, r3 + r1, r3 - r1, r2, r3 - r2];
+    let mut visible: Vec<(f32, std::ops::Range<u32>)> = chunks
+        .iter()
+        .filter(|c| {
+            c.radius.is_infinite()
+                || planes.iter().all(|p| {
+                    let n = p.truncate();
+                    n.dot(Vec3::from_array(c.centre)) + p.w > -c.radius * n.length()
+                })
+        })
+        .map(|c| {
+            let distance = if c.radius.is_infinite() {
+                f32::INFINITY
+            } else {
+                eye.distance(Vec3::from_array(c.centre))
+            };
+            (distance, c.first_index..c.first_index + c.index_count)
+        })
+        .collect();
+    visible.sort_by(|a, b| a.0.total_cmp(&b.0));
+    visible.into_iter().map(|(_, r)| r).collect()
 }
