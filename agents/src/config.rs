@@ -307,6 +307,9 @@ impl AgentConfig {
             if !(0.0..=1.0).contains(&c.gamma) || !(0.0..=1.0).contains(&c.lambda) {
                 return bad(&format!("{name}.gamma/lambda"), "must lie in [0, 1]");
             }
+            if c.max_rollouts < 1 {
+                return bad(&format!("{name}.max_rollouts"), "must be >= 1");
+            }
             if c.expl_noise < 0.0 {
                 return bad(&format!("{name}.expl_noise"), "must be >= 0");
             }

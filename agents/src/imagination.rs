@@ -35,6 +35,9 @@ pub struct ImaginationConfig {
     pub grad_clip: f64,
     /// σ of the Gaussian noise added to actions when exploring (fixed, not learned).
     pub expl_noise: f64,
+    /// Trajectories imagined at once; larger batches are split and their gradients
+    /// accumulated (bounds memory: LVM's 50 × 50 × K=4 starts would need ~5 GiB at once).
+    pub max_rollouts: i64,
 }
 
 impl ImaginationConfig {
@@ -65,6 +68,7 @@ impl ImaginationConfig {
             adam_eps: 1e-4,
             grad_clip: 100.0,
             expl_noise: 0.3,
+            max_rollouts: 2500,
         }
     }
 
@@ -212,48 +216,65 @@ impl ImaginationLearner {
     }
 
     /// One imagination update: actor step through the frozen model and critics, then every
-    /// critic regressed to the shared target.
+    /// critic regressed to the shared target. The starts are processed in chunks of at most
+    /// `max_rollouts` trajectories with gradients accumulated, then one optimiser step each:
+    /// the same update as one big batch, with peak memory bounded by the chunk size.
     pub fn update(
         &mut self,
         wm: &mut WorldModel,
         start: &LatentState,
         rng: &mut TorchRng,
     ) -> ImagMetrics {
-        // Frozen: gradients reach the actor through the model and critics, but the model's and
-        // critics' weights get none (and their weight gradients are not even computed).
-        wm.vs.freeze();
-        self.critic_vs.freeze();
-        let rollout = self.imagine(wm, start, rng);
-        let (actor_loss, target, weights) = self.actor_loss(wm, &rollout);
-        self.actor_opt.backward_step(&actor_loss);
-        wm.vs.unfreeze();
-        self.critic_vs.unfreeze();
+        let n_starts = start.deter.size()[0];
+        let per_chunk = (self.cfg.max_rollouts / self.cfg.traj_num).max(1);
+        self.actor_opt.zero_grad();
+        self.critic_opt.zero_grad();
+        let mut m = ImagMetrics {
+            critic_losses: vec![0.0; self.critics.len()],
+            ..Default::default()
+        };
+        let mut entropy = Vec::new();
+        let mut first = 0;
+        while first < n_starts {
+            let len = per_chunk.min(n_starts - first);
+            // This chunk's share of the batch mean.
+            let share = len as f64 / n_starts as f64;
+            let chunk = LatentState {
+                deter: start.deter.narrow(0, first, len),
+                stoch: start.stoch.narrow(0, first, len),
+            };
+            // Frozen: gradients reach the actor through the model and critics, but the model's
+            // and critics' weights get none (and their weight gradients are not even computed).
+            wm.vs.freeze();
+            self.critic_vs.freeze();
+            let rollout = self.imagine(wm, &chunk, rng);
+            let (actor_loss, target, weights) = self.actor_loss(wm, &rollout);
+            (&actor_loss * share).backward();
+            wm.vs.unfreeze();
+            self.critic_vs.unfreeze();
 
-        let h = self.cfg.horizon;
-        let size = rollout.feats.size();
-        let states = rollout
-            .feats
-            .narrow(0, 0, h)
-            .detach()
-            .reshape([h * size[1], size[2]]);
-        let losses: Vec<Tensor> = (0..self.critics.len())
-            .map(|i| {
+            let h = self.cfg.horizon;
+            let size = rollout.feats.size();
+            let states = rollout
+                .feats
+                .narrow(0, 0, h)
+                .detach()
+                .reshape([h * size[1], size[2]]);
+            for i in 0..self.critics.len() {
                 let v = self.value(i, &states).view([h, size[1]]);
-                (&weights * (v - &target).square() * 0.5).mean(Kind::Float)
-            })
-            .collect();
-        let total = losses
-            .iter()
-            .fold(Tensor::zeros([], (Kind::Float, states.device())), |a, l| {
-                a + l
-            });
-        self.critic_opt.backward_step(&total);
-        ImagMetrics {
-            actor_loss: actor_loss.double_value(&[]),
-            critic_losses: losses.iter().map(|l| l.double_value(&[])).collect(),
-            value_mean: target.mean(Kind::Float).double_value(&[]),
-            entropy: rollout.entropy,
+                let loss = (&weights * (v - &target).square() * 0.5).mean(Kind::Float);
+                (&loss * share).backward();
+                m.critic_losses[i] += loss.double_value(&[]) * share;
+            }
+            m.actor_loss += actor_loss.double_value(&[]) * share;
+            m.value_mean += target.mean(Kind::Float).double_value(&[]) * share;
+            entropy.extend(rollout.entropy.map(|e| e * share));
+            first += len;
         }
+        self.actor_opt.step_with_grads();
+        self.critic_opt.step_with_grads();
+        m.entropy = (!entropy.is_empty()).then(|| entropy.iter().sum());
+        m
     }
 
     /// Forward FLOPs of one update for `starts` start states (rollout + targets + critic fit).

@@ -21,6 +21,10 @@ pub struct PerfSetup {
     pub warmup: usize,
     pub threads: i32,
     pub device: Device,
+    /// The networks: [`baseline_model`] and [`baseline_imagination`] for the comparison with
+    /// the PyTorch script, or an algorithm's preset (e.g. LVM's paper sizes, K = 4).
+    pub model: RssmConfig,
+    pub imagination: ImaginationConfig,
 }
 
 #[derive(Clone, Debug)]
@@ -101,7 +105,7 @@ pub fn run(s: &PerfSetup, sanity_updates: usize) -> PerfResult {
     tch::set_num_threads(s.threads);
     tch::set_num_interop_threads(1);
     let mut rng = TorchRng::new(0);
-    let model_cfg = baseline_model();
+    let model_cfg = s.model.clone();
     let mut wm = WorldModel::new(&model_cfg, 3, 2, s.device, &mut rng);
     let mut wm_opt = Adam::new(
         &wm.vs,
@@ -109,13 +113,8 @@ pub fn run(s: &PerfSetup, sanity_updates: usize) -> PerfResult {
         model_cfg.adam_eps,
         Some(model_cfg.grad_clip),
     );
-    let mut learner = ImaginationLearner::new(
-        &baseline_imagination(s.horizon),
-        model_cfg.feat_dim(),
-        2,
-        s.device,
-        &mut rng,
-    );
+    let mut learner =
+        ImaginationLearner::new(&s.imagination, model_cfg.feat_dim(), 2, s.device, &mut rng);
     let (b, t) = (s.batch, s.seq_len);
     let opts = (Kind::Float, s.device);
     let batch = rng.with_seeded(|| WmBatch {
