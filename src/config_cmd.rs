@@ -38,9 +38,9 @@ pub fn resolve(
         .into_iter()
         .collect();
     all.extend(overrides.iter().cloned());
-    Ok(AgentConfig::preset(algo, preset)
+    AgentConfig::preset(algo, preset)
         .with_overrides(&all)
-        .map_err(|e| anyhow::anyhow!("--set: {e}"))?)
+        .map_err(|e| anyhow::anyhow!("--set: {e}"))
 }
 
 pub fn run(cmd: ConfigCmd) -> anyhow::Result<()> {
