@@ -166,6 +166,34 @@ impl World {
     }
 }
 
+/// Where and under what light an episode starts; drawn from the seed by [`Car::reset`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StartState {
+    /// Arc length along the road.
+    pub s: f64,
+    /// Offset from the target lane's centre, positive to the left.
+    pub lateral: f64,
+    pub heading_error: f64,
+    pub speed: f64,
+    pub lighting: LightingDraw,
+}
+
+impl StartState {
+    /// The scenario's start distribution, sampled from `seed` alone.
+    pub fn sample(world: &World, seed: u64) -> StartState {
+        let sc = &world.scenario;
+        let t = &sc.task;
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        StartState {
+            s: rng.random::<f64>() * world.road.length(),
+            lateral: t.start_lateral_m.lerp(rng.random()),
+            heading_error: t.start_heading_rad.lerp(rng.random()),
+            speed: t.start_speed_mps.lerp(rng.random()),
+            lighting: LightingDraw::sample(&sc.lighting, &mut rng),
+        }
+    }
+}
+
 /// One car in the world: everything of an env except the camera.
 /// [`DrivingEnv`] and [`crate::vec_env::VecEnv`] add rendering on top.
 pub struct Car {
@@ -206,17 +234,17 @@ impl Car {
 
     /// Starts an episode: start state and lighting are drawn from `seed` alone.
     pub fn reset(&mut self, seed: u64) -> Info {
-        let sc = &self.world.scenario;
-        let t = &sc.task;
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let s = rng.random::<f64>() * self.world.road.length();
-        let lateral = t.start_lateral_m.lerp(rng.random());
-        let heading_error = t.start_heading_rad.lerp(rng.random());
-        let speed = t.start_speed_mps.lerp(rng.random());
-        self.lighting = LightingDraw::sample(&sc.lighting, &mut rng);
+        let start = StartState::sample(&self.world, seed);
+        self.reset_to(&start, seed)
+    }
+
+    /// Starts an episode from an explicit state (`seed` is only recorded in `info`).
+    pub fn reset_to(&mut self, start: &StartState, seed: u64) -> Info {
+        self.lighting = start.lighting;
         let road = &self.world.road;
-        let (p, road_heading) = road.point_at(s, road.lane_offset(road.target_lane) + lateral);
-        self.dynamics.reset(p, road_heading + heading_error, speed);
+        let (p, road_heading) =
+            road.point_at(start.s, road.lane_offset(road.target_lane) + start.lateral);
+        self.dynamics.reset(p, road_heading + start.heading_error, start.speed);
         self.seed = seed;
         self.steps = 0;
         self.applied = Action::default();
@@ -367,6 +395,12 @@ impl DrivingEnv {
 
     pub fn car(&self) -> &Car {
         &self.car
+    }
+
+    /// Starts an episode from an explicit state rather than one drawn from a seed.
+    pub fn reset_to(&mut self, start: &StartState) -> Result<(Obs, Info), EnvError> {
+        let info = self.car.reset_to(start, 0);
+        Ok((self.observe(true)?, info))
     }
 
     fn observe(&mut self, is_first: bool) -> Result<Obs, EnvError> {

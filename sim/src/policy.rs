@@ -44,9 +44,19 @@ impl Policy for RandomPolicy {
 }
 
 /// Stanley steering with curvature feed-forward, and a proportional speed controller:
-/// `δ = L·κ − k_φ·φ − atan(k_y·y / (v + v_soft))`, `a = k_v (v0 − v)`.
+/// `δ = atan(L·κ) − k_φ·(φ − φ_ss) − atan(k_y·y / (v + v_soft))`, `a = k_v (v0 − v)`,
+/// with κ the curvature of the path the car is on (the centre-line's, corrected for the
+/// car's offset from it) and φ_ss = −l_r·κ the heading error of a rigid body whose rear axle
+/// follows that path: without it the controller would fight the bend's own heading offset.
+/// A small integral term on `y` absorbs what the kinematic feed-forward misses (understeer).
 pub struct LaneFollow {
+    dt: f64,
+    /// ∫y dt over the episode (m·s), reset when an episode starts.
+    lateral_integral: f64,
     wheelbase: f64,
+    cg_to_rear: f64,
+    /// Offset of the target lane's centre from the road's centre-line.
+    lane_offset: f64,
     v0: f64,
 }
 
@@ -55,10 +65,17 @@ impl LaneFollow {
     const K_LATERAL: f64 = 1.2;
     const V_SOFT: f64 = 1.0;
     const K_SPEED: f64 = 0.8;
+    const K_INTEGRAL: f64 = 0.1;
+    const INTEGRAL_LIMIT: f64 = 2.0;
 
     pub fn new(scenario: &Scenario) -> LaneFollow {
+        let road = crate::road::Road::from_config(&scenario.road);
         LaneFollow {
+            dt: scenario.task.dt_s,
+            lateral_integral: 0.0,
             wheelbase: scenario.vehicle.cg_to_front_m + scenario.vehicle.cg_to_rear_m,
+            cg_to_rear: scenario.vehicle.cg_to_rear_m,
+            lane_offset: road.lane_offset(road.target_lane),
             v0: scenario.task.v0_mps,
         }
     }
@@ -67,9 +84,18 @@ impl LaneFollow {
 impl Policy for LaneFollow {
     fn act(&mut self, info: &Info) -> Action {
         let v = info.speed_mps.max(0.0);
-        let steer = (self.wheelbase * info.curvature_per_m).atan()
-            - Self::K_HEADING * info.heading_error_rad
-            - (Self::K_LATERAL * info.lateral_error_m / (v + Self::V_SOFT)).atan();
+        if info.step == 0 {
+            self.lateral_integral = 0.0;
+        }
+        self.lateral_integral = (self.lateral_integral + info.lateral_error_m * self.dt)
+            .clamp(-Self::INTEGRAL_LIMIT, Self::INTEGRAL_LIMIT);
+        let offset = self.lane_offset + info.lateral_error_m;
+        let kappa = info.curvature_per_m / (1.0 - info.curvature_per_m * offset);
+        let steady_heading = -self.cg_to_rear * kappa;
+        let steer = (self.wheelbase * kappa).atan()
+            - Self::K_HEADING * (info.heading_error_rad - steady_heading)
+            - (Self::K_LATERAL * info.lateral_error_m / (v + Self::V_SOFT)).atan()
+            - Self::K_INTEGRAL * self.lateral_integral;
         Action {
             accel: Self::K_SPEED * (self.v0 - v),
             steer,
