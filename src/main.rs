@@ -10,7 +10,11 @@ mod sim_cmd;
 use clap::{Parser, Subcommand};
 
 #[derive(Parser, Debug)]
-#[command(name = "bench", version, about = "LVM / Dreamer / SLAC driving benchmark")]
+#[command(
+    name = "bench",
+    version,
+    about = "LVM / Dreamer / SLAC driving benchmark"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -48,6 +52,7 @@ enum PerfCmd {
 }
 
 fn main() {
+    sim::render::prepare_headless_environment();
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Sim(args) => sim_cmd::run(args),

@@ -45,7 +45,11 @@ pub fn run(args: PerfSimArgs) -> Result<()> {
     let batches = args.steps.div_ceil(args.vec as u64);
     let t = Instant::now();
     for _ in 0..batches {
-        let actions: Vec<Action> = policies.iter_mut().zip(&infos).map(|(p, i)| p.act(i)).collect();
+        let actions: Vec<Action> = policies
+            .iter_mut()
+            .zip(&infos)
+            .map(|(p, i)| p.act(i))
+            .collect();
         infos = venv.step(&actions)?.into_iter().map(|s| s.info).collect();
     }
     let vec_rate = (batches * args.vec as u64) as f64 / t.elapsed().as_secs_f64();
@@ -78,10 +82,17 @@ pub fn run(args: PerfSimArgs) -> Result<()> {
             })
         );
     } else {
-        println!("scenario {} ({:?} dynamics, {} sub-steps)", sc.id, sc.vehicle.model, sc.vehicle.substeps);
+        println!(
+            "scenario {} ({:?} dynamics, {} sub-steps)",
+            sc.id, sc.vehicle.model, sc.vehicle.substeps
+        );
         println!("{:<34} {:>12}", "measurement", "steps/s");
         println!("{:<34} {:>12.0}", "1 env, camera on", single);
-        println!("{:<34} {:>12.0}", format!("VecEnv of {}, camera on", args.vec), vec_rate);
+        println!(
+            "{:<34} {:>12.0}",
+            format!("VecEnv of {}, camera on", args.vec),
+            vec_rate
+        );
         println!("{:<34} {:>12.0}", "physics + reward, no camera", physics);
     }
     Ok(())

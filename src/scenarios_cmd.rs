@@ -22,7 +22,10 @@ pub fn run(cmd: ScenariosCmd) -> Result<()> {
         ScenariosCmd::List => {
             for name in scenario::registered_names() {
                 match scenario::load(&name) {
-                    Ok(l) => println!("{name:<20} {:<14} {}", l.scenario.id, l.scenario.description),
+                    Ok(l) => println!(
+                        "{name:<20} {:<14} {}",
+                        l.scenario.id, l.scenario.description
+                    ),
                     Err(e) => println!("{name:<20} INVALID        {e}"),
                 }
             }
@@ -43,7 +46,11 @@ pub fn run(cmd: ScenariosCmd) -> Result<()> {
                     }
                 }
             }
-            anyhow::ensure!(bad == 0, "{bad} of {} scenario file(s) invalid", files.len());
+            anyhow::ensure!(
+                bad == 0,
+                "{bad} of {} scenario file(s) invalid",
+                files.len()
+            );
         }
     }
     Ok(())

@@ -51,7 +51,11 @@ impl Digest256 {
         self.0.update(reward.to_le_bytes());
     }
     fn hex(self) -> String {
-        self.0.finalize().iter().map(|b| format!("{b:02x}")).collect()
+        self.0
+            .finalize()
+            .iter()
+            .map(|b| format!("{b:02x}"))
+            .collect()
     }
 }
 
@@ -109,7 +113,13 @@ pub fn run(args: SimArgs) -> Result<()> {
     if let Some(path) = &args.frames {
         write_filmstrip(path, &film)?;
     }
-    let mean = |v: &[f64]| if v.is_empty() { f64::NAN } else { v.iter().sum::<f64>() / v.len() as f64 };
+    let mean = |v: &[f64]| {
+        if v.is_empty() {
+            f64::NAN
+        } else {
+            v.iter().sum::<f64>() / v.len() as f64
+        }
+    };
     let summary = serde_json::json!({
         "scenario": loaded.scenario.id,
         "policy": format!("{:?}", args.policy).to_lowercase(),
@@ -130,8 +140,16 @@ pub fn run(args: SimArgs) -> Result<()> {
         println!("policy     {:?}, seed {}", args.policy, args.seed);
         println!("steps      {steps} in {episodes} finished episode(s), {ended_early} ended off-road or in a collision");
         println!("return     {:.2} mean per episode", mean(&returns));
-        println!("|lateral|  {:.3} m mean", summary["mean_abs_lateral_error_m"].as_f64().unwrap_or(f64::NAN));
-        println!("speed      {:.0} env-steps/s (camera on)", steps as f64 / elapsed);
+        println!(
+            "|lateral|  {:.3} m mean",
+            summary["mean_abs_lateral_error_m"]
+                .as_f64()
+                .unwrap_or(f64::NAN)
+        );
+        println!(
+            "speed      {:.0} env-steps/s (camera on)",
+            steps as f64 / elapsed
+        );
         if let Some(path) = &args.frames {
             println!("frames     {} written to {}", film.len(), path.display());
         }
@@ -148,7 +166,8 @@ fn write_filmstrip(path: &PathBuf, frames: &[Vec<u8>]) -> Result<()> {
     let cols = n.min(PER_ROW) as u32;
     let rows = n.div_ceil(PER_ROW) as u32;
     let tile = IMAGE_SIZE * SCALE + GAP;
-    let mut img = image::RgbImage::from_pixel(cols * tile - GAP, rows * tile - GAP, image::Rgb([255; 3]));
+    let mut img =
+        image::RgbImage::from_pixel(cols * tile - GAP, rows * tile - GAP, image::Rgb([255; 3]));
     for (k, f) in frames.iter().enumerate() {
         let (ox, oy) = ((k % PER_ROW) as u32 * tile, (k / PER_ROW) as u32 * tile);
         for y in 0..IMAGE_SIZE * SCALE {

@@ -27,7 +27,11 @@ fn fail<T>(msg: String) -> Result<T, CheckError> {
 
 /// One rollout of `steps` steps under a seeded random policy, resetting with `seed + k` after
 /// each episode; returns every observation and reward.
-fn rollout(env: &mut impl Env, seed: u64, steps: usize) -> Result<(Vec<Obs>, Vec<f64>, usize), CheckError> {
+fn rollout(
+    env: &mut impl Env,
+    seed: u64,
+    steps: usize,
+) -> Result<(Vec<Obs>, Vec<f64>, usize), CheckError> {
     let spec = env.spec();
     let mut policy = RandomPolicy::new(&spec, seed ^ 0x5eed);
     let (obs, mut info) = env.reset(seed)?;
@@ -59,13 +63,26 @@ fn rollout(env: &mut impl Env, seed: u64, steps: usize) -> Result<(Vec<Obs>, Vec
     Ok((observations, rewards, episodes))
 }
 
-fn check_step(spec: &crate::env::EnvSpec, obs: &Obs, reward: f64, info: &crate::env::Info) -> Result<(), CheckError> {
+fn check_step(
+    spec: &crate::env::EnvSpec,
+    obs: &Obs,
+    reward: f64,
+    info: &crate::env::Info,
+) -> Result<(), CheckError> {
     let [h, w, c] = spec.image_shape;
     if obs.image.len() != h * w * c {
-        return fail(format!("image has {} bytes, spec says {}", obs.image.len(), h * w * c));
+        return fail(format!(
+            "image has {} bytes, spec says {}",
+            obs.image.len(),
+            h * w * c
+        ));
     }
     if obs.state.len() != spec.state_dim {
-        return fail(format!("state has {} values, spec says {}", obs.state.len(), spec.state_dim));
+        return fail(format!(
+            "state has {} values, spec says {}",
+            obs.state.len(),
+            spec.state_dim
+        ));
     }
     if let Some(x) = obs.state.iter().find(|x| !x.is_finite()) {
         return fail(format!("state holds a non-finite value {x}"));
@@ -94,9 +111,15 @@ pub fn check_env(env: &mut impl Env, steps: usize) -> Result<CheckReport, CheckE
         return fail("the same seed gave episodes of different lengths".into());
     }
     if let Some(t) = (0..obs_a.len()).find(|&t| obs_a[t] != obs_b[t]) {
-        return fail(format!("the same seed gave different observations at step {t}"));
+        return fail(format!(
+            "the same seed gave different observations at step {t}"
+        ));
     }
-    if rew_a.iter().map(|r| r.to_bits()).ne(rew_b.iter().map(|r| r.to_bits())) {
+    if rew_a
+        .iter()
+        .map(|r| r.to_bits())
+        .ne(rew_b.iter().map(|r| r.to_bits()))
+    {
         return fail("the same seed gave different rewards".into());
     }
     let (obs_c, rew_c, _) = rollout(env, seed + 1000, steps.min(20))?;
@@ -109,7 +132,10 @@ pub fn check_env(env: &mut impl Env, steps: usize) -> Result<CheckReport, CheckE
     }
     env.reset(seed)?;
     for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
-        match env.step(&Action { accel: bad, steer: 0.0 }) {
+        match env.step(&Action {
+            accel: bad,
+            steer: 0.0,
+        }) {
             Err(EnvError::InvalidAction { .. }) => {}
             other => return fail(format!("a non-finite action was not rejected: {other:?}")),
         }

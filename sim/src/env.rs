@@ -244,7 +244,8 @@ impl Car {
         let road = &self.world.road;
         let (p, road_heading) =
             road.point_at(start.s, road.lane_offset(road.target_lane) + start.lateral);
-        self.dynamics.reset(p, road_heading + start.heading_error, start.speed);
+        self.dynamics
+            .reset(p, road_heading + start.heading_error, start.speed);
         self.seed = seed;
         self.steps = 0;
         self.applied = Action::default();
@@ -276,12 +277,14 @@ impl Car {
         };
         let accel_clipped = command.accel != action.accel;
         let steer_clipped = command.steer != action.steer;
-        let rate_limit = |from: f64, to: f64, rate: f64| from + (to - from).clamp(-rate * dt, rate * dt);
+        let rate_limit =
+            |from: f64, to: f64, rate: f64| from + (to - from).clamp(-rate * dt, rate * dt);
         self.applied = Action {
             accel: rate_limit(self.applied.accel, command.accel, t.accel_rate_mps3),
             steer: rate_limit(self.applied.steer, command.steer, t.steer_rate_radps),
         };
-        self.dynamics.step(self.applied.accel, self.applied.steer, dt);
+        self.dynamics
+            .step(self.applied.accel, self.applied.steer, dt);
         self.steps += 1;
         self.info = self.measure(self.applied, accel_clipped, steer_clipped);
         let terminated = self.info.off_road || self.info.collision;

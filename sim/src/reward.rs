@@ -83,7 +83,7 @@ mod tests {
 
     #[test]
     fn each_term_against_a_hand_computed_state() {
-        let c = Scenario::ring().reward; // alive 1, lateral .3, heading 2, yaw .1, slip 2, speed .01, steer .5, accel .02
+        let c = Scenario::ring().reward; // alive 1, lateral .2, heading 2, yaw .1, slip 2, speed .01, steer .5, accel .02
         let x = RewardInputs {
             lateral: 0.5,
             heading: -0.1,
@@ -96,15 +96,15 @@ mod tests {
         let t = RewardTerms::compute(&c, 10.0, &x);
         let close = |a: f64, b: f64| (a - b).abs() < 1e-12;
         assert!(close(t.alive, 1.0));
-        assert!(close(t.lateral, 0.3 * 0.25)); // 0.075
+        assert!(close(t.lateral, 0.2 * 0.25)); // 0.05
         assert!(close(t.heading, 2.0 * 0.01)); // 0.02
         assert!(close(t.yaw_rate, 0.1 * 0.04)); // 0.004
         assert!(close(t.slip, 2.0 * 0.0025)); // 0.005
         assert!(close(t.speed, 0.01 * 4.0)); // 0.04
         assert!(close(t.steer, 0.5 * 0.04)); // 0.02
         assert!(close(t.accel, 0.02 * 2.25)); // 0.045
-        // 1 − (0.075 + 0.02 + 0.004 + 0.005 + 0.04 + 0.02 + 0.045) = 0.791
-        assert!(close(t.total(), 0.791), "{}", t.total());
+                                              // 1 − (0.05 + 0.02 + 0.004 + 0.005 + 0.04 + 0.02 + 0.045) = 0.816
+        assert!(close(t.total(), 0.816), "{}", t.total());
     }
 
     #[test]

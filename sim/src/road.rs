@@ -310,7 +310,10 @@ mod tests {
         for &(s, off) in &[(0.0, 0.0), (10.0, 1.0), (200.0, -2.5), (300.0, 3.0)] {
             let (p, h) = road.point_at(s, off);
             let f = road.frenet(p, h);
-            assert!((f.s - s).abs() < 1e-6 && (f.offset - off).abs() < 1e-9, "{s} {off}: {f:?}");
+            assert!(
+                (f.s - s).abs() < 1e-6 && (f.offset - off).abs() < 1e-9,
+                "{s} {off}: {f:?}"
+            );
         }
     }
 
@@ -323,7 +326,9 @@ mod tests {
         };
         // Heading +y: a point at x = −1 is 1 m to the left.
         let (u, left, dist) = seg.project([-1.0, 4.0]);
-        assert!((u - 4.0).abs() < 1e-12 && (left - 1.0).abs() < 1e-12 && (dist - 1.0).abs() < 1e-12);
+        assert!(
+            (u - 4.0).abs() < 1e-12 && (left - 1.0).abs() < 1e-12 && (dist - 1.0).abs() < 1e-12
+        );
         let (u, _, dist) = seg.project([0.0, 13.0]);
         assert_eq!(u, 10.0);
         assert!((dist - 3.0).abs() < 1e-12);

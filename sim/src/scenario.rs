@@ -263,12 +263,14 @@ impl Scenario {
             line: e.span().map(|s| line_of_offset(text, s.start)),
             reason: e.message().trim().to_string(),
         })?;
-        scenario.validate().map_err(|(field, reason)| ScenarioError::Invalid {
-            file: file.to_string(),
-            line: line_of_field(text, &field),
-            field,
-            reason,
-        })?;
+        scenario
+            .validate()
+            .map_err(|(field, reason)| ScenarioError::Invalid {
+                file: file.to_string(),
+                line: line_of_field(text, &field),
+                field,
+                reason,
+            })?;
         Ok(scenario)
     }
 
@@ -294,7 +296,10 @@ impl Scenario {
         v.check(
             "road.target_lane",
             r.target_lane < r.lanes,
-            &format!("lane {} does not exist: the road has {} lane(s), numbered from 0", r.target_lane, r.lanes),
+            &format!(
+                "lane {} does not exist: the road has {} lane(s), numbered from 0",
+                r.target_lane, r.lanes
+            ),
         );
         v.positive("road.dash_length_m", r.dash_length_m);
         v.positive("road.marking_width_m", r.marking_width_m);
@@ -316,8 +321,14 @@ impl Scenario {
             ("vehicle.width_m", ve.width_m),
             ("vehicle.height_m", ve.height_m),
             ("vehicle.wheel_radius_m", ve.wheel_radius_m),
-            ("vehicle.cornering_stiffness_front_n_per_rad", ve.cornering_stiffness_front_n_per_rad),
-            ("vehicle.cornering_stiffness_rear_n_per_rad", ve.cornering_stiffness_rear_n_per_rad),
+            (
+                "vehicle.cornering_stiffness_front_n_per_rad",
+                ve.cornering_stiffness_front_n_per_rad,
+            ),
+            (
+                "vehicle.cornering_stiffness_rear_n_per_rad",
+                ve.cornering_stiffness_rear_n_per_rad,
+            ),
             ("vehicle.suspension_rest_m", ve.suspension_rest_m),
             ("vehicle.suspension_stiffness", ve.suspension_stiffness),
             ("vehicle.tyre_friction", ve.tyre_friction),
@@ -488,7 +499,10 @@ impl Validator {
         self.check(
             field,
             r.min.is_finite() && r.max.is_finite() && r.min <= r.max,
-            &format!("must be [min, max] with min <= max, got [{}, {}]", r.min, r.max),
+            &format!(
+                "must be [min, max] with min <= max, got [{}, {}]",
+                r.min, r.max
+            ),
         );
     }
     fn finish(self) -> Result<(), (String, String)> {
@@ -658,8 +672,13 @@ mod tests {
     #[test]
     fn wrong_type_is_refused() {
         let text = ring_text().replace("radius_m = 50.0", "radius_m = \"fifty\"");
-        let msg = Scenario::from_toml(&text, "bad.toml").unwrap_err().to_string();
-        assert!(msg.contains("bad.toml:") && msg.contains("invalid type"), "{msg}");
+        let msg = Scenario::from_toml(&text, "bad.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            msg.contains("bad.toml:") && msg.contains("invalid type"),
+            "{msg}"
+        );
     }
 
     #[test]
@@ -669,18 +688,35 @@ mod tests {
             .filter(|l| !l.starts_with("v0_mps"))
             .map(|l| format!("{l}\n"))
             .collect();
-        let msg = Scenario::from_toml(&text, "bad.toml").unwrap_err().to_string();
+        let msg = Scenario::from_toml(&text, "bad.toml")
+            .unwrap_err()
+            .to_string();
         assert!(msg.contains("v0_mps"), "{msg}");
     }
 
     #[test]
     fn invalid_values_name_field_and_reason() {
         let cases = [
-            ("target_lane = 0", "target_lane = 2", "road.target_lane", "does not exist"),
+            (
+                "target_lane = 0",
+                "target_lane = 2",
+                "road.target_lane",
+                "does not exist",
+            ),
             ("dt_s = 0.05", "dt_s = 0.5", "task.dt_s", "(0, 0.2]"),
             ("v0_mps = 10.0", "v0_mps = -1.0", "task.v0_mps", "(0, 40]"),
-            ("lane_width_m = 3.5", "lane_width_m = 0.0", "road.lane_width_m", "positive"),
-            ("setback_m = [3.0, 9.0]", "setback_m = [0.2, 9.0]", "buildings.setback_m", "clear of the road"),
+            (
+                "lane_width_m = 3.5",
+                "lane_width_m = 0.0",
+                "road.lane_width_m",
+                "positive",
+            ),
+            (
+                "setback_m = [3.0, 9.0]",
+                "setback_m = [0.2, 9.0]",
+                "buildings.setback_m",
+                "clear of the road",
+            ),
         ];
         for (from, to, field, reason) in cases {
             let text = ring_text().replace(from, to);
@@ -695,7 +731,10 @@ mod tests {
                     assert_eq!(f, field);
                     assert!(r.contains(reason), "{f}: {r}");
                     let l = line.expect("line of the field");
-                    assert!(text.lines().nth(l - 1).unwrap().contains(to), "{f} at line {l}");
+                    assert!(
+                        text.lines().nth(l - 1).unwrap().contains(to),
+                        "{f} at line {l}"
+                    );
                 }
                 other => panic!("{field}: expected Invalid, got {other:?}"),
             }
@@ -708,7 +747,10 @@ mod tests {
         assert_eq!(load("ring").unwrap().scenario.id, "ring-v0");
         assert_eq!(load("ring-v0").unwrap().scenario.id, "ring-v0");
         let err = load("no-such-road").unwrap_err().to_string();
-        assert!(err.contains("unknown scenario") && err.contains("ring"), "{err}");
+        assert!(
+            err.contains("unknown scenario") && err.contains("ring"),
+            "{err}"
+        );
     }
 
     #[test]

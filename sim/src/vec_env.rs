@@ -104,13 +104,15 @@ impl VecEnv {
         Ok(partial
             .into_iter()
             .enumerate()
-            .map(|(i, (reward, terminated, truncated, info, is_first))| Step {
-                obs: self.obs(i, is_first),
-                reward,
-                terminated,
-                truncated,
-                info,
-            })
+            .map(
+                |(i, (reward, terminated, truncated, info, is_first))| Step {
+                    obs: self.obs(i, is_first),
+                    reward,
+                    terminated,
+                    truncated,
+                    info,
+                },
+            )
             .collect())
     }
 

@@ -107,9 +107,20 @@ mod tests {
         let a = layout_buildings(&road, &sc.buildings);
         let b = layout_buildings(&road, &sc.buildings);
         assert_eq!(a, b);
-        assert!(a.len() > 20, "both sides should be lined: {} buildings", a.len());
-        let outer = a.iter().filter(|b| road.frenet(b.centre, 0.0).offset > 0.0).count();
-        assert!(outer > 5 && a.len() - outer > 5, "outer {outer} of {}", a.len());
+        assert!(
+            a.len() > 20,
+            "both sides should be lined: {} buildings",
+            a.len()
+        );
+        let outer = a
+            .iter()
+            .filter(|b| road.frenet(b.centre, 0.0).offset > 0.0)
+            .count();
+        assert!(
+            outer > 5 && a.len() - outer > 5,
+            "outer {outer} of {}",
+            a.len()
+        );
         for b in &a {
             for p in b.corners() {
                 let f = road.frenet(p, 0.0);

@@ -68,7 +68,10 @@ fn lane_follow_drives_a_whole_episode_in_lane() {
                 info = *car.info();
                 steps += 1;
                 abs_lat += info.lateral_error_m.abs();
-                assert!(!terminated, "{model:?} seed {seed}: left the road at step {steps}");
+                assert!(
+                    !terminated,
+                    "{model:?} seed {seed}: left the road at step {steps}"
+                );
                 if truncated {
                     break;
                 }
@@ -133,9 +136,7 @@ fn hitting_a_building_ends_the_episode() {
         let base = World::new(&sc);
         // A building across the lane ahead: validation forbids it in a file, a test may build it.
         let start = noon_start(0.0);
-        let (centre, heading) = base
-            .road
-            .point_at(start.s + 15.0, base.road.lane_offset(0));
+        let (centre, heading) = base.road.point_at(start.s + 15.0, base.road.lane_offset(0));
         let wall = Building {
             centre,
             heading: heading + std::f64::consts::FRAC_PI_2,
@@ -162,7 +163,11 @@ fn hitting_a_building_ends_the_episode() {
             }
         }
         assert!(ended, "{model:?}: drove through the building");
-        assert!(car.info().collision && !car.info().off_road, "{model:?}: {:?}", car.info());
+        assert!(
+            car.info().collision && !car.info().off_road,
+            "{model:?}: {:?}",
+            car.info()
+        );
     }
 }
 
@@ -174,17 +179,31 @@ fn bad_actions_are_rejected_or_clipped() {
         Err(EnvError::NotReset)
     ));
     env.reset(0).unwrap();
-    for (accel, steer) in [(f64::NAN, 0.0), (0.0, f64::INFINITY), (f64::NEG_INFINITY, f64::NAN)] {
+    for (accel, steer) in [
+        (f64::NAN, 0.0),
+        (0.0, f64::INFINITY),
+        (f64::NEG_INFINITY, f64::NAN),
+    ] {
         let err = env.step(&Action { accel, steer }).unwrap_err();
         assert!(matches!(err, EnvError::InvalidAction { .. }), "{err}");
     }
     // Out of bounds: clipped to [−4, 2] m/s² and [−0.4, 0.4] rad, the clip reported.
-    let step = env.step(&Action { accel: 50.0, steer: -3.0 }).unwrap();
+    let step = env
+        .step(&Action {
+            accel: 50.0,
+            steer: -3.0,
+        })
+        .unwrap();
     assert!(step.info.accel_clipped && step.info.steer_clipped);
     // ... and rate-limited: 20 m/s³ and 1.5 rad/s over 0.05 s.
     assert!((step.info.applied_accel_mps2 - 1.0).abs() < 1e-12);
     assert!((step.info.applied_steer_rad + 0.075).abs() < 1e-12);
-    let step = env.step(&Action { accel: 0.5, steer: 0.0 }).unwrap();
+    let step = env
+        .step(&Action {
+            accel: 0.5,
+            steer: 0.0,
+        })
+        .unwrap();
     assert!(!step.info.accel_clipped && !step.info.steer_clipped);
 }
 
@@ -201,12 +220,17 @@ fn vec_env_matches_single_envs_and_auto_resets() {
         let (expected, _) = single.reset(base + i as u64).unwrap();
         assert_eq!(info.seed, base + i as u64);
         assert!(obs.is_first);
-        assert_eq!(obs.image, expected.image, "env {i}: batched frame differs from a single render");
+        assert_eq!(
+            obs.image, expected.image,
+            "env {i}: batched frame differs from a single render"
+        );
     }
     let actions = vec![Action::default(); n];
     for t in 1..=5 {
         let steps = venv.step(&actions).unwrap();
-        assert!(steps.iter().all(|s| s.truncated == (t == 5) && !s.obs.is_first));
+        assert!(steps
+            .iter()
+            .all(|s| s.truncated == (t == 5) && !s.obs.is_first));
     }
     // The step after an episode's end starts the next one: seed base + i + n, reward 0.
     let steps = venv.step(&actions).unwrap();
@@ -217,7 +241,14 @@ fn vec_env_matches_single_envs_and_auto_resets() {
         assert_eq!(s.obs.image, expected.image);
     }
     assert!(matches!(
-        venv.step(&[Action { accel: f64::NAN, steer: 0.0 }, Action::default(), Action::default()]),
+        venv.step(&[
+            Action {
+                accel: f64::NAN,
+                steer: 0.0
+            },
+            Action::default(),
+            Action::default()
+        ]),
         Err(EnvError::InvalidAction { .. })
     ));
 }
@@ -227,7 +258,10 @@ fn frames_vary_and_dawn_is_darker_than_noon() {
     let mut env = DrivingEnv::new(&Scenario::ring()).unwrap();
     let (noon, _) = env.reset_to(&noon_start(0.0)).unwrap();
     assert_eq!(noon.image.len(), IMAGE_BYTES);
-    assert!(noon.image.iter().any(|&b| b != noon.image[0]), "constant frame");
+    assert!(
+        noon.image.iter().any(|&b| b != noon.image[0]),
+        "constant frame"
+    );
     let mut dawn_start = noon_start(0.0);
     dawn_start.lighting.start_hour = 6.5;
     let (dawn, _) = env.reset_to(&dawn_start).unwrap();
@@ -235,7 +269,10 @@ fn frames_vary_and_dawn_is_darker_than_noon() {
     assert!(d < 0.85 * n, "dawn mean {d:.1} vs noon {n:.1}");
     // Frames change as the car moves.
     env.reset_to(&noon_start(0.0)).unwrap();
-    let later = (0..20).map(|_| env.step(&Action::default()).unwrap()).last().unwrap();
+    let later = (0..20)
+        .map(|_| env.step(&Action::default()).unwrap())
+        .last()
+        .unwrap();
     assert_ne!(later.obs.image, noon.image);
 }
 
@@ -268,8 +305,14 @@ fn lane_markings_appear_where_the_geometry_says() {
     let (left, _) = env.reset_to(&noon_start(1.0)).unwrap();
     // Moving left brings the car nearer the dashed centre line (on its left) and away from
     // the solid right edge: both move right in the image.
-    let (cl, cr) = (paint_column(&centred.image, false), paint_column(&centred.image, true));
-    let (ll, lr) = (paint_column(&left.image, false), paint_column(&left.image, true));
+    let (cl, cr) = (
+        paint_column(&centred.image, false),
+        paint_column(&centred.image, true),
+    );
+    let (ll, lr) = (
+        paint_column(&left.image, false),
+        paint_column(&left.image, true),
+    );
     assert!(ll > cl + 1.0, "centre line: {cl:.1} → {ll:.1}");
     assert!(lr > cr + 1.0, "right edge: {cr:.1} → {lr:.1}");
     // A mirror-image move (to the right) shifts both the other way.
@@ -283,7 +326,8 @@ fn lane_markings_appear_where_the_geometry_says() {
 /// `UPDATE_REFERENCE=1 cargo test` rewrites the reference.
 #[test]
 fn camera_frame_matches_the_reference_image() {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/ring_reference.png");
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/ring_reference.png");
     let mut env = DrivingEnv::new(&Scenario::ring()).unwrap();
     let (obs, _) = env.reset_to(&noon_start(0.3)).unwrap();
     let size = IMAGE_SIZE;
@@ -308,7 +352,11 @@ fn camera_frame_matches_the_reference_image() {
             let (a, b) = (reference.get_pixel(x, y), actual.get_pixel(x, y));
             image::Rgb([0, 1, 2].map(|k| (a[k] as i16 - b[k] as i16).unsigned_abs().min(255) as u8))
         });
-        diff.save(out.join("ring_reference-difference.png")).unwrap();
-        panic!("mean abs error {mae:.2}/255 > 3 (see {}/ring_reference-*.png)", out.display());
+        diff.save(out.join("ring_reference-difference.png"))
+            .unwrap();
+        panic!(
+            "mean abs error {mae:.2}/255 > 3 (see {}/ring_reference-*.png)",
+            out.display()
+        );
     }
 }

@@ -73,7 +73,16 @@ impl SceneMesh {
     /// A flat band along the road between two left-offsets, from arc length `s0` to `s1`,
     /// as a strip of quads sharing their edges.
     #[allow(clippy::too_many_arguments)]
-    fn band(&mut self, road: &Road, s0: f64, s1: f64, left: f64, right: f64, y: f32, colour: [f32; 3]) {
+    fn band(
+        &mut self,
+        road: &Road,
+        s0: f64,
+        s1: f64,
+        left: f64,
+        right: f64,
+        y: f32,
+        colour: [f32; 3],
+    ) {
         let steps = samples_between(road, s0, s1);
         let base = self.vertices.len() as u32;
         for k in 0..=steps {
@@ -87,7 +96,12 @@ impl SceneMesh {
             }
         }
         for k in 0..steps as u32 {
-            let (r0, l0, r1, l1) = (base + 2 * k, base + 2 * k + 1, base + 2 * k + 2, base + 2 * k + 3);
+            let (r0, l0, r1, l1) = (
+                base + 2 * k,
+                base + 2 * k + 1,
+                base + 2 * k + 2,
+                base + 2 * k + 3,
+            );
             self.indices.extend_from_slice(&[r0, r1, l1, r0, l1, l0]);
         }
     }
@@ -117,7 +131,11 @@ impl SceneMesh {
             first_index: first_index as u32,
             index_count: idx.len() as u32,
             centre,
-            radius: if always_visible { f32::INFINITY } else { radius },
+            radius: if always_visible {
+                f32::INFINITY
+            } else {
+                radius
+            },
         });
     }
 
@@ -126,7 +144,12 @@ impl SceneMesh {
         let h = b.height as f32;
         let top = c.map(|p| to_world(p, h));
         let bottom = c.map(|p| to_world(p, 0.0));
-        self.quad(top, [0.0, 1.0, 0.0], b.colour.map(|x| x * 0.8), MATERIAL_PLAIN);
+        self.quad(
+            top,
+            [0.0, 1.0, 0.0],
+            b.colour.map(|x| x * 0.8),
+            MATERIAL_PLAIN,
+        );
         for i in 0..4 {
             let j = (i + 1) % 4;
             let (p, q) = (c[i], c[j]);
@@ -135,7 +158,12 @@ impl SceneMesh {
             let len = dx.hypot(dy);
             let n_planar = [dy / len, -dx / len];
             let normal = [n_planar[0] as f32, 0.0, -n_planar[1] as f32];
-            self.quad([bottom[i], bottom[j], top[j], top[i]], normal, b.colour, MATERIAL_FACADE);
+            self.quad(
+                [bottom[i], bottom[j], top[j], top[i]],
+                normal,
+                b.colour,
+                MATERIAL_FACADE,
+            );
         }
     }
 }
@@ -190,7 +218,15 @@ pub fn build_scene(road: &Road, cfg: &RoadConfig, buildings: &[Building]) -> Sce
             for k in 0..dashes {
                 let s0 = k as f64 * period;
                 if s0 >= a && s0 < b {
-                    m.band(road, s0, s0 + dash, offset + mw / 2.0, offset - mw / 2.0, PAINT_Y, PAINT);
+                    m.band(
+                        road,
+                        s0,
+                        s0 + dash,
+                        offset + mw / 2.0,
+                        offset - mw / 2.0,
+                        PAINT_Y,
+                        PAINT,
+                    );
                 }
             }
         }
@@ -221,7 +257,10 @@ mod tests {
         assert_eq!(m.indices.len() % 3, 0);
         // Vertex work is paid per camera: keep the scene to a few thousand vertices.
         assert!(m.vertices.len() < 12_000, "{} vertices", m.vertices.len());
-        assert!(m.vertices.iter().all(|v| v.position.iter().all(|x| x.is_finite())));
+        assert!(m
+            .vertices
+            .iter()
+            .all(|v| v.position.iter().all(|x| x.is_finite())));
         // Chunks tile the index buffer exactly, in order.
         let mut next = 0;
         for c in &m.chunks {

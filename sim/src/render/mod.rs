@@ -24,7 +24,9 @@ const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 
 #[derive(Debug, Clone, thiserror::Error)]
 pub enum RenderError {
-    #[error("no graphics adapter: {0} (run scripts/setup to install Mesa's software Vulkan driver)")]
+    #[error(
+        "no graphics adapter: {0} (run scripts/setup to install Mesa's software Vulkan driver)"
+    )]
     NoAdapter(String),
     #[error("cannot open the graphics device: {0}")]
     Device(String),
@@ -37,6 +39,23 @@ pub struct Gpu {
     pub device: wgpu::Device,
     pub queue: wgpu::Queue,
     pub adapter_info: wgpu::AdapterInfo,
+}
+
+/// Mesa's drivers complain on stderr when `XDG_RUNTIME_DIR` is unset, as it is on servers and
+/// in containers. A program should call this first thing, before it starts threads.
+pub fn prepare_headless_environment() {
+    if std::env::var_os("XDG_RUNTIME_DIR").is_none() {
+        let user = std::env::var("USER").unwrap_or_else(|_| "user".into());
+        let dir = std::env::temp_dir().join(format!("sim-runtime-{user}"));
+        if std::fs::create_dir_all(&dir).is_ok() {
+            #[cfg(unix)]
+            {
+                use std::os::unix::fs::PermissionsExt;
+                let _ = std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o700));
+            }
+            std::env::set_var("XDG_RUNTIME_DIR", &dir);
+        }
+    }
 }
 
 static GPU: OnceLock<Result<Arc<Gpu>, RenderError>> = OnceLock::new();
@@ -109,7 +128,12 @@ impl CameraUniform {
         let up = rot * Vec3::new(pitch.sin(), pitch.cos(), 0.0);
         let far = cfg.far_m as f32;
         // wgpu's clip space is Direct3D's: depth in [0, 1], y up.
-        let proj = glam::camera::rh::proj::directx::perspective((cfg.fov_deg as f32).to_radians(), 1.0, NEAR_M, far);
+        let proj = glam::camera::rh::proj::directx::perspective(
+            (cfg.fov_deg as f32).to_radians(),
+            1.0,
+            NEAR_M,
+            far,
+        );
         let view_proj = proj * glam::camera::rh::view::look_to_mat4(eye, dir, up);
         let l = &view.light;
         CameraUniform {
@@ -209,7 +233,10 @@ impl Renderer {
             step_mode: wgpu::VertexStepMode::Vertex,
             attributes: &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Float32x4],
         };
-        let make_pipeline = |vs: &str, fs: &str, buffers: &[Option<wgpu::VertexBufferLayout>], depth_write: bool| {
+        let make_pipeline = |vs: &str,
+                             fs: &str,
+                             buffers: &[Option<wgpu::VertexBufferLayout>],
+                             depth_write: bool| {
             device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
                 label: Some(vs),
                 layout: Some(&pipeline_layout),
@@ -281,7 +308,11 @@ impl Renderer {
             COLOUR_FORMAT,
             wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
         );
-        let depth = target("depth", DEPTH_FORMAT, wgpu::TextureUsages::RENDER_ATTACHMENT);
+        let depth = target(
+            "depth",
+            DEPTH_FORMAT,
+            wgpu::TextureUsages::RENDER_ATTACHMENT,
+        );
         let bytes_per_row = (width * 4).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT)
             * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
         let readback = device.create_buffer(&wgpu::BufferDescriptor {
@@ -322,7 +353,10 @@ impl Renderer {
 
     /// Renders every view into `out[i]` (64×64×3 RGB, row-major from the top-left).
     pub fn render(&mut self, views: &[CameraView], out: &mut [Vec<u8>]) -> Result<(), RenderError> {
-        assert!(views.len() <= self.capacity, "batch larger than the renderer's capacity");
+        assert!(
+            views.len() <= self.capacity,
+            "batch larger than the renderer's capacity"
+        );
         assert_eq!(views.len(), out.len());
         if views.is_empty() {
             return Ok(());
@@ -347,7 +381,9 @@ impl Renderer {
         );
         let mut encoder = gpu
             .device
-            .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("frame") });
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("frame"),
+            });
         {
             let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("cameras"),
@@ -377,7 +413,11 @@ impl Renderer {
                 let size = IMAGE_SIZE as f32;
                 pass.set_viewport(x as f32, y as f32, size, size, 0.0, 1.0);
                 pass.set_scissor_rect(x, y, IMAGE_SIZE, IMAGE_SIZE);
-                pass.set_bind_group(0, &self.bind_group, &[(i as u64 * self.uniform_stride) as u32]);
+                pass.set_bind_group(
+                    0,
+                    &self.bind_group,
+                    &[(i as u64 * self.uniform_stride) as u32],
+                );
                 pass.set_pipeline(&self.scene_pipeline);
                 for range in &draws[i] {
                     pass.draw_indexed(range.clone(), 0, 0..1);
@@ -435,7 +475,8 @@ impl Renderer {
                 for row in 0..IMAGE_SIZE as usize {
                     let src = (y0 as usize + row) * self.bytes_per_row as usize + x0 as usize * 4;
                     let src = &data[src..src + IMAGE_SIZE as usize * 4];
-                    let dst = &mut image[row * IMAGE_SIZE as usize * 3..][..IMAGE_SIZE as usize * 3];
+                    let dst =
+                        &mut image[row * IMAGE_SIZE as usize * 3..][..IMAGE_SIZE as usize * 3];
                     for (d, s) in dst.chunks_exact_mut(3).zip(src.chunks_exact(4)) {
                         d.copy_from_slice(&s[..3]);
                     }
@@ -454,7 +495,11 @@ impl Renderer {
 
 /// Index ranges of the chunks inside the view frustum, nearest first and the ground last:
 /// front-to-back order lets the rasteriser's early depth test skip hidden fragments.
-fn visible_ranges(chunks: &[Chunk], view_proj: &[[f32; 4]; 4], eye: Vec3) -> Vec<std::ops::Range<u32>> {
+fn visible_ranges(
+    chunks: &[Chunk],
+    view_proj: &[[f32; 4]; 4],
+    eye: Vec3,
+) -> Vec<std::ops::Range<u32>> {
     let m = glam::Mat4::from_cols_array_2d(view_proj);
     let (r0, r1, r2, r3) = (m.row(0), m.row(1), m.row(2), m.row(3));
     // Gribb–Hartmann planes for a [0, 1] depth range: left, right, bottom, top, near, far.

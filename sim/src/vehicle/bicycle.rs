@@ -43,8 +43,17 @@ impl BicycleModel {
 
     fn substep(&mut self, accel: f64, steer: f64, h: f64) {
         let c = &self.cfg;
-        let (m, iz, lf, lr) = (c.mass_kg, c.yaw_inertia_kgm2, c.cg_to_front_m, c.cg_to_rear_m);
-        let accel = if self.u <= 0.0 && accel < 0.0 { 0.0 } else { accel };
+        let (m, iz, lf, lr) = (
+            c.mass_kg,
+            c.yaw_inertia_kgm2,
+            c.cg_to_front_m,
+            c.cg_to_rear_m,
+        );
+        let accel = if self.u <= 0.0 && accel < 0.0 {
+            0.0
+        } else {
+            accel
+        };
         if self.u < KINEMATIC_BELOW_MPS {
             self.u = (self.u + accel * h).max(0.0);
             self.v = 0.0;
@@ -94,7 +103,11 @@ impl BicycleModel {
                 (b.depth / 2.0) as f32,
             ));
             let pose = Pose::from_parts(
-                Vector::new(b.centre[0] as f32, (b.height / 2.0) as f32, -b.centre[1] as f32),
+                Vector::new(
+                    b.centre[0] as f32,
+                    (b.height / 2.0) as f32,
+                    -b.centre[1] as f32,
+                ),
                 Quat::from_rotation_y(b.heading as f32),
             );
             intersection_test(&car_pose, &car, &pose, &shape).is_ok_and(|i| i.intersecting)

@@ -48,9 +48,16 @@ fn zero_steer_drives_straight() {
         c.reset([0.0, 0.0], 0.3, 10.0);
         let states = run(c.as_mut(), 0.0, 0.0, 10.0);
         let last = states.last().unwrap();
-        let max_omega = states[20..].iter().map(|s| s.yaw_rate.abs()).fold(0.0, f64::max);
+        let max_omega = states[20..]
+            .iter()
+            .map(|s| s.yaw_rate.abs())
+            .fold(0.0, f64::max);
         assert!(max_omega < 0.01, "{model:?}: |ω| reached {max_omega}");
-        assert!((last.heading - 0.3).abs() < 0.01, "{model:?}: heading {}", last.heading);
+        assert!(
+            (last.heading - 0.3).abs() < 0.01,
+            "{model:?}: heading {}",
+            last.heading
+        );
         // 10 s at ~10 m/s along heading 0.3 rad: ~100 m, sideways drift under 0.5 m.
         let (c0, s0) = (0.3f64.cos(), 0.3f64.sin());
         let along = last.position[0] * c0 + last.position[1] * s0;
@@ -103,11 +110,22 @@ fn braking_stops_without_reversing() {
         c.reset([0.0, 0.0], 0.0, 10.0);
         let states = run(c.as_mut(), -4.0, 0.0, 6.0);
         // The body may rock on its suspension as it stops, but never rolls backwards.
-        let furthest = states.iter().map(|s| s.position[0]).fold(f64::MIN, f64::max);
+        let furthest = states
+            .iter()
+            .map(|s| s.position[0])
+            .fold(f64::MIN, f64::max);
         let last_x = states.last().unwrap().position[0];
-        assert!(furthest - last_x < 0.02, "{model:?}: rolled back {} m", furthest - last_x);
+        assert!(
+            furthest - last_x < 0.02,
+            "{model:?}: rolled back {} m",
+            furthest - last_x
+        );
         let last = states.last().unwrap();
-        assert!(last.v_long.abs() < 0.05, "{model:?}: still at {}", last.v_long);
+        assert!(
+            last.v_long.abs() < 0.05,
+            "{model:?}: still at {}",
+            last.v_long
+        );
         // v²/(2a) = 12.5 m; allow for the suspension settling and the friction budget.
         assert!(
             last.position[0] > 10.0 && last.position[0] < 16.0,
@@ -126,7 +144,10 @@ fn acceleration_command_is_tracked() {
         let v0 = c.state().v_long;
         run(c.as_mut(), 1.5, 0.0, 2.0);
         let gained = c.state().v_long - v0;
-        assert!((gained - 3.0).abs() < 0.3, "{model:?}: gained {gained} m/s, expected 3");
+        assert!(
+            (gained - 3.0).abs() < 0.3,
+            "{model:?}: gained {gained} m/s, expected 3"
+        );
     }
 }
 
@@ -168,7 +189,11 @@ fn same_inputs_give_identical_bits() {
                 .map(|i| {
                     c.step((i as f64 * 0.1).sin(), 0.1 * (i as f64 * 0.05).cos(), DT);
                     let s = c.state();
-                    (s.position[0].to_bits(), s.position[1].to_bits(), s.yaw_rate.to_bits())
+                    (
+                        s.position[0].to_bits(),
+                        s.position[1].to_bits(),
+                        s.yaw_rate.to_bits(),
+                    )
                 })
                 .collect::<Vec<_>>()
         };
