@@ -95,6 +95,41 @@ pub trait Agent {
     fn load(&mut self, dir: &Path) -> Result<()>;
 
     fn config(&self) -> &AgentConfig;
+
+    /// For figures (the paper's Fig. 5): filters the first `context` frames of one sequence
+    /// through the model, then predicts the rest open loop from the actions alone. Uses
+    /// posterior and prior means, so it draws no random numbers and leaves the agent as it was.
+    /// `images` T×H×W×C u8, `actions` T×A normalised (`actions[t]` led to `images[t]`).
+    /// `None` when the agent has no such model.
+    fn reconstruct(
+        &mut self,
+        _images: &[u8],
+        _actions: &[f32],
+        _context: usize,
+    ) -> Result<Option<Reconstruction>> {
+        Ok(None)
+    }
+}
+
+/// What [`Agent::reconstruct`] returns: T frames each, HWC u8 like the input.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Reconstruction {
+    /// The decoder's image of every frame's posterior state.
+    pub posterior: Vec<u8>,
+    /// Posterior images for the context frames, then the prior's open-loop predictions.
+    pub open_loop: Vec<u8>,
+}
+
+/// Decoder output in [-0.5, 0.5], [T, C, H, W] float -> T×H×W×C u8.
+pub fn decoded_to_u8(images: &tch::Tensor) -> Result<Vec<u8>> {
+    let u8s = ((images + 0.5).clamp(0.0, 1.0) * 255.0)
+        .round()
+        .to_kind(tch::Kind::Uint8)
+        .permute([0, 2, 3, 1])
+        .contiguous()
+        .to_device(tch::Device::Cpu)
+        .view([-1]);
+    Ok(Vec::<u8>::try_from(&u8s)?)
 }
 
 /// Builds the agent `cfg.algo` names.

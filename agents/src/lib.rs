@@ -22,7 +22,7 @@ pub mod slac;
 pub mod spec;
 pub mod world_model_agent;
 
-pub use agent::{build, Agent, Metrics};
+pub use agent::{build, Agent, Metrics, Reconstruction};
 pub use config::{AgentConfig, Algo, Preset};
 pub use error::{AgentError, Result};
 pub use spec::{Action, ActionSpec, ImageSpec, Mode, ObsSpec, Observation, Transition};

@@ -660,4 +660,76 @@ impl Agent for SlacAgent {
     fn config(&self) -> &AgentConfig {
         &self.cfg
     }
+
+    fn reconstruct(
+        &mut self,
+        images: &[u8],
+        actions: &[f32],
+        context: usize,
+    ) -> Result<Option<crate::agent::Reconstruction>> {
+        let _guard = tch::no_grad_guard();
+        let img = &self.obs_spec.image;
+        let a = self.action_spec.dim as i64;
+        let t = (images.len() / img.len()) as i64;
+        if t == 0 || actions.len() as i64 != t * a {
+            return Err(AgentError::Spec(format!(
+                "reconstruct: {} image bytes and {} action values do not make whole steps",
+                images.len(),
+                actions.len()
+            )));
+        }
+        let frames = preprocess_image(
+            &Tensor::from_slice(images)
+                .to_device(self.device)
+                .view([t, img.height as i64, img.width as i64, img.channels as i64])
+                .permute([0, 3, 1, 2]),
+        );
+        let acts = Tensor::from_slice(actions)
+            .to_device(self.device)
+            .view([t, a]);
+        let m = &self.model;
+        let feats = m.features(&frames); // [T, F]
+                                         // Means instead of samples: no random draws.
+        let z1 = m.z1_post_init.forward(&feats.get(0).unsqueeze(0)).mean;
+        let z2 = m.z2_init.forward(&z1).mean;
+        let mut post = (z1, z2);
+        // The open-loop state follows the posterior through the context, then the prior.
+        let mut open = (post.0.shallow_clone(), post.1.shallow_clone());
+        let (mut post_z, mut open_z) = (Vec::new(), Vec::new());
+        post_z.push(Tensor::cat(&[&post.0, &post.1], -1));
+        open_z.push(Tensor::cat(&[&open.0, &open.1], -1));
+        for i in 1..t {
+            let act = acts.get(i).unsqueeze(0);
+            let z1 = m
+                .z1_post
+                .forward(&Tensor::cat(
+                    &[&feats.get(i).unsqueeze(0), &post.1, &act],
+                    -1,
+                ))
+                .mean;
+            let z2 = m
+                .z2_step
+                .forward(&Tensor::cat(&[&z1, &post.1, &act], -1))
+                .mean;
+            post = (z1, z2);
+            open = if (i as usize) < context {
+                (post.0.shallow_clone(), post.1.shallow_clone())
+            } else {
+                let z1 = m.z1_prior.forward(&Tensor::cat(&[&open.1, &act], -1)).mean;
+                let z2 = m
+                    .z2_step
+                    .forward(&Tensor::cat(&[&z1, &open.1, &act], -1))
+                    .mean;
+                (z1, z2)
+            };
+            post_z.push(Tensor::cat(&[&post.0, &post.1], -1));
+            open_z.push(Tensor::cat(&[&open.0, &open.1], -1));
+        }
+        let decode =
+            |zs: &[Tensor]| crate::agent::decoded_to_u8(&m.decoder.forward(&Tensor::cat(zs, 0)));
+        Ok(Some(crate::agent::Reconstruction {
+            posterior: decode(&post_z)?,
+            open_loop: decode(&open_z)?,
+        }))
+    }
 }

@@ -261,4 +261,63 @@ impl Agent for WorldModelAgent {
     fn config(&self) -> &AgentConfig {
         &self.cfg
     }
+
+    fn reconstruct(
+        &mut self,
+        images: &[u8],
+        actions: &[f32],
+        context: usize,
+    ) -> Result<Option<crate::agent::Reconstruction>> {
+        let _guard = tch::no_grad_guard();
+        let img = &self.obs_spec.image;
+        let a = self.action_spec.dim as i64;
+        let t = (images.len() / img.len()) as i64;
+        if t == 0 || actions.len() as i64 != t * a {
+            return Err(AgentError::Spec(format!(
+                "reconstruct: {} image bytes and {} action values do not make whole steps",
+                images.len(),
+                actions.len()
+            )));
+        }
+        // [T, C, H, W] in [-0.5, 0.5]; [T, A].
+        let frames = preprocess_image(
+            &Tensor::from_slice(images)
+                .to_device(self.device)
+                .view([t, img.height as i64, img.width as i64, img.channels as i64])
+                .permute([0, 3, 1, 2]),
+        );
+        let acts = Tensor::from_slice(actions)
+            .to_device(self.device)
+            .view([t, a]);
+        let embed = self.wm.embed(&frames);
+        let mut filtered = LatentState::zeros(&self.wm.cfg, 1, self.device);
+        let mut dreamed = LatentState::zeros(&self.wm.cfg, 1, self.device);
+        let (mut post_feats, mut open_feats) = (Vec::new(), Vec::new());
+        for i in 0..t {
+            let action = acts.get(i).unsqueeze(0);
+            let (deter, _) = self.wm.prior_step(&filtered, &action);
+            let post = self.wm.posterior(&deter, &embed.get(i).unsqueeze(0));
+            filtered = LatentState {
+                deter,
+                stoch: post.mean,
+            };
+            post_feats.push(filtered.feat());
+            dreamed = if (i as usize) < context {
+                filtered.detach()
+            } else {
+                let (deter, prior) = self.wm.prior_step(&dreamed, &action);
+                LatentState {
+                    deter,
+                    stoch: prior.mean,
+                }
+            };
+            open_feats.push(dreamed.feat());
+        }
+        let decode =
+            |feats: &[Tensor]| crate::agent::decoded_to_u8(&self.wm.decode(&Tensor::cat(feats, 0)));
+        Ok(Some(crate::agent::Reconstruction {
+            posterior: decode(&post_feats)?,
+            open_loop: decode(&open_feats)?,
+        }))
+    }
 }

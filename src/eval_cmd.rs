@@ -1,0 +1,87 @@
+//! `bench eval --run DIR`: re-evaluates every job's saved checkpoint under the evaluation
+//! protocol (design §7) and writes `ALGO/seed-K/reeval.csv` (the `eval.csv` columns, one
+//! row: the checkpoint's env step), printing a table.
+
+use crate::run::actions::ActionMap;
+use crate::run::csv_log::EVAL_COLUMNS;
+use crate::run::eval::evaluate;
+use crate::run::plan::RunFile;
+use crate::run::state::{self, TimeSplit};
+use anyhow::{bail, Context, Result};
+use sim::env::Env;
+use std::path::PathBuf;
+
+#[derive(clap::Args, Debug)]
+pub struct EvalArgs {
+    /// A `bench run` output directory.
+    #[arg(long)]
+    pub run: PathBuf,
+    /// Episodes per checkpoint (design §7: 20).
+    #[arg(long, default_value_t = 20)]
+    pub episodes: u32,
+}
+
+pub fn run(args: EvalArgs) -> Result<()> {
+    if args.episodes == 0 {
+        bail!("--episodes must be >= 1");
+    }
+    let file = RunFile::read(&args.run)?;
+    let plan = &file.plan;
+    println!(
+        "{:<28} {:>9} {:>9} {:>12} {:>10} {:>14}",
+        "job", "env_step", "episodes", "return_mean", "return_std", "lateral_mean_m"
+    );
+    let mut evaluated = 0;
+    for job in &plan.jobs {
+        let dir = args.run.join(&job.dir);
+        let Some(ckpt) = state::find(&dir) else {
+            log::warn!("{}: no checkpoint yet; skipped", job.dir);
+            continue;
+        };
+        let st = state::read(&ckpt)?;
+        let cfg = plan.agent_config(job)?;
+        let mut env = sim::DrivingEnv::new(&plan.scenario(job)?).context("creating the env")?;
+        let map = ActionMap::new(&env.spec());
+        let mut agent = agents::build(
+            &cfg,
+            &agents::ObsSpec::default(),
+            &agents::ActionSpec::default(),
+        )?;
+        agent
+            .load(&state::agent_dir(&ckpt))
+            .with_context(|| format!("loading {}", ckpt.display()))?;
+        let result = evaluate(
+            &mut env,
+            agent.as_mut(),
+            &map,
+            plan.harness.action_repeat,
+            args.episodes,
+            0,
+            &mut TimeSplit::default(),
+        )?;
+        let mut row = vec![st.counters.env_step.to_string()];
+        row.extend(result.row());
+        let text = format!("{}\n{}\n", EVAL_COLUMNS.join(","), row.join(","));
+        let path = dir.join("reeval.csv");
+        crate::io::write_atomically(&path, |tmp| {
+            std::fs::write(tmp, &text).with_context(|| format!("writing {}", tmp.display()))
+        })?;
+        println!(
+            "{:<28} {:>9} {:>9} {:>12.3} {:>10.3} {:>14.4}",
+            job.dir,
+            st.counters.env_step,
+            args.episodes,
+            row[2].parse::<f64>().unwrap_or(f64::NAN),
+            row[3].parse::<f64>().unwrap_or(f64::NAN),
+            row[4].parse::<f64>().unwrap_or(f64::NAN),
+        );
+        evaluated += 1;
+    }
+    if evaluated == 0 {
+        bail!(
+            "{}: no job has a checkpoint to evaluate",
+            args.run.display()
+        );
+    }
+    Ok(())
+}

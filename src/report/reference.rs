@@ -1,0 +1,61 @@
+//! Reference lines: the lane-follow controller and the Gaussian random policy (`sim`'s
+//! scripted policies, acting on ground truth every control step) under the same protocol
+//! as the agents: the run's evaluation seeds and episode count. No camera is needed, so
+//! they run on the car alone.
+
+use crate::run::eval::mean_std;
+use crate::run::plan::eval_episode_seed;
+use sim::env::{Car, World};
+use sim::policy::{LaneFollow, Policy, RandomPolicy};
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Reference {
+    pub name: &'static str,
+    pub return_mean: f64,
+    pub return_std: f64,
+    pub lateral_mean_m: f64,
+    pub lateral_std_m: f64,
+}
+
+pub fn references(scenario: &sim::Scenario, episodes: u32) -> anyhow::Result<Vec<Reference>> {
+    let world = World::new(scenario);
+    let spec = world.spec();
+    let mut out = Vec::new();
+    for name in ["lane-follow controller", "random policy"] {
+        let (mut returns, mut laterals) = (Vec::new(), Vec::new());
+        for i in 0..episodes {
+            let seed = eval_episode_seed(i as u64);
+            let mut policy: Box<dyn Policy> = if name == "random policy" {
+                Box::new(RandomPolicy::new(&spec, seed))
+            } else {
+                Box::new(LaneFollow::new(scenario))
+            };
+            let mut car = Car::new(std::sync::Arc::clone(&world));
+            let mut info = car.reset(seed);
+            let (mut ret, mut lat, mut n) = (0.0, 0.0, 0u64);
+            loop {
+                let action = policy.act(&info);
+                let (r, terminated, truncated) = car.advance(&action)?;
+                info = *car.info();
+                ret += r;
+                lat += info.lateral_error_m.abs();
+                n += 1;
+                if terminated || truncated {
+                    break;
+                }
+            }
+            returns.push(ret);
+            laterals.push(lat / n.max(1) as f64);
+        }
+        let (return_mean, return_std) = mean_std(&returns);
+        let (lateral_mean_m, lateral_std_m) = mean_std(&laterals);
+        out.push(Reference {
+            name,
+            return_mean,
+            return_std,
+            lateral_mean_m,
+            lateral_std_m,
+        });
+    }
+    Ok(out)
+}

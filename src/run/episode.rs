@@ -1,0 +1,88 @@
+//! Stepping the simulator on behalf of an agent: observation conversion, action repeat, and
+//! the per-episode figures that `curve.csv` and `eval.csv` report.
+
+use super::state::TimeSplit;
+use anyhow::{Context, Result};
+use sim::env::{Env, Obs};
+use std::time::Instant;
+
+/// What the agent sees of an observation: the camera image only (the paper's setting; the
+/// ground-truth state vector stays in the harness).
+pub fn observation(obs: Obs) -> agents::Observation {
+    agents::Observation {
+        image: obs.image,
+        state: Vec::new(),
+        is_first: obs.is_first,
+    }
+}
+
+/// One agent decision applied for `repeat` env steps (fewer if the episode ends).
+pub struct Repeated {
+    pub obs: Obs,
+    /// Sum of the env rewards.
+    pub reward: f64,
+    pub terminated: bool,
+    pub truncated: bool,
+    /// Env steps taken.
+    pub steps: u64,
+    /// Σ |lateral error| over those steps (m).
+    pub abs_lateral_sum: f64,
+}
+
+pub fn step_repeated(
+    env: &mut impl Env,
+    action: &sim::Action,
+    repeat: u32,
+    time: &mut TimeSplit,
+) -> Result<Repeated> {
+    let t0 = Instant::now();
+    let mut out = Repeated {
+        obs: Obs {
+            image: Vec::new(),
+            state: Vec::new(),
+            is_first: false,
+        },
+        reward: 0.0,
+        terminated: false,
+        truncated: false,
+        steps: 0,
+        abs_lateral_sum: 0.0,
+    };
+    for _ in 0..repeat.max(1) {
+        let step = env.step(action).context("env step")?;
+        out.reward += step.reward;
+        out.steps += 1;
+        out.abs_lateral_sum += step.info.lateral_error_m.abs();
+        out.terminated = step.terminated;
+        out.truncated = step.truncated;
+        out.obs = step.obs;
+        if step.terminated || step.truncated {
+            break;
+        }
+    }
+    time.env_s += t0.elapsed().as_secs_f64();
+    Ok(out)
+}
+
+/// Figures of one finished episode.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct EpisodeStats {
+    pub episode_return: f64,
+    /// Env steps.
+    pub length: u64,
+    pub abs_lateral_sum: f64,
+    pub terminated: bool,
+}
+
+impl EpisodeStats {
+    pub fn add(&mut self, r: &Repeated) {
+        self.episode_return += r.reward;
+        self.length += r.steps;
+        self.abs_lateral_sum += r.abs_lateral_sum;
+        self.terminated = r.terminated;
+    }
+
+    pub fn mean_abs_lateral_m(&self) -> f64 {
+        self.abs_lateral_sum / self.length.max(1) as f64
+    }
+}

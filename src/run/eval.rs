@@ -1,0 +1,112 @@
+//! The evaluation protocol (design §7): `eval_episodes` episodes with fixed seeds disjoint
+//! from the training seeds ([`super::plan::eval_episode_seed`]), noise off (`Mode::Eval`),
+//! the same action repeat as training; reported as the mean and the population standard
+//! deviation (ddof 0) over episodes of the return and of the mean absolute lateral error.
+
+use super::actions::ActionMap;
+use super::episode::{observation, step_repeated, EpisodeStats};
+use super::plan::eval_episode_seed;
+use super::state::TimeSplit;
+use anyhow::{Context, Result};
+use sim::env::Env;
+use std::time::Instant;
+
+/// Frames and the actions that led to them (normalised, Dreamer convention) of one episode.
+#[derive(Clone, Debug, Default)]
+pub struct Recording {
+    pub images: Vec<u8>,
+    pub actions: Vec<f32>,
+    pub frames: usize,
+}
+
+pub struct EvalResult {
+    pub episodes: Vec<EpisodeStats>,
+    /// Up to `record_frames` frames of the first episode.
+    pub recording: Recording,
+}
+
+impl EvalResult {
+    pub fn returns(&self) -> Vec<f64> {
+        self.episodes.iter().map(|e| e.episode_return).collect()
+    }
+
+    pub fn lateral_errors(&self) -> Vec<f64> {
+        self.episodes
+            .iter()
+            .map(|e| e.mean_abs_lateral_m())
+            .collect()
+    }
+
+    /// `eval.csv` fields after `env_step`.
+    pub fn row(&self) -> [String; 5] {
+        use super::csv_log::num;
+        let (rm, rs) = mean_std(&self.returns());
+        let (lm, ls) = mean_std(&self.lateral_errors());
+        [
+            self.episodes.len().to_string(),
+            num(rm),
+            num(rs),
+            num(lm),
+            num(ls),
+        ]
+    }
+}
+
+/// Mean and population standard deviation.
+pub fn mean_std(x: &[f64]) -> (f64, f64) {
+    let n = x.len().max(1) as f64;
+    let mean = x.iter().sum::<f64>() / n;
+    let var = x.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n;
+    (mean, var.sqrt())
+}
+
+pub fn evaluate(
+    env: &mut impl Env,
+    agent: &mut dyn agents::Agent,
+    map: &ActionMap,
+    repeat: u32,
+    episodes: u32,
+    record_frames: usize,
+    time: &mut TimeSplit,
+) -> Result<EvalResult> {
+    let mut result = EvalResult {
+        episodes: Vec::new(),
+        recording: Recording::default(),
+    };
+    for i in 0..episodes {
+        let t0 = Instant::now();
+        let (obs, _) = env
+            .reset(eval_episode_seed(i as u64))
+            .context("env reset")?;
+        time.env_s += t0.elapsed().as_secs_f64();
+        let record = i == 0 && record_frames > 0;
+        if record {
+            result.recording.images.extend_from_slice(&obs.image);
+            result.recording.actions.extend([0.0, 0.0]);
+            result.recording.frames = 1;
+        }
+        let mut obs = observation(obs);
+        let mut stats = EpisodeStats::default();
+        loop {
+            let t0 = Instant::now();
+            let action = agent.act(&obs, agents::Mode::Eval).context("agent act")?;
+            time.act_s += t0.elapsed().as_secs_f64();
+            let r = step_repeated(env, &map.to_physical(&action), repeat, time)?;
+            stats.add(&r);
+            if record && result.recording.frames < record_frames {
+                result.recording.images.extend_from_slice(&r.obs.image);
+                result
+                    .recording
+                    .actions
+                    .extend(action.0.iter().map(|a| a.clamp(-1.0, 1.0)));
+                result.recording.frames += 1;
+            }
+            if r.terminated || r.truncated {
+                break;
+            }
+            obs = observation(r.obs);
+        }
+        result.episodes.push(stats);
+    }
+    Ok(result)
+}

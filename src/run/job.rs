@@ -1,0 +1,403 @@
+//! One job (scenario × algorithm × seed) from start or from its checkpoint to the end: the
+//! paper's Algorithm 1.
+//!
+//! 1. Prefill: whole episodes under a Gaussian random policy until `train.prefill_steps` env
+//!    steps are stored ("initialise D with S episodes with a random policy").
+//! 2. Pretraining: `train.pretrain_updates` world-model updates on that data.
+//! 3. Rounds: the agent collects data with exploration noise; every `train.train_every` env
+//!    steps it makes `train.updates_per_train` updates (each: model learning, then
+//!    imagination learning for LVM/Dreamer, or latent-model + SAC updates for SLAC). The
+//!    replay ratio is `updates_per_train · batch · seq_len / train_every` replayed steps per
+//!    env step. SLAC's own schedule (10k random steps, long model pretraining, then one
+//!    update per env step) is the same loop with its config's numbers.
+//!
+//! Evaluation and checkpoints happen at episode boundaries (see [`super::state`]).
+
+use super::actions::{ActionMap, GaussianPolicy};
+use super::csv_log::{self, num, opt, CsvLog};
+use super::episode::{observation, step_repeated, EpisodeStats};
+use super::eval::{evaluate, EvalResult};
+use super::plan::{train_episode_seed, HarnessConfig, Job, Plan};
+use super::progress::{Report, Reporter};
+use super::state::{self, HarnessState};
+use anyhow::{Context, Result};
+use sim::env::Env;
+use sim::DrivingEnv;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+struct Logs {
+    curve: CsvLog,
+    eval: CsvLog,
+    train: CsvLog,
+}
+
+impl Logs {
+    fn lengths(&self) -> state::CsvLengths {
+        state::CsvLengths {
+            curve: self.curve.len_bytes(),
+            eval: self.eval.len_bytes(),
+            train: self.train.len_bytes(),
+        }
+    }
+}
+
+struct Runner {
+    dir: PathBuf,
+    job: Job,
+    harness: HarnessConfig,
+    train: agents::config::TrainConfig,
+    env: DrivingEnv,
+    agent: Box<dyn agents::Agent>,
+    map: ActionMap,
+    logs: Logs,
+    st: HarnessState,
+    reporter: Reporter,
+    last_return: Option<f64>,
+    /// Wall clock of this process's share, added to `st.wall_time_s`.
+    started: Instant,
+    wall_at_start: f64,
+    total_at_start: f64,
+}
+
+/// Runs job `index` of the plan in `run_dir`.
+pub fn run(run_dir: &Path, plan: &Plan, index: usize) -> Result<()> {
+    let job = plan
+        .jobs
+        .get(index)
+        .with_context(|| format!("run.toml has {} jobs, no job {index}", plan.jobs.len()))?
+        .clone();
+    let dir = run_dir.join(&job.dir);
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    let cfg = plan.agent_config(&job)?;
+    let scenario = plan.scenario(&job)?;
+    let env = DrivingEnv::new(&scenario).context("creating the env")?;
+    let map = ActionMap::new(&env.spec());
+    let mut agent = agents::build(
+        &cfg,
+        &agents::ObsSpec::default(),
+        &agents::ActionSpec::default(),
+    )
+    .with_context(|| format!("building the {} agent", job.algo))?;
+
+    let st = match state::find(&dir) {
+        Some(ckpt) => {
+            agent
+                .load(&state::agent_dir(&ckpt))
+                .with_context(|| format!("loading the agent from {}", ckpt.display()))?;
+            let st = state::read(&ckpt)?;
+            log::info!(
+                "{}: resuming at env step {} (episode {}) from {}",
+                job.dir,
+                st.counters.env_step,
+                st.counters.episode,
+                ckpt.display()
+            );
+            st
+        }
+        None => {
+            let mut st = HarnessState::default();
+            st.counters.next_eval_at = plan.harness.eval_every;
+            st.counters.next_checkpoint_at = plan.harness.checkpoint_every;
+            st.counters.next_log_at = plan.harness.log_every;
+            st
+        }
+    };
+    let tmp = dir.join("checkpoint.tmp");
+    if tmp.exists() {
+        std::fs::remove_dir_all(&tmp).with_context(|| format!("removing {}", tmp.display()))?;
+    }
+    if st.counters.finished {
+        log::info!("{}: already finished", job.dir);
+        return Ok(());
+    }
+    let logs = Logs {
+        curve: CsvLog::open(
+            &dir.join("curve.csv"),
+            &csv_log::CURVE_COLUMNS,
+            st.csv.curve,
+        )?,
+        eval: CsvLog::open(&dir.join("eval.csv"), &csv_log::EVAL_COLUMNS, st.csv.eval)?,
+        train: CsvLog::open(
+            &dir.join("train.csv"),
+            &csv_log::train_columns(),
+            st.csv.train,
+        )?,
+    };
+    let mut runner = Runner {
+        dir,
+        harness: plan.harness.clone(),
+        train: cfg.train.clone(),
+        job,
+        env,
+        agent,
+        map,
+        logs,
+        reporter: Reporter::new(st.counters.episode),
+        wall_at_start: st.wall_time_s,
+        total_at_start: st.time.total_s,
+        st,
+        last_return: None,
+        started: Instant::now(),
+    };
+    runner.run()
+}
+
+impl Runner {
+    fn run(&mut self) -> Result<()> {
+        while self.st.counters.env_step < self.harness.steps {
+            self.episode()?;
+            self.at_episode_boundary()?;
+        }
+        self.finish()
+    }
+
+    fn wall_time_s(&self) -> f64 {
+        self.wall_at_start + self.started.elapsed().as_secs_f64()
+    }
+
+    fn report(&mut self, phase: &str, force: bool) {
+        let c = &self.st.counters;
+        let r = Report {
+            env_step: c.env_step,
+            total_steps: self.harness.steps,
+            episodes: c.episode,
+            episodes_per_s: 0.0,
+            last_return: self.last_return,
+            phase: phase.to_string(),
+        };
+        self.reporter.send(r, force);
+    }
+
+    /// One training episode; stops early when the job's step budget is spent (that last,
+    /// cut episode gets no `curve.csv` row).
+    fn episode(&mut self) -> Result<()> {
+        let c = &self.st.counters;
+        let seed = train_episode_seed(self.job.seed, c.episode);
+        let random = c.env_step < self.train.prefill_steps as u64;
+        let mut prefill = GaussianPolicy::new(agents::rng::mix(seed ^ 0x9a55));
+        let t0 = Instant::now();
+        let (obs, _) = self.env.reset(seed).context("env reset")?;
+        self.st.time.env_s += t0.elapsed().as_secs_f64();
+        let mut obs = observation(obs);
+        self.observe(&agents::Transition::first(obs.clone(), 2))?;
+        let mut stats = EpisodeStats::default();
+        let phase = if random { "prefill" } else { "train" };
+        loop {
+            let action = if random {
+                prefill.act()
+            } else {
+                let t0 = Instant::now();
+                let a = self
+                    .agent
+                    .act(&obs, agents::Mode::Explore)
+                    .context("agent act")?;
+                self.st.time.act_s += t0.elapsed().as_secs_f64();
+                a
+            };
+            let physical = self.map.to_physical(&action);
+            let r = step_repeated(
+                &mut self.env,
+                &physical,
+                self.harness.action_repeat,
+                &mut self.st.time,
+            )?;
+            stats.add(&r);
+            self.st.counters.env_step += r.steps;
+            let next = observation(r.obs);
+            self.observe(&agents::Transition {
+                obs: next.clone(),
+                // What the env received, in normalised units (clipped like the env clips).
+                action: self.map.to_normalised(&physical),
+                reward: r.reward as f32,
+                terminated: r.terminated,
+                truncated: r.truncated,
+            })?;
+            self.maybe_train()?;
+            self.maybe_log_train()?;
+            self.report(phase, false);
+            if r.terminated || r.truncated {
+                let c = &mut self.st.counters;
+                self.logs.curve.row(&[
+                    c.env_step.to_string(),
+                    num(self.wall_at_start + self.started.elapsed().as_secs_f64()),
+                    c.episode.to_string(),
+                    num(stats.episode_return),
+                    stats.length.to_string(),
+                    num(stats.mean_abs_lateral_m()),
+                    u8::from(stats.terminated).to_string(),
+                ])?;
+                c.episode += 1;
+                self.last_return = Some(stats.episode_return);
+                return Ok(());
+            }
+            if self.st.counters.env_step >= self.harness.steps {
+                return Ok(());
+            }
+            obs = next;
+        }
+    }
+
+    fn observe(&mut self, t: &agents::Transition) -> Result<()> {
+        let t0 = Instant::now();
+        self.agent.observe(t).context("agent observe")?;
+        self.st.time.observe_s += t0.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    /// Every `train_every` env steps after pretraining: `updates_per_train` updates.
+    fn maybe_train(&mut self) -> Result<()> {
+        let c = &self.st.counters;
+        if !c.pretrained || c.env_step < c.next_train_at {
+            return Ok(());
+        }
+        let t0 = Instant::now();
+        let m = self
+            .agent
+            .train(self.train.updates_per_train)
+            .context("agent train")?;
+        self.st.time.update_s += t0.elapsed().as_secs_f64();
+        let c = &mut self.st.counters;
+        c.updates += m.updates as u64;
+        c.pending.add(&m);
+        let every = self.train.train_every.max(1) as u64;
+        while c.next_train_at <= c.env_step {
+            c.next_train_at += every;
+        }
+        Ok(())
+    }
+
+    /// A `train.csv` row once `log_every` env steps have passed and updates happened.
+    fn maybe_log_train(&mut self) -> Result<()> {
+        let c = &mut self.st.counters;
+        if c.env_step < c.next_log_at {
+            return Ok(());
+        }
+        while c.next_log_at <= c.env_step {
+            c.next_log_at += self.harness.log_every;
+        }
+        self.write_train_row()
+    }
+
+    fn write_train_row(&mut self) -> Result<()> {
+        let c = &mut self.st.counters;
+        if c.pending.updates == 0 {
+            return Ok(());
+        }
+        let mut row = vec![c.updates.to_string(), c.env_step.to_string()];
+        row.extend(c.pending.means().map(opt));
+        c.pending = Default::default();
+        self.logs.train.row(&row)
+    }
+
+    fn at_episode_boundary(&mut self) -> Result<()> {
+        let c = &self.st.counters;
+        if !c.pretrained && c.env_step >= self.train.prefill_steps as u64 && c.env_step > 0 {
+            self.pretrain()?;
+        }
+        if self.st.counters.env_step >= self.harness.steps {
+            return Ok(()); // `finish` evaluates and checkpoints.
+        }
+        if self.st.counters.env_step >= self.st.counters.next_eval_at {
+            self.evaluate(false)?;
+            let c = &mut self.st.counters;
+            while c.next_eval_at <= c.env_step {
+                c.next_eval_at += self.harness.eval_every;
+            }
+        }
+        if self.st.counters.env_step >= self.st.counters.next_checkpoint_at {
+            let c = &mut self.st.counters;
+            while c.next_checkpoint_at <= c.env_step {
+                c.next_checkpoint_at += self.harness.checkpoint_every;
+            }
+            self.checkpoint()?;
+        }
+        Ok(())
+    }
+
+    fn pretrain(&mut self) -> Result<()> {
+        self.report("pretrain", true);
+        log::info!(
+            "{}: pretraining the model: {} updates on {} prefill steps",
+            self.job.dir,
+            self.train.pretrain_updates,
+            self.agent.replay_len()
+        );
+        let t0 = Instant::now();
+        let m = self
+            .agent
+            .train_model(self.train.pretrain_updates)
+            .context("agent pretraining (train_model)")?;
+        self.st.time.update_s += t0.elapsed().as_secs_f64();
+        let c = &mut self.st.counters;
+        c.updates += m.updates as u64;
+        c.pending.add(&m);
+        c.pretrained = true;
+        c.next_train_at = c.env_step + self.train.train_every.max(1) as u64;
+        // Pretraining gets its own row, so its losses are not mixed with the main loop's.
+        self.write_train_row()
+    }
+
+    fn evaluate(&mut self, record: bool) -> Result<EvalResult> {
+        self.report("eval", true);
+        let frames = if record { super::recon::FRAMES } else { 0 };
+        let result = evaluate(
+            &mut self.env,
+            self.agent.as_mut(),
+            &self.map,
+            self.harness.action_repeat,
+            self.harness.eval_episodes,
+            frames,
+            &mut self.st.time,
+        )
+        .context("evaluation")?;
+        let mut row = vec![self.st.counters.env_step.to_string()];
+        row.extend(result.row());
+        self.logs.eval.row(&row)?;
+        log::info!(
+            "{}: eval at env step {}: return {} lateral error {} m",
+            self.job.dir,
+            self.st.counters.env_step,
+            row[2],
+            row[4]
+        );
+        Ok(result)
+    }
+
+    fn checkpoint(&mut self) -> Result<()> {
+        self.report("checkpoint", true);
+        let t0 = Instant::now();
+        for log in [&self.logs.curve, &self.logs.eval, &self.logs.train] {
+            log.sync()?;
+        }
+        self.st.csv = self.logs.lengths();
+        self.st.wall_time_s = self.wall_time_s();
+        self.st.time.total_s = self.total_at_start + self.started.elapsed().as_secs_f64();
+        state::write(&self.dir, self.agent.as_ref(), &self.st)?;
+        let secs = t0.elapsed().as_secs_f64();
+        self.st.time.checkpoint_s += secs;
+        log::debug!(
+            "{}: checkpoint at env step {} in {secs:.2} s",
+            self.job.dir,
+            self.st.counters.env_step
+        );
+        Ok(())
+    }
+
+    fn finish(&mut self) -> Result<()> {
+        self.write_train_row()?;
+        let result = self.evaluate(true)?;
+        super::recon::write(
+            &self.dir.join("recon.png"),
+            &result.recording,
+            self.agent.as_mut(),
+        )?;
+        self.st.counters.finished = true;
+        self.checkpoint()?;
+        // The checkpoint's own time is only known after it is written.
+        self.st.time.total_s = self.total_at_start + self.started.elapsed().as_secs_f64();
+        log::info!("{}: done; {}", self.job.dir, self.st.time.summary());
+        self.report("done", true);
+        Ok(())
+    }
+}

@@ -1,0 +1,318 @@
+//! `bench run`: resolves the plan (algorithms × scenarios × seeds), writes `run.toml`, and
+//! runs every job in a worker process (`bench worker`, hidden), `--jobs` at a time.
+
+pub mod actions;
+pub mod csv_log;
+pub mod episode;
+pub mod eval;
+pub mod job;
+pub mod plan;
+mod pool;
+pub mod progress;
+pub mod recon;
+pub mod state;
+
+use crate::logging::LogLevel;
+use agents::config::{Algo, Preset};
+use anyhow::{bail, Context, Result};
+use plan::{HarnessConfig, Plan, Provenance, RunFile, ScenarioEntry};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+#[derive(clap::Args, Debug)]
+pub struct RunArgs {
+    /// Algorithms, comma-separated: lvm, dreamer, slac.
+    #[arg(long, value_delimiter = ',', required = true)]
+    pub algo: Vec<String>,
+    /// Seeds per algorithm and scenario: 0..N.
+    #[arg(long, default_value_t = 5)]
+    pub seeds: u64,
+    /// Scenarios, comma-separated: registered names, versioned ids or TOML paths.
+    #[arg(long, value_delimiter = ',', default_value = sim::scenario::DEFAULT_SCENARIO)]
+    pub scenario: Vec<String>,
+    /// Env steps per job (same as `--set run.steps=N`).
+    #[arg(long)]
+    pub steps: Option<u64>,
+    /// paper, cpu or smoke: agents' sizes and the harness schedule.
+    #[arg(long, default_value = "cpu")]
+    pub preset: String,
+    /// Dotted overrides: agent keys (`model.deter=64`, see `bench config show`) or harness
+    /// keys (`run.eval_every=1000`, `run.eval_episodes`, `run.checkpoint_every`,
+    /// `run.log_every`, `run.action_repeat`, `run.steps`). Repeatable.
+    #[arg(long = "set")]
+    pub overrides: Vec<String>,
+    /// Output directory (default `results/ALGOS-PRESET`); must not exist unless `--resume`.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Worker processes at once (default: as many as fit the cores at the jobs' thread count).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    /// Continue the unfinished jobs of an existing output directory from their checkpoints.
+    #[arg(long)]
+    pub resume: bool,
+    /// List the jobs and exit without writing anything.
+    #[arg(long)]
+    pub dry_run: bool,
+    /// cpu or cuda (same as `--set device=...`).
+    #[arg(long)]
+    pub device: Option<String>,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct WorkerArgs {
+    #[arg(long)]
+    pub run: PathBuf,
+    #[arg(long)]
+    pub job: usize,
+}
+
+pub fn cores() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
+fn parse_algos(names: &[String]) -> Result<Vec<Algo>> {
+    let mut algos = Vec::new();
+    for n in names {
+        let a: Algo = n
+            .trim()
+            .parse()
+            .map_err(|e| anyhow::anyhow!("--algo: unknown algorithm: {e}"))?;
+        if algos.contains(&a) {
+            bail!("--algo: `{a}` is listed twice");
+        }
+        algos.push(a);
+    }
+    Ok(algos)
+}
+
+/// A name for a scenario within the run: its registered name, or a file's stem.
+fn scenario_key(arg: &str) -> String {
+    Path::new(arg)
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| arg.to_string())
+}
+
+fn resolve_plan(args: &RunArgs) -> Result<Plan> {
+    let algos = parse_algos(&args.algo)?;
+    if args.seeds == 0 {
+        bail!("--seeds must be >= 1");
+    }
+    let preset: Preset = args
+        .preset
+        .parse()
+        .map_err(|e| anyhow::anyhow!("--preset: {e}"))?;
+    let (harness_sets, agent_sets) = plan::split_overrides(&args.overrides);
+    let mut harness = HarnessConfig::preset(preset);
+    for (k, v) in &harness_sets {
+        harness.set(k, v).context("--set")?;
+    }
+    if let Some(steps) = args.steps {
+        harness.steps = steps;
+    }
+    harness.validate().context("--set")?;
+
+    let mut scenarios = BTreeMap::new();
+    let mut keys = Vec::new();
+    for name in &args.scenario {
+        let loaded = sim::scenario::load(name).with_context(|| format!("--scenario {name}"))?;
+        let key = scenario_key(name);
+        if scenarios.contains_key(&key) {
+            bail!("--scenario: `{key}` is listed twice");
+        }
+        keys.push(key.clone());
+        scenarios.insert(
+            key,
+            ScenarioEntry {
+                source: loaded.source.clone(),
+                id: loaded.scenario.id.clone(),
+                sha256: loaded.digest(),
+                text: loaded.text.clone(),
+            },
+        );
+    }
+    let jobs = plan::jobs(&algos, &keys, args.seeds);
+
+    let mut agents_cfg = BTreeMap::new();
+    for algo in &algos {
+        let cfg = crate::config_cmd::resolve(
+            &algo.to_string(),
+            &args.preset,
+            args.device.as_deref(),
+            &agent_sets,
+        )?;
+        agents_cfg.insert(algo.to_string(), cfg);
+    }
+    // Threads per job are fixed by the config, never by --jobs, so that --jobs cannot change
+    // the numbers (libtorch's reductions depend on the thread count). A preset with
+    // `threads = 0` (paper) gets the cores shared among the jobs that can run at once.
+    let preset_threads = agents_cfg.values().map(|c| c.threads).max().unwrap_or(0);
+    let threads_per_job = if preset_threads > 0 {
+        preset_threads
+    } else {
+        (cores() / jobs.len().clamp(1, cores())).max(1) as i32
+    };
+    for cfg in agents_cfg.values_mut() {
+        cfg.threads = threads_per_job;
+    }
+    Ok(Plan {
+        preset,
+        harness,
+        threads_per_job,
+        agents: agents_cfg,
+        scenarios,
+        jobs,
+    })
+}
+
+fn provenance() -> Provenance {
+    let git = |args: &[&str]| {
+        std::process::Command::new("git")
+            .args(args)
+            .output()
+            .ok()
+            .filter(|o| o.status.success())
+            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+    };
+    let mut rev = git(&["rev-parse", "HEAD"]).unwrap_or_else(|| "unknown".into());
+    if git(&["status", "--porcelain", "--untracked-files=no"]).is_some_and(|s| !s.is_empty()) {
+        rev.push_str("-dirty");
+    }
+    let libtorch = option_env!("LIBTORCH")
+        .and_then(|dir| std::fs::read_to_string(Path::new(dir).join("version.py")).ok())
+        .and_then(|text| {
+            text.lines()
+                .find_map(|l| l.strip_prefix("__version__ = "))
+                .map(|v| v.trim_matches(|c| c == '\'' || c == '"').to_string())
+        })
+        .unwrap_or_else(|| "unknown".into());
+    Provenance {
+        command: std::env::args().collect(),
+        git_revision: rev,
+        bench_version: env!("CARGO_PKG_VERSION").into(),
+        tch_version: "0.26.0".into(),
+        libtorch_version: libtorch,
+        cores: cores(),
+    }
+}
+
+fn default_out(args: &RunArgs) -> PathBuf {
+    let algos: Vec<String> = args.algo.iter().map(|a| a.trim().to_string()).collect();
+    PathBuf::from("results").join(format!("{}-{}", algos.join("-"), args.preset))
+}
+
+pub fn run(args: RunArgs, log_level: LogLevel) -> Result<()> {
+    let plan = resolve_plan(&args)?;
+    let out = args.out.clone().unwrap_or_else(|| default_out(&args));
+    let fit = (cores() / plan.threads_per_job.max(1) as usize).max(1);
+    let workers = args.jobs.unwrap_or(fit).clamp(1, plan.jobs.len());
+    if args.jobs == Some(0) {
+        bail!("--jobs must be >= 1");
+    }
+    if args.dry_run {
+        println!(
+            "{} jobs into {} ({} at a time, {} libtorch threads each; {} env steps each):",
+            plan.jobs.len(),
+            out.display(),
+            workers,
+            plan.threads_per_job,
+            plan.harness.steps
+        );
+        for (i, j) in plan.jobs.iter().enumerate() {
+            println!(
+                "  {i:>3}  {:<8} seed {:<3} {:<12} -> {}",
+                j.algo, j.seed, j.scenario, j.dir
+            );
+        }
+        return Ok(());
+    }
+    if workers * plan.threads_per_job as usize > cores() {
+        log::warn!(
+            "{workers} jobs × {} threads exceed the {} cores: expect contention",
+            plan.threads_per_job,
+            cores()
+        );
+    }
+    let pending = if args.resume {
+        prepare_resume(&out, &plan)?
+    } else {
+        if out.exists() {
+            bail!(
+                "output directory {} already exists: pass --resume to continue it, or choose \
+                 another --out (it is never overwritten)",
+                out.display()
+            );
+        }
+        std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+        RunFile {
+            provenance: provenance(),
+            plan: plan.clone(),
+        }
+        .write(&out)?;
+        (0..plan.jobs.len()).collect()
+    };
+    log::info!(
+        "{} of {} jobs to run into {}, {workers} at a time",
+        pending.len(),
+        plan.jobs.len(),
+        out.display()
+    );
+    pool::run_all(&out, &plan, &pending, workers, log_level)
+}
+
+/// The jobs of `out` still to run, after checking that `plan` is the one in its run.toml.
+fn prepare_resume(out: &Path, plan: &Plan) -> Result<Vec<usize>> {
+    if !out.join(plan::RUN_FILE).is_file() {
+        bail!(
+            "--resume: {} has no {}: nothing to resume",
+            out.display(),
+            plan::RUN_FILE
+        );
+    }
+    let saved = RunFile::read(out)?;
+    if saved.plan != *plan {
+        let what = [
+            ("preset", saved.plan.preset != plan.preset),
+            (
+                "harness schedule (run.*)",
+                saved.plan.harness != plan.harness,
+            ),
+            (
+                "thread count",
+                saved.plan.threads_per_job != plan.threads_per_job,
+            ),
+            ("agent configs", saved.plan.agents != plan.agents),
+            ("scenarios", saved.plan.scenarios != plan.scenarios),
+            ("jobs", saved.plan.jobs != plan.jobs),
+        ]
+        .iter()
+        .filter(|(_, differs)| *differs)
+        .map(|(w, _)| *w)
+        .collect::<Vec<_>>()
+        .join(", ");
+        bail!(
+            "--resume: this command's plan differs from {}/run.toml in: {what}; repeat the \
+             original command with --resume",
+            out.display()
+        );
+    }
+    let mut pending = Vec::new();
+    for (i, job) in plan.jobs.iter().enumerate() {
+        let dir = out.join(&job.dir);
+        let finished = state::find(&dir)
+            .map(|c| state::read(&c))
+            .transpose()?
+            .is_some_and(|s| s.counters.finished);
+        if !finished {
+            pending.push(i);
+        }
+    }
+    Ok(pending)
+}
+
+/// `bench worker`: one job, in its own process.
+pub fn worker(args: WorkerArgs) -> Result<()> {
+    pool::exit_when_parent_dies();
+    let file = RunFile::read(&args.run)?;
+    job::run(&args.run, &file.plan, args.job)
+}

@@ -1,0 +1,261 @@
+//! What a `bench run` will do, resolved once and written to `run.toml`: the harness schedule,
+//! one agent config per algorithm, the scenarios' texts, and the jobs (algorithm × scenario ×
+//! seed). Workers read their job back from this file, so a job depends only on `run.toml`.
+
+use agents::config::{AgentConfig, Algo, Preset};
+use anyhow::{bail, Context, Result};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// The harness's own schedule (the agents' update schedule lives in `AgentConfig::train`).
+/// Set with `--set run.KEY=VALUE`; `--steps` sets `run.steps`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HarnessConfig {
+    /// Env steps (control steps of 0.05 s, counting repeats) per job.
+    pub steps: u64,
+    /// Each agent action is applied this many env steps, rewards summed (1 = the paper's
+    /// 0.05 s decision step).
+    pub action_repeat: u32,
+    /// Evaluate at the first episode end after every multiple of this many env steps, and at
+    /// the end.
+    pub eval_every: u64,
+    /// Episodes per evaluation (design §7: 20).
+    pub eval_episodes: u32,
+    /// Checkpoint at the first episode end after every multiple of this many env steps.
+    pub checkpoint_every: u64,
+    /// A `train.csv` row (mean over the updates since the last row) every this many env steps.
+    pub log_every: u64,
+}
+
+impl HarnessConfig {
+    pub fn preset(preset: Preset) -> HarnessConfig {
+        match preset {
+            Preset::Paper => HarnessConfig {
+                steps: 500_000,
+                action_repeat: 1,
+                eval_every: 10_000,
+                eval_episodes: 20,
+                checkpoint_every: 10_000,
+                log_every: 1_000,
+            },
+            Preset::Cpu => HarnessConfig {
+                steps: 100_000,
+                action_repeat: 1,
+                eval_every: 5_000,
+                eval_episodes: 20,
+                checkpoint_every: 5_000,
+                log_every: 1_000,
+            },
+            // Seconds, for tests: not a measurement (2 eval episodes, not 20).
+            Preset::Smoke => HarnessConfig {
+                steps: 400,
+                action_repeat: 1,
+                eval_every: 200,
+                eval_episodes: 2,
+                checkpoint_every: 200,
+                log_every: 32,
+            },
+        }
+    }
+
+    pub fn validate(&self) -> Result<()> {
+        let positive = [
+            ("run.steps", self.steps),
+            ("run.action_repeat", self.action_repeat as u64),
+            ("run.eval_every", self.eval_every),
+            ("run.eval_episodes", self.eval_episodes as u64),
+            ("run.checkpoint_every", self.checkpoint_every),
+            ("run.log_every", self.log_every),
+        ];
+        for (name, v) in positive {
+            if v == 0 {
+                bail!("`{name}` must be >= 1");
+            }
+        }
+        Ok(())
+    }
+
+    /// Applies one `run.KEY=VALUE` override (the part after `run.`).
+    pub fn set(&mut self, key: &str, raw: &str) -> Result<()> {
+        let parse = |what: &str| -> Result<u64> {
+            raw.trim().parse::<u64>().with_context(|| {
+                format!("`run.{what}` expects a non-negative integer, got `{raw}`")
+            })
+        };
+        match key {
+            "steps" => self.steps = parse(key)?,
+            "action_repeat" => self.action_repeat = parse(key)? as u32,
+            "eval_every" => self.eval_every = parse(key)?,
+            "eval_episodes" => self.eval_episodes = parse(key)? as u32,
+            "checkpoint_every" => self.checkpoint_every = parse(key)?,
+            "log_every" => self.log_every = parse(key)?,
+            other => bail!(
+                "unknown key `run.{other}`: `run` has action_repeat, checkpoint_every, \
+                 eval_episodes, eval_every, log_every, steps"
+            ),
+        }
+        Ok(())
+    }
+}
+
+/// One scenario as the run saw it: its text is kept so that a job never depends on files
+/// that may change after the run started.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ScenarioEntry {
+    pub source: String,
+    pub id: String,
+    pub sha256: String,
+    pub text: String,
+}
+
+/// One (scenario, algorithm, seed): the unit of work of a worker process.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Job {
+    /// Output folder relative to the run directory: `ALGO/seed-K`, or `SCENARIO/ALGO/seed-K`
+    /// when the run has several scenarios.
+    pub dir: String,
+    pub algo: Algo,
+    pub seed: u64,
+    /// Key into [`Plan::scenarios`].
+    pub scenario: String,
+}
+
+/// Everything that determines the results; compared on `--resume`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Plan {
+    pub preset: Preset,
+    pub harness: HarnessConfig,
+    /// libtorch intra-op threads of every job (fixed, so results do not depend on `--jobs`).
+    pub threads_per_job: i32,
+    /// Resolved agent configs by algorithm name; each job sets `seed` to its own.
+    pub agents: BTreeMap<String, AgentConfig>,
+    pub scenarios: BTreeMap<String, ScenarioEntry>,
+    pub jobs: Vec<Job>,
+}
+
+/// Facts about the software, for the record (not compared on resume).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Provenance {
+    pub command: Vec<String>,
+    pub git_revision: String,
+    pub bench_version: String,
+    pub tch_version: String,
+    pub libtorch_version: String,
+    pub cores: usize,
+}
+
+/// The file `run.toml`.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct RunFile {
+    pub provenance: Provenance,
+    pub plan: Plan,
+}
+
+pub const RUN_FILE: &str = "run.toml";
+
+impl RunFile {
+    pub fn read(run_dir: &Path) -> Result<RunFile> {
+        let path = run_dir.join(RUN_FILE);
+        let text = std::fs::read_to_string(&path)
+            .with_context(|| format!("reading {}", path.display()))?;
+        toml::from_str(&text).with_context(|| format!("parsing {}", path.display()))
+    }
+
+    pub fn write(&self, run_dir: &Path) -> Result<()> {
+        let text = toml::to_string(self).context("serialising run.toml")?;
+        crate::io::write_atomically(&run_dir.join(RUN_FILE), |tmp| {
+            std::fs::write(tmp, text.as_bytes())
+                .with_context(|| format!("writing {}", tmp.display()))
+        })
+    }
+}
+
+impl Plan {
+    /// The agent config of `job`: its algorithm's config with the job's seed.
+    pub fn agent_config(&self, job: &Job) -> Result<AgentConfig> {
+        let mut cfg = self
+            .agents
+            .get(&job.algo.to_string())
+            .with_context(|| format!("run.toml has no agent config for {}", job.algo))?
+            .clone();
+        cfg.seed = job.seed;
+        Ok(cfg)
+    }
+
+    pub fn scenario(&self, job: &Job) -> Result<sim::Scenario> {
+        let entry = self
+            .scenarios
+            .get(&job.scenario)
+            .with_context(|| format!("run.toml has no scenario `{}`", job.scenario))?;
+        sim::Scenario::from_toml(&entry.text, &entry.source)
+            .with_context(|| format!("scenario `{}` stored in run.toml", job.scenario))
+    }
+}
+
+/// Seeds of training episodes and of evaluation episodes never meet: training episode `k` of
+/// job seed `s` uses `s·2³² + k`; evaluation episode `i` uses `2⁶³ + i`, the same for every
+/// job and every evaluation point, so evaluations are comparable across algorithms and time.
+pub fn train_episode_seed(job_seed: u64, episode: u64) -> u64 {
+    (job_seed << 32) | (episode & 0xffff_ffff)
+}
+
+pub fn eval_episode_seed(i: u64) -> u64 {
+    (1u64 << 63) | i
+}
+
+/// Jobs in a fixed order: algorithms as given, then scenarios, then seeds.
+pub fn jobs(algos: &[Algo], scenarios: &[String], seeds: u64) -> Vec<Job> {
+    let mut out = Vec::new();
+    for algo in algos {
+        for sc in scenarios {
+            for seed in 0..seeds {
+                let dir = if scenarios.len() > 1 {
+                    format!("{sc}/{algo}/seed-{seed}")
+                } else {
+                    format!("{algo}/seed-{seed}")
+                };
+                out.push(Job {
+                    dir,
+                    algo: *algo,
+                    seed,
+                    scenario: sc.clone(),
+                });
+            }
+        }
+    }
+    out
+}
+
+/// Splits `--set` overrides into the harness's (`run.*`) and the agents' (everything else).
+pub fn split_overrides(overrides: &[String]) -> (Vec<(String, String)>, Vec<String>) {
+    let mut harness = Vec::new();
+    let mut agent = Vec::new();
+    for o in overrides {
+        match o.split_once('=') {
+            Some((k, v)) if k.trim().starts_with("run.") => {
+                harness.push((k.trim()["run.".len()..].to_string(), v.trim().to_string()))
+            }
+            _ => agent.push(o.clone()),
+        }
+    }
+    (harness, agent)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn training_and_evaluation_seeds_are_disjoint() {
+        for s in 0..5 {
+            for k in [0, 1, 1000] {
+                let t = train_episode_seed(s, k);
+                assert!(t < 1 << 63);
+                assert_ne!(t, train_episode_seed(s + 1, k));
+            }
+        }
+        assert!(eval_episode_seed(0) >= 1 << 63);
+    }
+}

@@ -1,0 +1,456 @@
+//! End-to-end tests of `bench run`, `bench eval` and `bench report` (issue 4, section 8), on
+//! the smoke preset with a short-episode copy of the ring scenario so that runs take seconds.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+fn bench() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_bench"));
+    c.stdin(Stdio::null());
+    c
+}
+
+fn run_ok(cmd: &mut Command) -> Output {
+    let out = cmd.output().expect("bench starts");
+    assert!(
+        out.status.success(),
+        "{cmd:?} failed ({}):\nstdout:\n{}\nstderr:\n{}",
+        out.status,
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+/// The shipped ring with 60-step episodes, written into `dir`.
+fn short_ring(dir: &Path) -> PathBuf {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(root.join("scenarios/ring.toml")).unwrap();
+    let mut found = false;
+    let short: Vec<String> = text
+        .lines()
+        .map(|l| {
+            if l.trim_start().starts_with("max_steps") {
+                found = true;
+                "max_steps = 60".to_string()
+            } else {
+                l.to_string()
+            }
+        })
+        .collect();
+    assert!(found, "scenarios/ring.toml has no max_steps line");
+    let path = dir.join("ring-short.toml");
+    std::fs::write(&path, short.join("\n")).unwrap();
+    path
+}
+
+/// `bench run` on the smoke preset; `extra` adds or overrides flags.
+fn smoke_run(
+    scenario: &Path,
+    out: &Path,
+    algo: &str,
+    seeds: u32,
+    steps: u32,
+    extra: &[&str],
+) -> Command {
+    let mut c = bench();
+    c.args(["run", "--preset", "smoke", "--algo", algo])
+        .args(["--seeds", &seeds.to_string(), "--steps", &steps.to_string()])
+        .arg("--scenario")
+        .arg(scenario)
+        .arg("--out")
+        .arg(out)
+        .args([
+            "--set",
+            "run.eval_every=100",
+            "--set",
+            "run.checkpoint_every=100",
+        ])
+        .args(extra);
+    c
+}
+
+fn read(path: &Path) -> String {
+    std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+/// A CSV's text without the wall-clock column, for comparing runs.
+fn without_wall_clock(text: &str) -> String {
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
+    let keep: Vec<usize> = (0..header.len())
+        .filter(|&i| header[i] != "wall_time_s")
+        .collect();
+    std::iter::once(header.join(","))
+        .chain(lines.map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            keep.iter().map(|&i| f[i]).collect::<Vec<_>>().join(",")
+        }))
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+fn assert_same_csvs(a: &Path, b: &Path, jobs: &[&str]) {
+    for job in jobs {
+        for csv in ["curve.csv", "eval.csv", "train.csv"] {
+            let (x, y) = (read(&a.join(job).join(csv)), read(&b.join(job).join(csv)));
+            assert!(x.lines().count() > 1, "{job}/{csv} has no rows");
+            assert_eq!(
+                without_wall_clock(&x),
+                without_wall_clock(&y),
+                "{job}/{csv} differs between {} and {}",
+                a.display(),
+                b.display()
+            );
+        }
+    }
+}
+
+fn rows(text: &str) -> Vec<Vec<String>> {
+    text.lines()
+        .skip(1)
+        .map(|l| l.split(',').map(str::to_string).collect())
+        .collect()
+}
+
+#[test]
+fn three_algorithms_two_seeds_write_every_file_and_column_then_eval_and_report() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scenario = short_ring(tmp.path());
+    let out = tmp.path().join("e2e");
+    run_ok(&mut smoke_run(
+        &scenario,
+        &out,
+        "lvm,dreamer,slac",
+        2,
+        200,
+        &["--jobs", "2"],
+    ));
+
+    let run_toml: toml::Table = toml::from_str(&read(&out.join("run.toml"))).unwrap();
+    let prov = run_toml["provenance"].as_table().unwrap();
+    for key in ["git_revision", "tch_version", "libtorch_version", "command"] {
+        assert!(prov.contains_key(key), "run.toml provenance lacks {key}");
+    }
+    let plan = run_toml["plan"].as_table().unwrap();
+    assert_eq!(plan["threads_per_job"].as_integer(), Some(1));
+    assert_eq!(plan["jobs"].as_array().unwrap().len(), 6);
+    let sc = plan["scenarios"]["ring-short"].as_table().unwrap();
+    assert!(sc["text"].as_str().unwrap().contains("max_steps = 60"));
+    for algo in ["lvm", "dreamer", "slac"] {
+        assert!(
+            plan["agents"][algo]["train"].is_table(),
+            "run.toml lacks {algo}'s config"
+        );
+    }
+
+    for algo in ["lvm", "dreamer", "slac"] {
+        for seed in 0..2 {
+            let dir = out.join(format!("{algo}/seed-{seed}"));
+            let curve = read(&dir.join("curve.csv"));
+            assert_eq!(
+                curve.lines().next().unwrap(),
+                "env_step,wall_time_s,episode,return,length,mean_abs_lateral_error_m,terminated"
+            );
+            let curve_rows = rows(&curve);
+            assert!(!curve_rows.is_empty(), "{algo}/{seed}: no finished episode");
+            for (i, r) in curve_rows.iter().enumerate() {
+                assert_eq!(r[2], i.to_string(), "episodes are numbered in order");
+                assert!(r[3].parse::<f64>().unwrap().is_finite());
+                let len: u64 = r[4].parse().unwrap();
+                assert!((1..=60).contains(&len), "episode length {len}");
+                assert!(r[6] == "0" || r[6] == "1");
+            }
+            let eval = read(&dir.join("eval.csv"));
+            assert_eq!(
+                eval.lines().next().unwrap(),
+                "env_step,episodes,return_mean,return_std,lateral_error_mean_m,lateral_error_std_m"
+            );
+            let eval_rows = rows(&eval);
+            // One evaluation after 100 steps, one at the end (200).
+            assert_eq!(eval_rows.len(), 2, "{algo}/{seed}: {eval}");
+            assert_eq!(eval_rows[1][0], "200");
+            assert_eq!(eval_rows[1][1], "2", "smoke evaluates 2 episodes");
+            let train = read(&dir.join("train.csv"));
+            assert_eq!(
+                train.lines().next().unwrap(),
+                "update,env_step,loss_model,loss_recon,loss_reward,loss_kl,loss_actor,\
+                 loss_critic1,loss_critic2,value_mean,entropy"
+            );
+            let train_rows = rows(&train);
+            assert!(train_rows.len() >= 2, "{algo}/{seed}: {train}");
+            let last = train_rows.last().unwrap();
+            assert!(last[2].parse::<f64>().unwrap().is_finite(), "loss_model");
+            // Columns an algorithm lacks stay empty: Dreamer has one critic, SLAC no value.
+            match algo {
+                "dreamer" => assert_eq!(last[8], "", "dreamer has no second critic"),
+                "slac" => assert_eq!(last[9], "", "slac reports no value_mean"),
+                _ => assert!(last[8].parse::<f64>().is_ok(), "lvm has two critics"),
+            }
+            assert!(dir.join("checkpoint/harness.json").is_file());
+            assert!(dir.join("checkpoint/agent/config.toml").is_file());
+            let recon = image::open(dir.join("recon.png")).unwrap().to_rgb8();
+            assert_eq!(recon.width(), 10 * 66 - 2);
+            assert_eq!(
+                recon.height(),
+                3 * 66 - 2,
+                "real, reconstruction, open loop"
+            );
+        }
+    }
+
+    let eval = run_ok(bench().args(["eval", "--episodes", "1", "--run"]).arg(&out));
+    let table = String::from_utf8_lossy(&eval.stdout);
+    assert!(table.contains("slac/seed-1"), "{table}");
+    let reeval = read(&out.join("lvm/seed-0/reeval.csv"));
+    assert_eq!(rows(&reeval).len(), 1);
+    assert_eq!(rows(&reeval)[0][0], "200");
+    assert_eq!(rows(&reeval)[0][1], "1");
+
+    run_ok(bench().arg("report").arg(&out));
+    let summary = read(&out.join("summary.csv"));
+    for algo in [
+        "lvm",
+        "dreamer",
+        "slac",
+        "lane-follow-controller",
+        "random-policy",
+    ] {
+        assert!(
+            summary.contains(&format!("ring-short,{algo},final_return")),
+            "{summary}"
+        );
+    }
+    let md = read(&out.join("summary.md"));
+    assert!(
+        md.contains("Evaluation protocol") && md.contains("Table II") && md.contains("0.196"),
+        "{md}"
+    );
+    let svg = read(&out.join("curves.svg"));
+    assert!(
+        svg.contains("evaluation return") && svg.contains("lvm"),
+        "svg lacks its text"
+    );
+    let png = image::open(out.join("curves.png")).unwrap().to_rgb8();
+    // The caption band must hold dark (text) pixels: the embedded font rendered.
+    let dark = (0..png.width())
+        .flat_map(|x| (0..30).map(move |y| (x, y)))
+        .filter(|&(x, y)| png.get_pixel(x, y).0.iter().all(|&c| c < 100))
+        .count();
+    assert!(
+        dark > 50,
+        "no caption text in curves.png ({dark} dark pixels)"
+    );
+}
+
+#[test]
+fn report_statistics_match_hand_computed_values() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scenario = short_ring(tmp.path());
+    let out = tmp.path().join("stats");
+    run_ok(&mut smoke_run(&scenario, &out, "lvm", 5, 1, &[]));
+    // Replace each seed's evaluations by hand-made ones: final returns 4, 100, 1, 3, 2.
+    let finals = [4.0, 100.0, 1.0, 3.0, 2.0];
+    for (seed, r) in finals.iter().enumerate() {
+        let text = format!(
+            "env_step,episodes,return_mean,return_std,lateral_error_mean_m,lateral_error_std_m\n\
+             100,2,0,0,1,0\n{},2,{r},0,0.5,0\n",
+            100 + 100 * seed
+        );
+        std::fs::write(out.join(format!("lvm/seed-{seed}/eval.csv")), text).unwrap();
+    }
+    run_ok(bench().arg("report").args(["--threshold", "2.5"]).arg(&out));
+    let summary = read(&out.join("summary.csv"));
+    let header: Vec<&str> = summary.lines().next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let row: Vec<String> = summary
+        .lines()
+        .find(|l| l.starts_with("ring-short,lvm,final_return,"))
+        .unwrap()
+        .split(',')
+        .map(str::to_string)
+        .collect();
+    let f = |name: &str| row[col(name)].parse::<f64>().unwrap();
+    assert_eq!(f("seeds"), 5.0);
+    assert_eq!(f("mean"), 22.0);
+    // Sample std of 1, 2, 3, 4, 100.
+    let std = ((21f64.powi(2) + 20f64.powi(2) + 19f64.powi(2) + 18f64.powi(2) + 78f64.powi(2))
+        / 4.0)
+        .sqrt();
+    assert!((f("std") - std).abs() < 1e-9);
+    // IQM: drop 1 and 100, mean of 2, 3, 4.
+    assert_eq!(f("iqm"), 3.0);
+    assert!(f("mean_ci_low") < 22.0 && 22.0 < f("mean_ci_high"));
+    assert!(f("iqm_ci_low") <= 3.0 && 3.0 <= f("iqm_ci_high"));
+    assert!(f("iqm_ci_low") >= 1.0 && f("iqm_ci_high") <= 100.0);
+    // Threshold 2.5 is reached at the final point by seeds with 4, 100, 3 (env steps 100+100·seed):
+    // seeds 0, 1, 3 -> steps 100, 200, 400; median 200.
+    assert_eq!(f("seeds_reaching_threshold"), 3.0);
+    assert_eq!(f("median_steps_to_threshold"), 200.0);
+    let lat: Vec<String> = summary
+        .lines()
+        .find(|l| l.starts_with("ring-short,lvm,final_lateral_error_m,"))
+        .unwrap()
+        .split(',')
+        .map(str::to_string)
+        .collect();
+    assert_eq!(lat[col("iqm")], "0.5");
+}
+
+#[test]
+fn sigkilled_run_resumed_ends_with_the_same_csvs_as_an_uninterrupted_one() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scenario = short_ring(tmp.path());
+    let whole = tmp.path().join("whole");
+    let killed = tmp.path().join("killed");
+    run_ok(&mut smoke_run(&scenario, &whole, "lvm", 1, 400, &[]));
+
+    let mut child = smoke_run(&scenario, &killed, "lvm", 1, 400, &[])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let marker = killed.join("lvm/seed-0/checkpoint/harness.json");
+    let start = Instant::now();
+    while !marker.is_file() {
+        assert!(
+            start.elapsed() < Duration::from_secs(120),
+            "no checkpoint appeared"
+        );
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "the run ended before its first checkpoint"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    child.kill().unwrap(); // SIGKILL
+    child.wait().unwrap();
+    // The worker notices its parent's death on its stdin and exits; give it a moment.
+    std::thread::sleep(Duration::from_millis(500));
+    let at_kill = read(&marker);
+    assert!(
+        at_kill.contains("\"finished\": false"),
+        "killed too late: {at_kill}"
+    );
+
+    // Without --resume an existing directory is refused...
+    let refused = smoke_run(&scenario, &killed, "lvm", 1, 400, &[])
+        .output()
+        .unwrap();
+    assert!(!refused.status.success());
+    assert!(String::from_utf8_lossy(&refused.stderr).contains("already exists"));
+    // ... with it, the job continues from its checkpoint.
+    run_ok(&mut smoke_run(
+        &scenario,
+        &killed,
+        "lvm",
+        1,
+        400,
+        &["--resume"],
+    ));
+    assert_same_csvs(&whole, &killed, &["lvm/seed-0"]);
+    // Resuming a finished run does nothing and keeps the files.
+    run_ok(&mut smoke_run(
+        &scenario,
+        &killed,
+        "lvm",
+        1,
+        400,
+        &["--resume"],
+    ));
+    assert_same_csvs(&whole, &killed, &["lvm/seed-0"]);
+}
+
+#[test]
+fn same_command_twice_and_jobs_1_versus_2_give_identical_csvs() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scenario = short_ring(tmp.path());
+    let (a, b, c) = (
+        tmp.path().join("a"),
+        tmp.path().join("b"),
+        tmp.path().join("c"),
+    );
+    run_ok(&mut smoke_run(
+        &scenario,
+        &a,
+        "dreamer,slac",
+        1,
+        200,
+        &["--jobs", "1"],
+    ));
+    run_ok(&mut smoke_run(
+        &scenario,
+        &b,
+        "dreamer,slac",
+        1,
+        200,
+        &["--jobs", "2"],
+    ));
+    run_ok(&mut smoke_run(
+        &scenario,
+        &c,
+        "dreamer,slac",
+        1,
+        200,
+        &["--jobs", "2"],
+    ));
+    let jobs = ["dreamer/seed-0", "slac/seed-0"];
+    assert_same_csvs(&a, &b, &jobs);
+    assert_same_csvs(&b, &c, &jobs);
+}
+
+#[test]
+fn bad_flag_unknown_algorithm_bad_override_and_existing_directory_are_clear_errors() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scenario = short_ring(tmp.path());
+    let fails_with = |mut cmd: Command, needles: &[&str]| {
+        let out = cmd.output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr).to_string();
+        assert!(!out.status.success(), "{cmd:?} succeeded");
+        for n in needles {
+            assert!(err.contains(n), "{cmd:?}: stderr lacks `{n}`:\n{err}");
+        }
+    };
+    let out = tmp.path().join("x");
+    fails_with(
+        smoke_run(&scenario, &out, "lvm", 1, 10, &["--bogus"]),
+        &["--bogus"],
+    );
+    fails_with(
+        smoke_run(&scenario, &out, "lvm,ppo", 1, 10, &[]),
+        &["unknown algorithm", "ppo"],
+    );
+    fails_with(
+        smoke_run(&scenario, &out, "lvm", 1, 10, &["--set", "run.eval_evry=5"]),
+        &["run.eval_evry"],
+    );
+    fails_with(
+        smoke_run(&scenario, &out, "lvm", 1, 10, &["--set", "model.detr=5"]),
+        &["model.detr"],
+    );
+    assert!(!out.exists(), "a failed run must not leave its directory");
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(out.join("keep.txt"), "mine").unwrap();
+    fails_with(
+        smoke_run(&scenario, &out, "lvm", 1, 10, &[]),
+        &["already exists", "--resume"],
+    );
+    assert_eq!(read(&out.join("keep.txt")), "mine", "never overwritten");
+    // --dry-run lists the jobs and writes nothing.
+    let dry = tmp.path().join("dry");
+    let listed = run_ok(&mut smoke_run(
+        &scenario,
+        &dry,
+        "lvm,slac",
+        2,
+        10,
+        &["--dry-run"],
+    ));
+    let text = String::from_utf8_lossy(&listed.stdout);
+    assert!(
+        text.contains("4 jobs") && text.contains("slac/seed-1"),
+        "{text}"
+    );
+    assert!(!dry.exists());
+}
