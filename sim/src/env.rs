@@ -7,7 +7,7 @@ use crate::reward::{RewardInputs, RewardTerms};
 use crate::road::{Frenet, Road};
 use crate::scenario::{LoadedScenario, Scenario};
 use crate::vehicle::{make_dynamics, rest_height, Dynamics};
-use crate::world::{layout_buildings, Building};
+use crate::world::{layout_buildings_around, place_obstacles, Building};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::sync::Arc;
@@ -105,7 +105,7 @@ impl Info {
 pub struct Step {
     pub obs: Obs,
     pub reward: f64,
-    /// The episode ended inside the task: the car left the road or hit a building.
+    /// The episode ended inside the task: the car left the road or hit a building or obstacle.
     pub terminated: bool,
     /// The episode hit `max_steps`.
     pub truncated: bool,
@@ -136,17 +136,30 @@ pub struct World {
     pub scenario: Scenario,
     pub road: Road,
     pub buildings: Vec<Building>,
+    /// Parked cars and other fixed boxes on the road or its shoulder.
+    pub obstacles: Vec<Building>,
 }
 
 impl World {
     pub fn new(scenario: &Scenario) -> Arc<World> {
         let road = Road::from_config(&scenario.road);
-        let buildings = layout_buildings(&road, &scenario.buildings);
+        let obstacles = place_obstacles(&road, &scenario.obstacles);
+        let buildings = layout_buildings_around(&road, &scenario.buildings, &obstacles);
         Arc::new(World {
             scenario: scenario.clone(),
             road,
             buildings,
+            obstacles,
         })
+    }
+
+    /// Every fixed box the car can hit: buildings, then obstacles.
+    pub fn solid_boxes(&self) -> Vec<Building> {
+        self.buildings
+            .iter()
+            .chain(&self.obstacles)
+            .copied()
+            .collect()
     }
 
     pub fn spec(&self) -> EnvSpec {
@@ -161,7 +174,12 @@ impl World {
 
     /// A renderer for batches of up to `capacity` cameras of this world.
     pub fn renderer(&self, capacity: usize) -> Result<Renderer, RenderError> {
-        let mesh = build_scene(&self.road, &self.scenario.road, &self.buildings);
+        let mesh = build_scene(
+            &self.road,
+            &self.scenario.road,
+            &self.buildings,
+            &self.obstacles,
+        );
         Renderer::new(&mesh, &self.scenario.camera, capacity)
     }
 }
@@ -210,7 +228,7 @@ pub struct Car {
 
 impl Car {
     pub fn new(world: Arc<World>) -> Car {
-        let dynamics = make_dynamics(&world.scenario.vehicle, &world.buildings);
+        let dynamics = make_dynamics(&world.scenario.vehicle, &world.solid_boxes());
         Car {
             world,
             dynamics,

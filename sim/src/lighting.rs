@@ -33,6 +33,8 @@ pub struct Light {
     pub ambient: [f32; 3],
     pub sky_zenith: [f32; 3],
     pub sky_horizon: [f32; 3],
+    /// Strength of the car's headlights (0 = off).
+    pub headlights: f32,
 }
 
 fn smoothstep(e0: f64, e1: f64, x: f64) -> f64 {
@@ -66,14 +68,33 @@ pub fn light_at(cfg: &LightingConfig, draw: &LightingDraw, hour: f64) -> Light {
     let horizon = mix([0.92, 0.62, 0.42], [0.74, 0.82, 0.92], high);
     let sky_level = 0.15 + 0.85 * daylight;
     let ambient_level = draw.ambient * (0.3 + 0.7 * daylight);
-    Light {
+    let light = Light {
         hour,
         sun_dir: f32x3(sun_dir, 1.0),
         sun: f32x3(sun_colour, sun_strength),
         ambient: f32x3(mix([0.8, 0.8, 0.95], zenith, 0.3), ambient_level),
         sky_zenith: f32x3(zenith, sky_level),
         sky_horizon: f32x3(horizon, sky_level),
+        headlights: cfg.headlights as f32,
+    };
+    if cfg.cloud_cover > 0.0 {
+        overcast(light, cfg.cloud_cover, daylight)
+    } else {
+        light
     }
+}
+
+/// Cloud hides the sun and spreads its light: the direct beam fades, the diffuse light
+/// grows a little, and the sky turns a flat grey.
+fn overcast(mut light: Light, cover: f64, daylight: f64) -> Light {
+    let c = cover as f32;
+    light.sun = light.sun.map(|x| x * (1.0 - 0.85 * c));
+    let grey = (0.55 * (0.15 + 0.85 * daylight)) as f32;
+    let to_grey = |v: [f32; 3]| v.map(|x| x + (grey - x) * c);
+    light.sky_zenith = to_grey(light.sky_zenith);
+    light.sky_horizon = to_grey(light.sky_horizon);
+    light.ambient = light.ambient.map(|x| x * (1.0 + 0.6 * c));
+    light
 }
 
 #[cfg(test)]
@@ -97,6 +118,35 @@ mod tests {
         assert!((elevation - cfg.noon_elevation_deg).abs() < 1e-3);
         // South is planar −y, i.e. render +z.
         assert!(l.sun_dir[2] > 0.4 && l.sun_dir[0].abs() < 1e-5);
+    }
+
+    #[test]
+    fn cloud_dims_the_sun_and_greys_the_sky() {
+        let mut cfg = Scenario::ring().lighting;
+        let clear = light_at(&cfg, &draw(), 12.0);
+        cfg.cloud_cover = 1.0;
+        let cloudy = light_at(&cfg, &draw(), 12.0);
+        let sum = |c: [f32; 3]| c.iter().sum::<f32>();
+        assert!(sum(cloudy.sun) < 0.2 * sum(clear.sun));
+        assert!(sum(cloudy.ambient) > sum(clear.ambient));
+        let spread = |c: [f32; 3]| c[2] - c[0];
+        assert!(
+            spread(cloudy.sky_zenith).abs() < 0.01,
+            "{:?}",
+            cloudy.sky_zenith
+        );
+    }
+
+    #[test]
+    fn night_has_no_sun_and_little_ambient() {
+        let cfg = Scenario::ring().lighting;
+        let night = light_at(&cfg, &draw(), 22.0);
+        assert_eq!(night.sun, [0.0; 3]);
+        assert!(
+            night.ambient.iter().all(|&x| x < 0.15),
+            "{:?}",
+            night.ambient
+        );
     }
 
     #[test]

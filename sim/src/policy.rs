@@ -49,6 +49,11 @@ impl Policy for RandomPolicy {
 /// car's offset from it) and φ_ss = −l_r·κ the heading error of a rigid body whose rear axle
 /// follows that path: without it the controller would fight the bend's own heading offset.
 /// A small integral term on `y` absorbs what the kinematic feed-forward misses (understeer).
+///
+/// Two additions matter only where curvature changes (tracks, not the ring, where they
+/// reduce to the plain law): the feed-forward curvature is read `PREVIEW_S` ahead, so the
+/// rate-limited steering is already turning when a bend begins, and the speed target drops
+/// below `v0` where the road ahead would need more than `MAX_LATERAL_ACCEL_MPS2`.
 pub struct LaneFollow {
     dt: f64,
     /// ∫y dt over the episode (m·s), reset when an episode starts.
@@ -58,6 +63,7 @@ pub struct LaneFollow {
     /// Offset of the target lane's centre from the road's centre-line.
     lane_offset: f64,
     v0: f64,
+    road: crate::road::Road,
 }
 
 impl LaneFollow {
@@ -67,6 +73,12 @@ impl LaneFollow {
     const K_SPEED: f64 = 0.8;
     const K_INTEGRAL: f64 = 0.1;
     const INTEGRAL_LIMIT: f64 = 2.0;
+    /// How far ahead (in seconds of travel) the curvature feed-forward looks.
+    const PREVIEW_S: f64 = 0.25;
+    /// Lateral acceleration the speed target allows on the bends ahead.
+    const MAX_LATERAL_ACCEL_MPS2: f64 = 3.0;
+    /// How far ahead (in seconds at v0) the speed target looks for bends: enough to brake.
+    const SPEED_HORIZON_S: f64 = 2.5;
 
     pub fn new(scenario: &Scenario) -> LaneFollow {
         let road = crate::road::Road::from_config(&scenario.road);
@@ -77,6 +89,7 @@ impl LaneFollow {
             cg_to_rear: scenario.vehicle.cg_to_rear_m,
             lane_offset: road.lane_offset(road.target_lane),
             v0: scenario.task.v0_mps,
+            road,
         }
     }
 }
@@ -90,14 +103,24 @@ impl Policy for LaneFollow {
         self.lateral_integral = (self.lateral_integral + info.lateral_error_m * self.dt)
             .clamp(-Self::INTEGRAL_LIMIT, Self::INTEGRAL_LIMIT);
         let offset = self.lane_offset + info.lateral_error_m;
-        let kappa = info.curvature_per_m / (1.0 - info.curvature_per_m * offset);
+        // Where the road's curvature is constant (the ring) this is exactly the curvature here.
+        let road_kappa = self.road.pose_at(info.arc_length_m + v * Self::PREVIEW_S).2;
+        let kappa = road_kappa / (1.0 - road_kappa * offset);
         let steady_heading = -self.cg_to_rear * kappa;
         let steer = (self.wheelbase * kappa).atan()
             - Self::K_HEADING * (info.heading_error_rad - steady_heading)
             - (Self::K_LATERAL * info.lateral_error_m / (v + Self::V_SOFT)).atan()
             - Self::K_INTEGRAL * self.lateral_integral;
+        let bend = self
+            .road
+            .max_curvature_ahead(info.arc_length_m, self.v0 * Self::SPEED_HORIZON_S);
+        let v_target = if bend > 0.0 {
+            self.v0.min((Self::MAX_LATERAL_ACCEL_MPS2 / bend).sqrt())
+        } else {
+            self.v0
+        };
         Action {
-            accel: Self::K_SPEED * (self.v0 - v),
+            accel: Self::K_SPEED * (v_target - v),
             steer,
         }
     }

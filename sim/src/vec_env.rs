@@ -81,7 +81,8 @@ impl VecEnv {
         assert_eq!(actions.len(), self.cars.len(), "one action per env");
         // Validate the whole batch first, so a bad action leaves every env untouched.
         for (i, a) in actions.iter().enumerate() {
-            if !self.cars[i].done() && !(a.accel.is_finite() && a.steer.is_finite()) {
+            let finite = a.accel.is_finite() && a.steer.is_finite();
+            if !self.cars[i].done() && !finite {
                 return Err(EnvError::InvalidAction {
                     action: *a,
                     reason: format!("env {i}: acceleration and steering must be finite numbers"),

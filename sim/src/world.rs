@@ -1,10 +1,11 @@
 //! The static world beside the road: building footprints laid out from the scenario's layout
-//! seed. Physics turns them into colliders, the renderer into boxes.
+//! seed, and the parked obstacles. Physics turns both into colliders, the renderer into boxes.
 
 use crate::road::Road;
-use crate::scenario::BuildingsConfig;
+use crate::scenario::{BuildingsConfig, ObstacleConfig};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use std::f64::consts::FRAC_PI_2;
 
 /// A box standing on the ground, its long side along the road.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -46,12 +47,72 @@ const FACADES: [[f32; 3]; 8] = [
     [0.40, 0.52, 0.45], // green-grey
 ];
 
+/// Paints of parked cars, linear RGB, picked by the obstacle's index.
+const CAR_PAINTS: [[f32; 3]; 5] = [
+    [0.55, 0.06, 0.05], // red
+    [0.08, 0.16, 0.42], // blue
+    [0.70, 0.71, 0.72], // silver
+    [0.90, 0.90, 0.88], // white
+    [0.06, 0.06, 0.07], // black
+];
+
+/// How close (m) a building may come to a stretch of road other than the one it lines before
+/// it is left out: a hairpin's inside has no room for a row of houses.
+const FOREIGN_ROAD_CLEARANCE_M: f64 = 0.25;
+/// Buildings further apart than this along the road count as lining different stretches.
+const SAME_STRETCH_M: f64 = 30.0;
+/// How many times a building is pushed away from the road before it is given up.
+const MAX_PUSHES: usize = 30;
+
+/// The box of one obstacle of the scenario; `index` picks its paint.
+pub fn place_obstacle(road: &Road, o: &ObstacleConfig, index: usize) -> Building {
+    let offset = match (o.lane, o.offset_m) {
+        (Some(lane), _) => road.lane_offset(lane),
+        (None, Some(offset)) => offset,
+        (None, None) => 0.0,
+    };
+    let (centre, heading) = road.point_at(o.s_m, offset);
+    Building {
+        centre,
+        heading: heading + o.heading_deg.to_radians(),
+        length: o.length_m,
+        depth: o.width_m,
+        height: o.height_m,
+        colour: CAR_PAINTS[index % CAR_PAINTS.len()],
+    }
+}
+
+/// Every obstacle of the scenario, in file order.
+pub fn place_obstacles(road: &Road, obstacles: &[ObstacleConfig]) -> Vec<Building> {
+    obstacles
+        .iter()
+        .enumerate()
+        .map(|(k, o)| place_obstacle(road, o, k))
+        .collect()
+}
+
 /// Lays out buildings on both sides of the road, deterministically from `cfg.layout_seed`.
 /// Each building's nearest corner keeps at least the drawn setback from the road edge.
 pub fn layout_buildings(road: &Road, cfg: &BuildingsConfig) -> Vec<Building> {
+    layout_buildings_around(road, cfg, &[])
+}
+
+/// As [`layout_buildings`], leaving out any building that would stand on another stretch of
+/// the road, on a building of another stretch, or on one of `keep_clear` (the obstacles).
+pub fn layout_buildings_around(
+    road: &Road,
+    cfg: &BuildingsConfig,
+    keep_clear: &[Building],
+) -> Vec<Building> {
     let mut rng = ChaCha8Rng::seed_from_u64(cfg.layout_seed);
-    let mut out = Vec::new();
+    let mut out: Vec<(f64, Building)> = Vec::new();
     let draw = |rng: &mut ChaCha8Rng, r: crate::scenario::Range| r.lerp(rng.random::<f64>());
+    let palette: Vec<[f32; 3]> = if cfg.colours.is_empty() {
+        FACADES.to_vec()
+    } else {
+        cfg.colours.iter().map(|c| c.map(|x| x as f32)).collect()
+    };
+    let jitter = cfg.colour_jitter as f32;
     for side in [1.0f64, -1.0] {
         let mut s = draw(&mut rng, cfg.spacing_m) * 0.5;
         while s < road.length() - 1.0 {
@@ -59,11 +120,12 @@ pub fn layout_buildings(road: &Road, cfg: &BuildingsConfig) -> Vec<Building> {
             let depth = draw(&mut rng, cfg.depth_m);
             let height = draw(&mut rng, cfg.height_m);
             let setback = draw(&mut rng, cfg.setback_m);
-            let jitter = rng.random::<f32>() * 0.16 - 0.08;
-            let base = FACADES[rng.random_range(0..FACADES.len())];
-            let colour = base.map(|c| (c + jitter).clamp(0.0, 1.0));
+            let shift = rng.random::<f32>() * (2.0 * jitter) - jitter;
+            let base = palette[rng.random_range(0..palette.len())];
+            let colour = base.map(|c| (c + shift).clamp(0.0, 1.0));
             let mut offset = side * (road.half_width() + setback + depth / 2.0);
-            let building = loop {
+            let mut placed = None;
+            for _ in 0..MAX_PUSHES {
                 let (centre, heading) = road.point_at(s, offset);
                 let b = Building {
                     centre,
@@ -80,19 +142,74 @@ pub fn layout_buildings(road: &Road, cfg: &BuildingsConfig) -> Vec<Building> {
                     .map(|&p| road.frenet(p, heading).edge_distance)
                     .fold(f64::INFINITY, |a, d| a.min(-d));
                 if nearest >= setback - 1e-6 {
-                    break b;
+                    placed = Some(b);
+                    break;
                 }
                 offset += side * (setback - nearest + 0.05);
-            };
+            }
             let spacing = draw(&mut rng, cfg.spacing_m).max(length + 1.0);
             // Keep the last building clear of the first one across the lap's seam.
-            if s + length / 2.0 < road.length() - length.max(cfg.spacing_m.min) / 2.0 {
-                out.push(building);
+            let clear_of_seam =
+                s + length / 2.0 < road.length() - length.max(cfg.spacing_m.min) / 2.0;
+            if let Some(b) = placed.filter(|_| clear_of_seam) {
+                let fits = clear_of_road(road, &b)
+                    && !keep_clear.iter().any(|o| footprints_overlap(o, &b))
+                    && !out.iter().any(|(s_other, other)| {
+                        road.arc_distance(s, *s_other).abs() > SAME_STRETCH_M
+                            && footprints_overlap(other, &b)
+                    });
+                if fits {
+                    out.push((s, b));
+                }
             }
             s += spacing;
         }
     }
-    out
+    out.into_iter().map(|(_, b)| b).collect()
+}
+
+/// No point of the footprint (corners, edge midpoints, centre) on or next to any road.
+fn clear_of_road(road: &Road, b: &Building) -> bool {
+    let c = b.corners();
+    let mid = |p: [f64; 2], q: [f64; 2]| [(p[0] + q[0]) / 2.0, (p[1] + q[1]) / 2.0];
+    let points = [
+        c[0],
+        c[1],
+        c[2],
+        c[3],
+        mid(c[0], c[1]),
+        mid(c[1], c[2]),
+        mid(c[2], c[3]),
+        mid(c[3], c[0]),
+        b.centre,
+    ];
+    points
+        .iter()
+        .all(|&p| -road.frenet(p, 0.0).edge_distance >= FOREIGN_ROAD_CLEARANCE_M)
+}
+
+/// Separating-axis test of two footprints (rectangles in the plane).
+pub fn footprints_overlap(a: &Building, b: &Building) -> bool {
+    let (ca, cb) = (a.corners(), b.corners());
+    [
+        a.heading,
+        a.heading + FRAC_PI_2,
+        b.heading,
+        b.heading + FRAC_PI_2,
+    ]
+    .iter()
+    .all(|&axis| {
+        let (ux, uy) = (axis.cos(), axis.sin());
+        let span = |cs: &[[f64; 2]; 4]| {
+            cs.iter()
+                .map(|p| p[0] * ux + p[1] * uy)
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| {
+                    (lo.min(x), hi.max(x))
+                })
+        };
+        let ((a0, a1), (b0, b1)) = (span(&ca), span(&cb));
+        a0 < b1 && b0 < a1
+    })
 }
 
 #[cfg(test)]

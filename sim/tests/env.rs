@@ -46,6 +46,62 @@ fn check_env_passes_on_every_shipped_scenario() {
     assert!(checked >= 1, "no scenario files in {}", dir.display());
 }
 
+/// Every shipped scenario, by its file.
+fn shipped() -> Vec<(std::path::PathBuf, Scenario)> {
+    let mut out: Vec<_> = std::fs::read_dir(scenario::scenarios_dir())
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        .map(|p| {
+            let sc = scenario::load_file(&p).unwrap_or_else(|e| panic!("{e}"));
+            (p, sc.scenario)
+        })
+        .collect();
+    out.sort_by(|a, b| a.0.cmp(&b.0));
+    out
+}
+
+/// The lane-follow controller drives a whole episode on each shipped scenario without
+/// leaving the road or touching anything: each is drivable. Physics only, no camera.
+#[test]
+fn lane_follow_completes_an_episode_on_every_shipped_scenario() {
+    let all = shipped();
+    assert!(all.len() >= 7, "{} scenarios", all.len());
+    for (path, sc) in all {
+        let mut car = Car::new(World::new(&sc));
+        let mut policy = LaneFollow::new(&sc);
+        for seed in [sc.train_seed(0), sc.eval_seeds()[0]] {
+            let mut info = car.reset(seed);
+            let (mut steps, mut abs_lat, mut worst) = (0u32, 0.0, 0.0f64);
+            loop {
+                let (_, terminated, truncated) = car.advance(&policy.act(&info)).unwrap();
+                info = *car.info();
+                steps += 1;
+                abs_lat += info.lateral_error_m.abs();
+                worst = worst.max(info.lateral_error_m.abs());
+                assert!(
+                    !terminated,
+                    "{}: seed {seed}: ended at step {steps} (off road {}, collision {}) at s = {:.1} m",
+                    path.display(),
+                    info.off_road,
+                    info.collision,
+                    info.arc_length_m
+                );
+                if truncated {
+                    break;
+                }
+            }
+            assert_eq!(steps, sc.task.max_steps);
+            let mean = abs_lat / steps as f64;
+            eprintln!(
+                "{}: seed {seed}: mean |y| {mean:.3} m, worst {worst:.2} m",
+                path.display()
+            );
+            assert!(mean < 0.3, "{}: mean |y| {mean:.3} m", path.display());
+        }
+    }
+}
+
 #[test]
 fn check_env_passes_with_the_bicycle_model() {
     let mut sc = Scenario::ring();
@@ -149,6 +205,7 @@ fn hitting_a_building_ends_the_episode() {
             scenario: sc.clone(),
             road: base.road.clone(),
             buildings: vec![wall],
+            obstacles: vec![],
         });
         let mut car = Car::new(world);
         let mut policy = LaneFollow::new(&sc);

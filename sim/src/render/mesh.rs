@@ -140,10 +140,44 @@ impl SceneMesh {
     }
 
     fn building(&mut self, b: &Building) {
-        let c = b.corners();
+        self.cuboid(b, 0.0, b.height as f32, MATERIAL_FACADE);
+    }
+
+    /// A parked car: a body on dark wheels' height and a glassy cabin on top, from its box.
+    fn parked_car(&mut self, b: &Building) {
         let h = b.height as f32;
-        let top = c.map(|p| to_world(p, h));
-        let bottom = c.map(|p| to_world(p, 0.0));
+        let body_bottom = 0.25f32.min(h * 0.2);
+        let body_top = h * 0.6;
+        self.cuboid(b, body_bottom, body_top, MATERIAL_PLAIN);
+        let cabin = Building {
+            length: b.length * 0.55,
+            depth: b.depth * 0.9,
+            centre: {
+                // The cabin sits a little behind the middle.
+                let back = -b.length * 0.08;
+                [
+                    b.centre[0] + back * b.heading.cos(),
+                    b.centre[1] + back * b.heading.sin(),
+                ]
+            },
+            colour: [0.08, 0.10, 0.13],
+            ..*b
+        };
+        self.cuboid(&cabin, body_top, h, MATERIAL_PLAIN);
+        let under = Building {
+            colour: [0.03, 0.03, 0.03],
+            depth: b.depth * 0.95,
+            length: b.length * 0.9,
+            ..*b
+        };
+        self.cuboid(&under, 0.0, body_bottom, MATERIAL_PLAIN);
+    }
+
+    /// A box of footprint `b` from height `y0` to `y1`: a roof and four walls.
+    fn cuboid(&mut self, b: &Building, y0: f32, y1: f32, wall_material: f32) {
+        let c = b.corners();
+        let top = c.map(|p| to_world(p, y1));
+        let bottom = c.map(|p| to_world(p, y0));
         self.quad(
             top,
             [0.0, 1.0, 0.0],
@@ -162,7 +196,7 @@ impl SceneMesh {
                 [bottom[i], bottom[j], top[j], top[i]],
                 normal,
                 b.colour,
-                MATERIAL_FACADE,
+                wall_material,
             );
         }
     }
@@ -180,7 +214,12 @@ fn samples_between(road: &Road, s0: f64, s1: f64) -> usize {
 }
 
 /// The whole static scene for one scenario.
-pub fn build_scene(road: &Road, cfg: &RoadConfig, buildings: &[Building]) -> SceneMesh {
+pub fn build_scene(
+    road: &Road,
+    cfg: &RoadConfig,
+    buildings: &[Building],
+    obstacles: &[Building],
+) -> SceneMesh {
     let mut m = SceneMesh::default();
     let extent = buildings
         .iter()
@@ -236,6 +275,12 @@ pub fn build_scene(road: &Road, cfg: &RoadConfig, buildings: &[Building]) -> Sce
                 m.building(bld);
             }
         }
+        for car in obstacles {
+            let s = road.frenet(car.centre, 0.0).s;
+            if s >= a && s < b {
+                m.parked_car(car);
+            }
+        }
         m.close_chunk(first, false);
     }
     m
@@ -252,7 +297,7 @@ mod tests {
         let sc = Scenario::ring();
         let road = Road::from_config(&sc.road);
         let b = layout_buildings(&road, &sc.buildings);
-        let m = build_scene(&road, &sc.road, &b);
+        let m = build_scene(&road, &sc.road, &b, &[]);
         assert!(m.indices.iter().all(|&i| (i as usize) < m.vertices.len()));
         assert_eq!(m.indices.len() % 3, 0);
         // Vertex work is paid per camera: keep the scene to a few thousand vertices.

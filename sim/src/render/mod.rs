@@ -113,6 +113,8 @@ struct CameraUniform {
     ambient: [f32; 4],
     sky_zenith: [f32; 4],
     sky_horizon: [f32; 4],
+    /// The camera's forward direction and, in w, the headlights' strength.
+    headlight: [f32; 4],
 }
 
 fn rgb1(c: [f32; 3]) -> [f32; 4] {
@@ -145,6 +147,10 @@ impl CameraUniform {
             ambient: rgb1(l.ambient),
             sky_zenith: rgb1(l.sky_zenith),
             sky_horizon: rgb1(l.sky_horizon),
+            headlight: {
+                let ahead = rot * Vec3::X;
+                [ahead.x, ahead.y, ahead.z, l.headlights]
+            },
         }
     }
 }
@@ -408,7 +414,7 @@ impl Renderer {
             });
             pass.set_vertex_buffer(0, self.vertices.slice(..));
             pass.set_index_buffer(self.indices.slice(..), wgpu::IndexFormat::Uint32);
-            for i in 0..views.len() {
+            for (i, ranges) in draws.iter().enumerate() {
                 let (x, y) = self.tile_origin(i);
                 let size = IMAGE_SIZE as f32;
                 pass.set_viewport(x as f32, y as f32, size, size, 0.0, 1.0);
@@ -419,7 +425,7 @@ impl Renderer {
                     &[(i as u64 * self.uniform_stride) as u32],
                 );
                 pass.set_pipeline(&self.scene_pipeline);
-                for range in &draws[i] {
+                for range in ranges {
                     pass.draw_indexed(range.clone(), 0, 0..1);
                 }
                 // The sky last, only where nothing was drawn (depth still at the far plane).

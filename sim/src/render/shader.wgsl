@@ -8,6 +8,7 @@ struct Camera {
     ambient: vec4<f32>,
     sky_zenith: vec4<f32>,
     sky_horizon: vec4<f32>,
+    headlight: vec4<f32>,    // xyz: the car's forward direction; w: strength (0 = off)
 };
 
 @group(0) @binding(0) var<uniform> cam: Camera;
@@ -56,8 +57,12 @@ fn fs_scene(f: SceneOut) -> @location(0) vec4<f32> {
 
     let n = normalize(f.normal);
     let diffuse = max(dot(n, cam.sun_dir.xyz), 0.0);
-    var c = base * (cam.ambient.rgb + cam.sun.rgb * diffuse);
     let d = distance(f.world, cam.eye.xyz);
+    // Headlights: a cone along the car's heading from the camera, fading with distance.
+    let to_frag = (f.world - cam.eye.xyz) / max(d, 0.01);
+    let cone = smoothstep(0.82, 0.97, dot(to_frag, cam.headlight.xyz));
+    let beam = cam.headlight.w * cone * max(dot(n, -to_frag), 0.0) * 120.0 / (d * d + 60.0);
+    var c = base * (cam.ambient.rgb + cam.sun.rgb * diffuse + vec3<f32>(1.0, 0.95, 0.85) * beam);
     let fog = smoothstep(cam.eye.w * 0.45, cam.eye.w, d);
     c = mix(c, cam.sky_horizon.rgb, fog);
     return vec4<f32>(clamp(c, vec3<f32>(0.0), vec3<f32>(1.0)), 1.0);

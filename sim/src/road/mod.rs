@@ -5,7 +5,12 @@
 //! from +x, lateral offsets positive to the LEFT of the direction of travel, curvature positive
 //! for left-hand bends.
 
-use crate::scenario::{RoadConfig, RoadKind};
+mod centre_line;
+mod segment;
+
+use crate::scenario::RoadConfig;
+pub use centre_line::RoadError;
+use segment::Segment;
 use std::f64::consts::{PI, TAU};
 
 /// Wraps an angle to (−π, π].
@@ -15,109 +20,6 @@ pub fn wrap_angle(a: f64) -> f64 {
         w - TAU
     } else {
         w
-    }
-}
-
-// Straights join the ring when road kinds beyond it arrive; the geometry is tested already.
-#[cfg_attr(not(test), allow(dead_code))]
-#[derive(Debug, Clone, Copy, PartialEq)]
-enum Segment {
-    Straight {
-        start: [f64; 2],
-        heading: f64,
-        length: f64,
-    },
-    /// An arc around `centre`; `sweep` is signed (positive = counter-clockwise = left bend).
-    Arc {
-        centre: [f64; 2],
-        radius: f64,
-        start_angle: f64,
-        sweep: f64,
-    },
-}
-
-impl Segment {
-    fn length(&self) -> f64 {
-        match *self {
-            Segment::Straight { length, .. } => length,
-            Segment::Arc { radius, sweep, .. } => radius * sweep.abs(),
-        }
-    }
-
-    /// Position, heading and curvature at arc length `u` from the segment's start.
-    fn pose_at(&self, u: f64) -> ([f64; 2], f64, f64) {
-        match *self {
-            Segment::Straight { start, heading, .. } => (
-                [start[0] + u * heading.cos(), start[1] + u * heading.sin()],
-                heading,
-                0.0,
-            ),
-            Segment::Arc {
-                centre,
-                radius,
-                start_angle,
-                sweep,
-            } => {
-                let sign = sweep.signum();
-                let theta = start_angle + sign * u / radius;
-                (
-                    [
-                        centre[0] + radius * theta.cos(),
-                        centre[1] + radius * theta.sin(),
-                    ],
-                    wrap_angle(theta + sign * PI / 2.0),
-                    sign / radius,
-                )
-            }
-        }
-    }
-
-    /// Closest point on the segment: (arc length `u` within it, signed left offset, distance).
-    fn project(&self, p: [f64; 2]) -> (f64, f64, f64) {
-        match *self {
-            Segment::Straight {
-                start,
-                heading,
-                length,
-            } => {
-                let (dx, dy) = (p[0] - start[0], p[1] - start[1]);
-                let (c, s) = (heading.cos(), heading.sin());
-                let along = dx * c + dy * s;
-                let left = -dx * s + dy * c;
-                let u = along.clamp(0.0, length);
-                let dist = ((along - u).powi(2) + left * left).sqrt();
-                (u, left, dist)
-            }
-            Segment::Arc {
-                centre,
-                radius,
-                start_angle,
-                sweep,
-            } => {
-                let (dx, dy) = (p[0] - centre[0], p[1] - centre[1]);
-                let rho = (dx * dx + dy * dy).sqrt();
-                let angle = dy.atan2(dx);
-                let sign = sweep.signum();
-                let travelled = (sign * (angle - start_angle)).rem_euclid(TAU);
-                // A point nearer the centre is on the inside of the bend: left for a left bend.
-                let left = sign * (radius - rho);
-                if travelled <= sweep.abs() {
-                    (radius * travelled, left, left.abs())
-                } else {
-                    // Outside the arc's angular span: the nearer end point is closest.
-                    let (end_u, start_u) = (self.length(), 0.0);
-                    let pe = self.pose_at(end_u).0;
-                    let ps = self.pose_at(start_u).0;
-                    let de = ((p[0] - pe[0]).powi(2) + (p[1] - pe[1]).powi(2)).sqrt();
-                    let ds = ((p[0] - ps[0]).powi(2) + (p[1] - ps[1]).powi(2)).sqrt();
-                    if de < ds {
-                        (end_u, left, de)
-                    } else {
-                        (start_u, left, ds)
-                    }
-                }
-            }
-        }
     }
 }
 
@@ -151,30 +53,33 @@ pub struct Road {
 }
 
 impl Road {
+    /// The road of a validated scenario.
+    ///
+    /// # Panics
+    /// If the configuration is invalid; [`Road::try_from_config`] reports why instead.
     pub fn from_config(cfg: &RoadConfig) -> Road {
-        let segments = match cfg.kind {
-            // Clockwise circle starting at (R, 0) heading −y.
-            RoadKind::Ring => vec![Segment::Arc {
-                centre: [0.0, 0.0],
-                radius: cfg.radius_m,
-                start_angle: 0.0,
-                sweep: -TAU,
-            }],
-        };
+        Road::try_from_config(cfg).unwrap_or_else(|e| panic!("invalid road: {e}"))
+    }
+
+    /// Builds the centre-line and checks that it closes and does not overlap itself.
+    pub fn try_from_config(cfg: &RoadConfig) -> Result<Road, RoadError> {
+        let segments = centre_line::segments(cfg)?;
         let mut starts = Vec::with_capacity(segments.len());
         let mut length = 0.0;
         for seg in &segments {
             starts.push(length);
             length += seg.length();
         }
-        Road {
+        let road = Road {
             segments,
             starts,
             length,
             lanes: cfg.lanes,
             lane_width: cfg.lane_width_m,
             target_lane: cfg.target_lane,
-        }
+        };
+        centre_line::check_no_self_overlap(&road, cfg)?;
+        Ok(road)
     }
 
     /// Length of one lap of the centre-line.
@@ -209,6 +114,24 @@ impl Road {
             [p[0] - offset * heading.sin(), p[1] + offset * heading.cos()],
             heading,
         )
+    }
+
+    /// Signed distance along the road from `from` to `to`, the shorter way round the lap.
+    pub fn arc_distance(&self, from: f64, to: f64) -> f64 {
+        let d = (to - from).rem_euclid(self.length);
+        if d > self.length / 2.0 {
+            d - self.length
+        } else {
+            d
+        }
+    }
+
+    /// The largest |curvature| of the centre-line within `[s, s + ahead]`.
+    pub fn max_curvature_ahead(&self, s: f64, ahead: f64) -> f64 {
+        let steps = (ahead / 2.0).ceil().max(1.0) as usize;
+        (0..=steps)
+            .map(|k| self.pose_at(s + ahead * k as f64 / steps as f64).2.abs())
+            .fold(0.0, f64::max)
     }
 
     /// Frenet coordinates of a point with a given heading.

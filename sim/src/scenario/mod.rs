@@ -2,7 +2,13 @@
 //!
 //! A scenario is data: the road, the vehicle, the task (time step, episode length, start
 //! ranges, action bounds), the reward coefficients, the lighting schedule, the roadside
-//! buildings and the camera mount. Units are in the field names.
+//! buildings, parked obstacles, the camera mount and the train/eval seed split. Units are in
+//! the field names. `scenarios/README.md` documents every field.
+
+mod lines;
+#[cfg(test)]
+mod tests;
+mod validate;
 
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
@@ -13,7 +19,25 @@ use std::path::{Path, PathBuf};
 pub const DEFAULT_SCENARIO: &str = "ring";
 
 /// Scenarios compiled into the binary, so that the default task works from any directory.
-const EMBEDDED: &[(&str, &str)] = &[("ring", include_str!("../../scenarios/ring.toml"))];
+/// The files on disk in `scenarios/` take precedence, so edits show without a rebuild.
+const EMBEDDED: &[(&str, &str)] = &[
+    ("ring", include_str!("../../../scenarios/ring.toml")),
+    ("oval", include_str!("../../../scenarios/oval.toml")),
+    ("s-bends", include_str!("../../../scenarios/s-bends.toml")),
+    ("hairpin", include_str!("../../../scenarios/hairpin.toml")),
+    (
+        "ring-night",
+        include_str!("../../../scenarios/ring-night.toml"),
+    ),
+    (
+        "ring-dense-city",
+        include_str!("../../../scenarios/ring-dense-city.toml"),
+    ),
+    (
+        "ring-obstacles",
+        include_str!("../../../scenarios/ring-obstacles.toml"),
+    ),
+];
 
 /// Why a scenario could not be loaded: always names the file, and the field where it applies.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -87,6 +111,12 @@ pub struct Scenario {
     pub lighting: LightingConfig,
     pub buildings: BuildingsConfig,
     pub camera: CameraConfig,
+    /// Parked cars and other fixed boxes on the road or its shoulder (`[[obstacles]]`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub obstacles: Vec<ObstacleConfig>,
+    /// Which episode seeds belong to training and which to evaluation.
+    #[serde(default)]
+    pub seeds: SeedsConfig,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -94,14 +124,50 @@ pub struct Scenario {
 pub enum RoadKind {
     /// A circle of `radius_m`, driven clockwise seen from above (a right-hand bend).
     Ring,
+    /// Two straights of `straight_m` joined by two half-circles of `radius_m`, driven clockwise.
+    Oval,
+    /// A closed track from a list of `segments` (straights and arcs), driven in list order;
+    /// S-bends, chicanes and hairpins are tracks.
+    Track,
+}
+
+/// One piece of a track's centre-line: either `straight_m`, or `radius_m` with `angle_deg`
+/// (positive turns left, negative right).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SegmentSpec {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub straight_m: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub radius_m: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub angle_deg: Option<f64>,
+}
+
+/// How far a track's end may miss its start before it counts as not closing.
+pub const DEFAULT_CLOSURE_TOLERANCE_M: f64 = 0.1;
+
+fn default_closure_tolerance_m() -> f64 {
+    DEFAULT_CLOSURE_TOLERANCE_M
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RoadConfig {
     pub kind: RoadKind,
-    /// Radius of the road's centre-line (the line between the two lanes of a two-lane road).
-    pub radius_m: f64,
+    /// Ring and oval: radius of the centre-line's bends (the centre-line is the line between
+    /// the two lanes of a two-lane road).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub radius_m: Option<f64>,
+    /// Oval: length of each of the two straights.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub straight_m: Option<f64>,
+    /// Track: the centre-line, piece by piece, in the direction of travel.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub segments: Option<Vec<SegmentSpec>>,
+    /// Track: allowed gap between the end of the last segment and the start of the first.
+    #[serde(default = "default_closure_tolerance_m")]
+    pub closure_tolerance_m: f64,
     pub lanes: u32,
     pub lane_width_m: f64,
     /// Lane to follow, counted from the right-hand edge in the direction of travel (0 = rightmost).
@@ -206,6 +272,12 @@ pub struct LightingConfig {
     pub sun_intensity: Range,
     /// Ambient light level at noon, drawn per episode.
     pub ambient: Range,
+    /// 0 = clear sky, 1 = fully overcast: dims and greys the sun, brightens the diffuse light.
+    #[serde(default)]
+    pub cloud_cover: f64,
+    /// Strength of the car's headlights (0 = off; about 1 lights the road at night).
+    #[serde(default)]
+    pub headlights: f64,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -221,6 +293,110 @@ pub struct BuildingsConfig {
     pub length_m: Range,
     pub depth_m: Range,
     pub height_m: Range,
+    /// Facade colours to pick from, linear RGB in [0, 1]; empty = the built-in city palette.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub colours: Vec<[f64; 3]>,
+    /// Each facade's brightness is shifted by up to ± this much.
+    #[serde(default = "default_colour_jitter")]
+    pub colour_jitter: f64,
+}
+
+fn default_colour_jitter() -> f64 {
+    0.08
+}
+
+/// A parked car (or any fixed box) on the road or its shoulder. Touching it ends the episode.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObstacleConfig {
+    /// Arc length along the centre-line where the box's centre stands.
+    pub s_m: f64,
+    /// Lane whose centre the box stands on (0 = rightmost); give this or `offset_m`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lane: Option<u32>,
+    /// Offset of the box's centre from the road's centre-line, positive to the left (beyond
+    /// ±half the road width is the shoulder); give this or `lane`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub offset_m: Option<f64>,
+    #[serde(default = "default_obstacle_length_m")]
+    pub length_m: f64,
+    #[serde(default = "default_obstacle_width_m")]
+    pub width_m: f64,
+    #[serde(default = "default_obstacle_height_m")]
+    pub height_m: f64,
+    /// Yaw relative to the road's direction (0 = parked parallel).
+    #[serde(default)]
+    pub heading_deg: f64,
+}
+
+fn default_obstacle_length_m() -> f64 {
+    4.4
+}
+fn default_obstacle_width_m() -> f64 {
+    1.8
+}
+fn default_obstacle_height_m() -> f64 {
+    1.5
+}
+
+/// A closed range of episode seeds `[first, last]`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(from = "[u64; 2]", into = "[u64; 2]")]
+pub struct SeedRange {
+    pub first: u64,
+    pub last: u64,
+}
+
+impl From<[u64; 2]> for SeedRange {
+    fn from(v: [u64; 2]) -> Self {
+        SeedRange {
+            first: v[0],
+            last: v[1],
+        }
+    }
+}
+
+impl From<SeedRange> for [u64; 2] {
+    fn from(r: SeedRange) -> Self {
+        [r.first, r.last]
+    }
+}
+
+impl SeedRange {
+    /// How many seeds the range holds (saturating at `u64::MAX`).
+    pub fn count(&self) -> u64 {
+        (self.last - self.first).saturating_add(1)
+    }
+    pub fn contains(&self, seed: u64) -> bool {
+        (self.first..=self.last).contains(&seed)
+    }
+    fn overlaps(&self, other: &SeedRange) -> bool {
+        self.first <= other.last && other.first <= self.last
+    }
+}
+
+/// The split of episode seeds: training episodes draw from `train_seeds`, the fixed
+/// evaluation episodes (design §7: 20 of them) use every seed of `eval_seeds`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SeedsConfig {
+    pub train_seeds: SeedRange,
+    pub eval_seeds: SeedRange,
+}
+
+impl Default for SeedsConfig {
+    fn default() -> Self {
+        SeedsConfig {
+            train_seeds: SeedRange {
+                first: 0,
+                last: 999_999_999,
+            },
+            eval_seeds: SeedRange {
+                first: 1_000_000_000,
+                last: 1_000_000_019,
+            },
+        }
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -260,14 +436,14 @@ impl Scenario {
     pub fn from_toml(text: &str, file: &str) -> Result<Scenario, ScenarioError> {
         let scenario: Scenario = toml::from_str(text).map_err(|e| ScenarioError::Parse {
             file: file.to_string(),
-            line: e.span().map(|s| line_of_offset(text, s.start)),
+            line: e.span().map(|s| lines::line_of_offset(text, s.start)),
             reason: e.message().trim().to_string(),
         })?;
         scenario
             .validate()
             .map_err(|(field, reason)| ScenarioError::Invalid {
                 file: file.to_string(),
-                line: line_of_field(text, &field),
+                line: lines::line_of_field(text, &field),
                 field,
                 reason,
             })?;
@@ -281,279 +457,24 @@ impl Scenario {
             .scenario
     }
 
-    /// Checks ranges and consistency; returns the dotted field name and the reason.
-    pub fn validate(&self) -> Result<(), (String, String)> {
-        let mut v = Validator::default();
-        v.check(
-            "id",
-            is_versioned_id(&self.id),
-            "must look like `name-vN`, e.g. `ring-v0`",
-        );
-        let r = &self.road;
-        v.positive("road.radius_m", r.radius_m);
-        v.check("road.lanes", (1..=4).contains(&r.lanes), "must be 1 to 4");
-        v.positive("road.lane_width_m", r.lane_width_m);
-        v.check(
-            "road.target_lane",
-            r.target_lane < r.lanes,
-            &format!(
-                "lane {} does not exist: the road has {} lane(s), numbered from 0",
-                r.target_lane, r.lanes
-            ),
-        );
-        v.positive("road.dash_length_m", r.dash_length_m);
-        v.positive("road.marking_width_m", r.marking_width_m);
-        let half_width = r.lanes as f64 * r.lane_width_m / 2.0;
-        v.check(
-            "road.radius_m",
-            r.radius_m > half_width + 2.0,
-            &format!("must exceed half the road width ({half_width} m) by at least 2 m"),
-        );
-
-        let ve = &self.vehicle;
-        for (name, x) in [
-            ("vehicle.mass_kg", ve.mass_kg),
-            ("vehicle.yaw_inertia_kgm2", ve.yaw_inertia_kgm2),
-            ("vehicle.cg_to_front_m", ve.cg_to_front_m),
-            ("vehicle.cg_to_rear_m", ve.cg_to_rear_m),
-            ("vehicle.track_m", ve.track_m),
-            ("vehicle.length_m", ve.length_m),
-            ("vehicle.width_m", ve.width_m),
-            ("vehicle.height_m", ve.height_m),
-            ("vehicle.wheel_radius_m", ve.wheel_radius_m),
-            (
-                "vehicle.cornering_stiffness_front_n_per_rad",
-                ve.cornering_stiffness_front_n_per_rad,
-            ),
-            (
-                "vehicle.cornering_stiffness_rear_n_per_rad",
-                ve.cornering_stiffness_rear_n_per_rad,
-            ),
-            ("vehicle.suspension_rest_m", ve.suspension_rest_m),
-            ("vehicle.suspension_stiffness", ve.suspension_stiffness),
-            ("vehicle.tyre_friction", ve.tyre_friction),
-        ] {
-            v.positive(name, x);
-        }
-        v.non_negative("vehicle.suspension_damping", ve.suspension_damping);
-        v.check(
-            "vehicle.substeps",
-            (1..=50).contains(&ve.substeps),
-            "must be 1 to 50",
-        );
-        v.check(
-            "vehicle.max_suspension_force_n",
-            ve.max_suspension_force_n > ve.mass_kg * 9.81 / 4.0,
-            &format!(
-                "must exceed the static load per wheel m·g/4 = {:.0} N, or the car sinks",
-                ve.mass_kg * 9.81 / 4.0
-            ),
-        );
-        v.check(
-            "vehicle.length_m",
-            ve.length_m >= ve.cg_to_front_m + ve.cg_to_rear_m,
-            "must be at least the wheelbase (cg_to_front_m + cg_to_rear_m)",
-        );
-
-        let t = &self.task;
-        v.check(
-            "task.dt_s",
-            t.dt_s > 0.0 && t.dt_s <= 0.2,
-            "must be in (0, 0.2] s",
-        );
-        v.check("task.max_steps", t.max_steps >= 1, "must be at least 1");
-        v.check(
-            "task.v0_mps",
-            t.v0_mps > 0.0 && t.v0_mps <= 40.0,
-            "must be in (0, 40] m/s",
-        );
-        v.range("task.start_speed_mps", t.start_speed_mps);
-        v.check(
-            "task.start_speed_mps",
-            t.start_speed_mps.min >= 0.0 && t.start_speed_mps.max <= 40.0,
-            "must lie within [0, 40] m/s",
-        );
-        v.range("task.start_lateral_m", t.start_lateral_m);
-        v.range("task.start_heading_rad", t.start_heading_rad);
-        v.range("task.accel_mps2", t.accel_mps2);
-        v.range("task.steer_rad", t.steer_rad);
-        v.check(
-            "task.steer_rad",
-            t.steer_rad.min.abs() < 1.0 && t.steer_rad.max.abs() < 1.0,
-            "steering bounds must be within ±1 rad",
-        );
-        v.positive("task.accel_rate_mps3", t.accel_rate_mps3);
-        v.positive("task.steer_rate_radps", t.steer_rate_radps);
-        let lane_half = r.lane_width_m / 2.0;
-        v.check(
-            "task.start_lateral_m",
-            t.start_lateral_m.min > -lane_half && t.start_lateral_m.max < lane_half,
-            "must start inside the target lane",
-        );
-
-        let w = &self.reward;
-        for (name, x) in [
-            ("reward.alive", w.alive),
-            ("reward.lateral", w.lateral),
-            ("reward.heading", w.heading),
-            ("reward.yaw_rate", w.yaw_rate),
-            ("reward.slip", w.slip),
-            ("reward.speed", w.speed),
-            ("reward.steer", w.steer),
-            ("reward.accel", w.accel),
-        ] {
-            v.non_negative(name, x);
-        }
-
-        let l = &self.lighting;
-        v.range("lighting.start_hour", l.start_hour);
-        v.check(
-            "lighting.start_hour",
-            l.start_hour.min >= 0.0 && l.start_hour.max <= 24.0,
-            "must lie within [0, 24] h",
-        );
-        v.non_negative("lighting.hours_per_episode", l.hours_per_episode);
-        v.check(
-            "lighting.noon_elevation_deg",
-            l.noon_elevation_deg > 0.0 && l.noon_elevation_deg <= 90.0,
-            "must be in (0, 90] degrees",
-        );
-        v.range("lighting.sun_intensity", l.sun_intensity);
-        v.check(
-            "lighting.sun_intensity",
-            l.sun_intensity.min >= 0.0,
-            "must be non-negative",
-        );
-        v.range("lighting.ambient", l.ambient);
-        v.check(
-            "lighting.ambient",
-            l.ambient.min >= 0.0 && l.ambient.max <= 1.0,
-            "must lie within [0, 1]",
-        );
-
-        let b = &self.buildings;
-        for (name, x) in [
-            ("buildings.spacing_m", b.spacing_m),
-            ("buildings.setback_m", b.setback_m),
-            ("buildings.length_m", b.length_m),
-            ("buildings.depth_m", b.depth_m),
-            ("buildings.height_m", b.height_m),
-        ] {
-            v.range(name, x);
-            v.check(name, x.min > 0.0, "sizes must be positive");
-        }
-        v.check(
-            "buildings.setback_m",
-            b.setback_m.min >= 0.5,
-            "buildings must stand at least 0.5 m clear of the road edge",
-        );
-        v.check(
-            "buildings.setback_m",
-            b.setback_m.max + b.depth_m.max < r.radius_m - half_width,
-            "inner buildings would cross the ring's centre",
-        );
-
-        let c = &self.camera;
-        v.positive("camera.height_m", c.height_m);
-        v.check(
-            "camera.fov_deg",
-            c.fov_deg > 10.0 && c.fov_deg < 150.0,
-            "must be in (10, 150) degrees",
-        );
-        v.check(
-            "camera.pitch_down_deg",
-            c.pitch_down_deg.abs() < 60.0,
-            "must be within ±60 degrees",
-        );
-        v.check("camera.far_m", c.far_m > 10.0, "must exceed 10 m");
-        v.finish()
+    /// The seed of the `k`-th training episode (k = 0, 1, ...), cycling through `train_seeds`.
+    /// A harness that runs several training seeds (runs) should give run `r` the episodes
+    /// `train_seed(r * stride + k)` for a stride larger than any run's episode count.
+    pub fn train_seed(&self, k: u64) -> u64 {
+        let r = self.seeds.train_seeds;
+        r.first + k % r.count()
     }
-}
 
-#[derive(Default)]
-struct Validator {
-    first: Option<(String, String)>,
-}
+    /// The seeds of the fixed evaluation episodes, in order.
+    pub fn eval_seeds(&self) -> Vec<u64> {
+        let r = self.seeds.eval_seeds;
+        (r.first..=r.last).collect()
+    }
 
-impl Validator {
-    fn check(&mut self, field: &str, ok: bool, reason: &str) {
-        if !ok && self.first.is_none() {
-            self.first = Some((field.to_string(), reason.to_string()));
-        }
+    /// Whether a seed belongs to the evaluation split (never used for training).
+    pub fn is_eval_seed(&self, seed: u64) -> bool {
+        self.seeds.eval_seeds.contains(seed)
     }
-    fn positive(&mut self, field: &str, x: f64) {
-        self.check(
-            field,
-            x.is_finite() && x > 0.0,
-            &format!("must be positive and finite, got {x}"),
-        );
-    }
-    fn non_negative(&mut self, field: &str, x: f64) {
-        self.check(
-            field,
-            x.is_finite() && x >= 0.0,
-            &format!("must be non-negative and finite, got {x}"),
-        );
-    }
-    fn range(&mut self, field: &str, r: Range) {
-        self.check(
-            field,
-            r.min.is_finite() && r.max.is_finite() && r.min <= r.max,
-            &format!(
-                "must be [min, max] with min <= max, got [{}, {}]",
-                r.min, r.max
-            ),
-        );
-    }
-    fn finish(self) -> Result<(), (String, String)> {
-        match self.first {
-            None => Ok(()),
-            Some(e) => Err(e),
-        }
-    }
-}
-
-fn is_versioned_id(id: &str) -> bool {
-    match id.rsplit_once("-v") {
-        Some((name, version)) => {
-            !name.is_empty()
-                && !version.is_empty()
-                && version.chars().all(|c| c.is_ascii_digit())
-                && name
-                    .chars()
-                    .all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '-')
-        }
-        None => false,
-    }
-}
-
-fn line_of_offset(text: &str, offset: usize) -> usize {
-    text[..offset.min(text.len())].matches('\n').count() + 1
-}
-
-/// Finds the line of `section.key` in the text, so validation errors point at the right place.
-fn line_of_field(text: &str, dotted: &str) -> Option<usize> {
-    let (section, key) = match dotted.split_once('.') {
-        Some((s, k)) => (Some(s), k),
-        None => (None, dotted),
-    };
-    let mut current: Option<String> = None;
-    for (i, line) in text.lines().enumerate() {
-        let trimmed = line.trim();
-        if let Some(name) = trimmed.strip_prefix('[').and_then(|s| s.strip_suffix(']')) {
-            current = Some(name.trim().to_string());
-            continue;
-        }
-        let in_section = current.as_deref() == section;
-        if in_section {
-            if let Some((k, _)) = trimmed.split_once('=') {
-                if k.trim() == key {
-                    return Some(i + 1);
-                }
-            }
-        }
-    }
-    None
 }
 
 /// The folder of shipped scenario files (`scenarios/` at the repository root).
@@ -634,129 +555,8 @@ impl fmt::Display for RoadKind {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             RoadKind::Ring => write!(f, "ring"),
+            RoadKind::Oval => write!(f, "oval"),
+            RoadKind::Track => write!(f, "track"),
         }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn ring_text() -> String {
-        std::fs::read_to_string(scenarios_dir().join("ring.toml")).unwrap()
-    }
-
-    #[test]
-    fn shipped_ring_parses_and_validates() {
-        let s = Scenario::from_toml(&ring_text(), "ring.toml").unwrap();
-        assert_eq!(s.id, "ring-v0");
-        assert_eq!(s.road.lanes, 2);
-        assert_eq!(s.task.dt_s, 0.05);
-    }
-
-    #[test]
-    fn unknown_key_is_refused_with_file_and_line() {
-        let text = ring_text().replace("lanes = 2", "lanes = 2\nlane_count = 2");
-        let err = Scenario::from_toml(&text, "bad.toml").unwrap_err();
-        let msg = err.to_string();
-        assert!(msg.starts_with("bad.toml:"), "{msg}");
-        assert!(msg.contains("lane_count"), "{msg}");
-        match err {
-            ScenarioError::Parse { line: Some(l), .. } => {
-                assert_eq!(text.lines().nth(l - 1).unwrap().trim(), "lane_count = 2")
-            }
-            other => panic!("expected a parse error with a line, got {other:?}"),
-        }
-    }
-
-    #[test]
-    fn wrong_type_is_refused() {
-        let text = ring_text().replace("radius_m = 50.0", "radius_m = \"fifty\"");
-        let msg = Scenario::from_toml(&text, "bad.toml")
-            .unwrap_err()
-            .to_string();
-        assert!(
-            msg.contains("bad.toml:") && msg.contains("invalid type"),
-            "{msg}"
-        );
-    }
-
-    #[test]
-    fn missing_field_is_refused() {
-        let text: String = ring_text()
-            .lines()
-            .filter(|l| !l.starts_with("v0_mps"))
-            .map(|l| format!("{l}\n"))
-            .collect();
-        let msg = Scenario::from_toml(&text, "bad.toml")
-            .unwrap_err()
-            .to_string();
-        assert!(msg.contains("v0_mps"), "{msg}");
-    }
-
-    #[test]
-    fn invalid_values_name_field_and_reason() {
-        let cases = [
-            (
-                "target_lane = 0",
-                "target_lane = 2",
-                "road.target_lane",
-                "does not exist",
-            ),
-            ("dt_s = 0.05", "dt_s = 0.5", "task.dt_s", "(0, 0.2]"),
-            ("v0_mps = 10.0", "v0_mps = -1.0", "task.v0_mps", "(0, 40]"),
-            (
-                "lane_width_m = 3.5",
-                "lane_width_m = 0.0",
-                "road.lane_width_m",
-                "positive",
-            ),
-            (
-                "setback_m = [3.0, 9.0]",
-                "setback_m = [0.2, 9.0]",
-                "buildings.setback_m",
-                "clear of the road",
-            ),
-        ];
-        for (from, to, field, reason) in cases {
-            let text = ring_text().replace(from, to);
-            assert_ne!(text, ring_text(), "pattern `{from}` not found in ring.toml");
-            match Scenario::from_toml(&text, "bad.toml").unwrap_err() {
-                ScenarioError::Invalid {
-                    field: f,
-                    reason: r,
-                    line,
-                    ..
-                } => {
-                    assert_eq!(f, field);
-                    assert!(r.contains(reason), "{f}: {r}");
-                    let l = line.expect("line of the field");
-                    assert!(
-                        text.lines().nth(l - 1).unwrap().contains(to),
-                        "{f} at line {l}"
-                    );
-                }
-                other => panic!("{field}: expected Invalid, got {other:?}"),
-            }
-        }
-    }
-
-    #[test]
-    fn registry_finds_ring_by_name_and_versioned_id() {
-        assert!(registered_names().contains(&"ring".to_string()));
-        assert_eq!(load("ring").unwrap().scenario.id, "ring-v0");
-        assert_eq!(load("ring-v0").unwrap().scenario.id, "ring-v0");
-        let err = load("no-such-road").unwrap_err().to_string();
-        assert!(
-            err.contains("unknown scenario") && err.contains("ring"),
-            "{err}"
-        );
-    }
-
-    #[test]
-    fn digest_is_stable_hex() {
-        let a = load("ring").unwrap();
-        assert_eq!(a.digest().len(), 64);
-        assert_eq!(a.digest(), load("ring").unwrap().digest());
     }
 }

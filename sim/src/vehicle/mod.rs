@@ -46,11 +46,11 @@ pub trait Dynamics: Send {
     /// (m/s²; negative brakes, never reverses) and front-wheel angle `steer` (rad, positive left).
     fn step(&mut self, accel: f64, steer: f64, dt: f64);
     fn state(&self) -> VehicleState;
-    /// Whether the body touched a building during the last step.
+    /// Whether the body touched a building or an obstacle during the last step.
     fn collided(&self) -> bool;
 }
 
-/// Builds the scenario's dynamics model among the given buildings.
+/// Builds the scenario's dynamics model among fixed boxes (buildings and obstacles alike).
 pub fn make_dynamics(cfg: &VehicleConfig, buildings: &[Building]) -> Box<dyn Dynamics> {
     match cfg.model {
         DynamicsModel::Rapier => Box::new(RapierCar::new(cfg, buildings)),

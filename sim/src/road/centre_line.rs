@@ -1,0 +1,180 @@
+//! Turning a road description (ring, oval, list of segments) into a chain of segments, and
+//! the checks that the chain is a proper closed road: it closes, and it never overlaps itself.
+
+use super::segment::Segment;
+use super::{wrap_angle, Road};
+use crate::scenario::{RoadConfig, RoadKind, SegmentSpec};
+use std::f64::consts::{PI, TAU};
+
+/// Why a road description does not make a road; `field` is the scenario's dotted field name.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("field `{field}`: {reason}")]
+pub struct RoadError {
+    pub field: String,
+    pub reason: String,
+}
+
+/// Heading error allowed where a track closes (the position's tolerance is the scenario's).
+const CLOSURE_HEADING_TOLERANCE_DEG: f64 = 0.5;
+
+/// Shoulder kept clear between two stretches of road that pass near each other.
+const SELF_CLEARANCE_M: f64 = 1.0;
+
+pub(super) fn segments(cfg: &RoadConfig) -> Result<Vec<Segment>, RoadError> {
+    let missing = |field: &str| RoadError {
+        field: format!("road.{field}"),
+        reason: format!("required for kind = \"{}\"", cfg.kind),
+    };
+    match cfg.kind {
+        // Clockwise circle starting at (R, 0) heading −y; built directly (not chained) so that
+        // the ring's geometry stays bit-for-bit what it always was.
+        RoadKind::Ring => Ok(vec![Segment::Arc {
+            centre: [0.0, 0.0],
+            radius: cfg.radius_m.ok_or_else(|| missing("radius_m"))?,
+            start_angle: 0.0,
+            sweep: -TAU,
+        }]),
+        // Clockwise, like the ring: down the right-hand straight from (R, L/2), then round.
+        RoadKind::Oval => {
+            let radius = cfg.radius_m.ok_or_else(|| missing("radius_m"))?;
+            let straight = cfg.straight_m.ok_or_else(|| missing("straight_m"))?;
+            let half_turn = Piece::Arc { radius, sweep: -PI };
+            Ok(chain(
+                [radius, straight / 2.0],
+                -PI / 2.0,
+                &[
+                    Piece::Straight(straight),
+                    half_turn,
+                    Piece::Straight(straight),
+                    half_turn,
+                ],
+            ))
+        }
+        RoadKind::Track => {
+            let specs = cfg.segments.as_ref().ok_or_else(|| missing("segments"))?;
+            let pieces = specs
+                .iter()
+                .enumerate()
+                .map(|(k, spec)| piece(k, spec))
+                .collect::<Result<Vec<_>, _>>()?;
+            let segs = chain([0.0, 0.0], 0.0, &pieces);
+            check_closure(&segs, cfg.closure_tolerance_m)?;
+            Ok(segs)
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy)]
+enum Piece {
+    Straight(f64),
+    /// Signed sweep in radians, positive = left.
+    Arc {
+        radius: f64,
+        sweep: f64,
+    },
+}
+
+fn piece(k: usize, spec: &SegmentSpec) -> Result<Piece, RoadError> {
+    match (spec.straight_m, spec.radius_m, spec.angle_deg) {
+        (Some(length), None, None) => Ok(Piece::Straight(length)),
+        (None, Some(radius), Some(angle)) => Ok(Piece::Arc {
+            radius,
+            sweep: angle.to_radians(),
+        }),
+        _ => Err(RoadError {
+            field: format!("road.segments[{k}]"),
+            reason: "a segment is either `straight_m = L` or `radius_m = R, angle_deg = θ`".into(),
+        }),
+    }
+}
+
+/// Lays pieces end to end from a start pose.
+fn chain(start: [f64; 2], heading: f64, pieces: &[Piece]) -> Vec<Segment> {
+    let (mut p, mut h) = (start, heading);
+    let mut out = Vec::with_capacity(pieces.len());
+    for piece in pieces {
+        let seg = match *piece {
+            Piece::Straight(length) => Segment::Straight {
+                start: p,
+                heading: h,
+                length,
+            },
+            Piece::Arc { radius, sweep } => {
+                // The centre lies on the side the arc turns to.
+                let sign = sweep.signum();
+                let centre = [
+                    p[0] - sign * radius * h.sin(),
+                    p[1] + sign * radius * h.cos(),
+                ];
+                Segment::Arc {
+                    centre,
+                    radius,
+                    start_angle: (p[1] - centre[1]).atan2(p[0] - centre[0]),
+                    sweep,
+                }
+            }
+        };
+        p = seg.pose_at(seg.length()).0;
+        if let Piece::Arc { sweep, .. } = *piece {
+            h += sweep;
+        }
+        out.push(seg);
+    }
+    out
+}
+
+fn check_closure(segs: &[Segment], tolerance_m: f64) -> Result<(), RoadError> {
+    let first = segs.first().expect("validated: at least one segment");
+    let last = segs.last().expect("validated: at least one segment");
+    let (start, start_heading, _) = first.pose_at(0.0);
+    let (end, end_heading, _) = last.pose_at(last.length());
+    let gap = (end[0] - start[0]).hypot(end[1] - start[1]);
+    let heading_gap = wrap_angle(end_heading - start_heading).to_degrees();
+    if gap > tolerance_m || heading_gap.abs() > CLOSURE_HEADING_TOLERANCE_DEG {
+        return Err(RoadError {
+            field: "road.segments".into(),
+            reason: format!(
+                "the track does not close: it ends {gap:.3} m from its start (tolerance \
+                 {tolerance_m} m, `closure_tolerance_m`) with its heading {heading_gap:.2}° off \
+                 (tolerance {CLOSURE_HEADING_TOLERANCE_DEG}°); the end is at ({:.2}, {:.2}), the \
+                 start at ({:.2}, {:.2})",
+                end[0], end[1], start[0], start[1]
+            ),
+        });
+    }
+    Ok(())
+}
+
+/// The road's own edges, and a shoulder beyond them, must be nearest to their own stretch of
+/// centre-line: otherwise two stretches overlap (a track crossing itself, or legs too close).
+pub(super) fn check_no_self_overlap(road: &Road, cfg: &RoadConfig) -> Result<(), RoadError> {
+    if cfg.kind == RoadKind::Ring {
+        return Ok(());
+    }
+    let reach = road.half_width() + SELF_CLEARANCE_M;
+    let samples = (road.length() / 2.0).ceil() as usize;
+    for k in 0..samples {
+        let s = road.length() * k as f64 / samples as f64;
+        for offset in [-reach, reach] {
+            let (p, heading) = road.point_at(s, offset);
+            let f = road.frenet(p, heading);
+            let other = f.s;
+            if road.arc_distance(s, other).abs() > 0.5 || (f.offset - offset).abs() > 0.05 {
+                let field = match cfg.kind {
+                    RoadKind::Track => "road.segments",
+                    _ => "road.radius_m",
+                };
+                return Err(RoadError {
+                    field: field.into(),
+                    reason: format!(
+                        "the road overlaps itself: {:.1} m {} of s = {s:.1} m lies within \
+                         {SELF_CLEARANCE_M} m of the road's edge near s = {other:.1} m",
+                        offset.abs(),
+                        if offset > 0.0 { "left" } else { "right" },
+                    ),
+                });
+            }
+        }
+    }
+    Ok(())
+}
