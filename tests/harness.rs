@@ -324,6 +324,30 @@ fn sigkilled_run_resumed_ends_with_the_same_csvs_as_an_uninterrupted_one() {
         );
         std::thread::sleep(Duration::from_millis(20));
     }
+    // Kill only once a row exists past the checkpoint, so that resuming must cut it off.
+    let curve = killed.join("lvm/seed-0/curve.csv");
+    let checkpointed_bytes = |text: &str| -> Option<u64> {
+        let v: serde_json::Value = serde_json::from_str(text).ok()?;
+        v["csv"]["curve"].as_u64()
+    };
+    loop {
+        let recorded = std::fs::read_to_string(&marker)
+            .ok()
+            .and_then(|t| checkpointed_bytes(&t));
+        let on_disk = std::fs::metadata(&curve).map_or(0, |m| m.len());
+        if recorded.is_some_and(|r| on_disk > r) {
+            break;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(120),
+            "no row after the checkpoint"
+        );
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "the run ended before it could be killed"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
     child.kill().unwrap(); // SIGKILL
     child.wait().unwrap();
     // The worker notices its parent's death on its stdin and exits; give it a moment.
@@ -332,6 +356,10 @@ fn sigkilled_run_resumed_ends_with_the_same_csvs_as_an_uninterrupted_one() {
     assert!(
         at_kill.contains("\"finished\": false"),
         "killed too late: {at_kill}"
+    );
+    assert!(
+        std::fs::metadata(&curve).unwrap().len() > checkpointed_bytes(&at_kill).unwrap(),
+        "curve.csv should hold rows written after the checkpoint"
     );
 
     // Without --resume an existing directory is refused...

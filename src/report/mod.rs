@@ -73,7 +73,7 @@ impl Group {
                     .map(|(_, c)| c[k].env_step as f64)
                     .collect();
                 let (lo, hi) = stats::stratified_bootstrap_ci(
-                    &[ys.clone()],
+                    std::slice::from_ref(&ys),
                     stats::mean,
                     2_000,
                     0.05,
