@@ -61,7 +61,9 @@ fn fs_scene(f: SceneOut) -> @location(0) vec4<f32> {
     // Headlights: a cone along the car's heading from the camera, fading with distance.
     let to_frag = (f.world - cam.eye.xyz) / max(d, 0.01);
     let cone = smoothstep(0.82, 0.97, dot(to_frag, cam.headlight.xyz));
-    let beam = cam.headlight.w * cone * max(dot(n, -to_frag), 0.0) * 120.0 / (d * d + 60.0);
+    // sqrt(cos): the beam is aimed down at the road, which a camera sees at a grazing angle.
+    let facing = sqrt(max(dot(n, -to_frag), 0.0));
+    let beam = cam.headlight.w * cone * facing * 120.0 / (d * d + 60.0);
     var c = base * (cam.ambient.rgb + cam.sun.rgb * diffuse + vec3<f32>(1.0, 0.95, 0.85) * beam);
     let fog = smoothstep(cam.eye.w * 0.45, cam.eye.w, d);
     c = mix(c, cam.sky_horizon.rgb, fog);

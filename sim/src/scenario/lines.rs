@@ -24,17 +24,22 @@ pub(super) fn line_of_field(text: &str, dotted: &str) -> Option<usize> {
         None => (None, dotted),
     };
     let mut current: Option<String> = None;
+    let mut section_line = None;
     for (i, line) in text.lines().enumerate() {
         let trimmed = line.trim();
         if let Some(name) = header_name(trimmed) {
             current = Some(name.to_string());
+            if current.as_deref() == section && section_line.is_none() {
+                section_line = Some(i + 1);
+            }
             continue;
         }
         if current.as_deref() == section && key_of(trimmed) == Some(key) {
             return Some(i + 1);
         }
     }
-    None
+    // A missing field: point at its section.
+    section_line
 }
 
 /// `[name]` or `[[name]]` → `name`.
@@ -121,5 +126,10 @@ mod tests {
         assert_eq!(line_of_field(TEXT, "obstacles[1].lane"), Some(12));
         assert_eq!(line_of_field(TEXT, "obstacles[1].offset_m"), Some(10));
         assert_eq!(line_of_field(TEXT, "obstacles[0].s_m"), Some(9));
+        assert_eq!(
+            line_of_field(TEXT, "road.radius_m"),
+            Some(2),
+            "a missing key: its section"
+        );
     }
 }

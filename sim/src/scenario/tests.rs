@@ -120,3 +120,429 @@ fn digest_is_stable_hex() {
     assert_eq!(a.digest().len(), 64);
     assert_eq!(a.digest(), load("ring").unwrap().digest());
 }
+
+fn shipped_text(name: &str) -> String {
+    std::fs::read_to_string(scenarios_dir().join(format!("{name}.toml"))).unwrap()
+}
+
+/// Asserts that `text` fails validation at `field` with a reason containing `reason`, and
+/// that the error's line holds `line_holds`; the message names the file too.
+fn expect_invalid(text: &str, field: &str, reason: &str, line_holds: &str) {
+    let err = Scenario::from_toml(text, "bad.toml").unwrap_err();
+    let msg = err.to_string();
+    assert!(msg.starts_with("bad.toml:"), "{msg}");
+    match err {
+        ScenarioError::Invalid {
+            field: f,
+            reason: r,
+            line,
+            ..
+        } => {
+            assert_eq!(f, field, "{msg}");
+            assert!(r.contains(reason), "{f}: {r}");
+            let l = line.unwrap_or_else(|| panic!("no line for {f}: {msg}"));
+            let at = text.lines().nth(l - 1).unwrap();
+            assert!(at.contains(line_holds), "{f} at line {l}: `{at}`");
+        }
+        other => panic!("{field}: expected Invalid, got {other:?}"),
+    }
+}
+
+fn edited(name: &str, from: &str, to: &str) -> String {
+    let text = shipped_text(name);
+    assert!(text.contains(from), "`{from}` not in {name}.toml");
+    text.replacen(from, to, 1)
+}
+
+#[test]
+fn every_shipped_scenario_is_registered_embedded_and_valid() {
+    let names = registered_names();
+    for name in [
+        "ring",
+        "oval",
+        "s-bends",
+        "hairpin",
+        "ring-night",
+        "ring-dense-city",
+        "ring-obstacles",
+    ] {
+        assert!(names.contains(&name.to_string()), "{name} not registered");
+        let l = load(name).unwrap();
+        assert_eq!(l.scenario.id, format!("{name}-v0"));
+        assert!(!l.scenario.description.is_empty());
+        // The copy compiled into the binary is the file on disk.
+        let (_, embedded) = EMBEDDED.iter().find(|(n, _)| *n == name).unwrap();
+        assert_eq!(*embedded, l.text, "{name}: embedded copy is stale");
+        assert_eq!(load(&l.scenario.id).unwrap().digest(), l.digest());
+    }
+}
+
+#[test]
+fn a_track_that_does_not_close_is_refused() {
+    // Shortening the last straight of the hairpin leaves a 0.43 m gap.
+    let text = edited(
+        "hairpin",
+        "{ straight_m = 22.4264 }",
+        "{ straight_m = 22.0 }",
+    );
+    expect_invalid(&text, "road.segments", "does not close", "segments = [");
+    // A heading that does not come round is refused as well.
+    let text = edited(
+        "hairpin",
+        "{ radius_m = 20.7868, angle_deg = -180.0 }",
+        "{ radius_m = 20.7868, angle_deg = -179.0 }",
+    );
+    expect_invalid(&text, "road.segments", "does not close", "segments = [");
+}
+
+/// A loop whose top leg bulges inward through an S-bend, 6.4 m from the bottom leg: the two
+/// 7 m-wide stretches overlap.
+const BULGING_LOOP: &str = "segments = [
+  { straight_m = 20.0 },
+  { radius_m = 30.0, angle_deg = -45.0 },
+  { radius_m = 30.0, angle_deg = 90.0 },
+  { radius_m = 30.0, angle_deg = -45.0 },
+  { straight_m = 20.0 },
+  { radius_m = 12.0, angle_deg = -180.0 },
+  { straight_m = 124.8528 },
+  { radius_m = 12.0, angle_deg = -180.0 },
+]
+lanes = 2
+lane_width_m = 3.5";
+
+#[test]
+fn a_track_that_overlaps_itself_is_refused() {
+    let text = shipped_text("hairpin");
+    let start = text.find("segments = [").unwrap();
+    let end = text.find("lane_width_m = 4.5").unwrap() + "lane_width_m = 4.5".len();
+    let text = format!("{}{BULGING_LOOP}{}", &text[..start], &text[end..]);
+    expect_invalid(&text, "road.segments", "overlaps itself", "segments = [");
+    // The same loop without the bulge is a proper road.
+    let flat = text.replace(
+        "{ radius_m = 30.0, angle_deg = -45.0 },\n  { radius_m = 30.0, angle_deg = 90.0 },\n  { radius_m = 30.0, angle_deg = -45.0 },",
+        "{ straight_m = 84.8528 },",
+    );
+    assert_ne!(flat, text);
+    Scenario::from_toml(&flat, "flat.toml").unwrap_or_else(|e| panic!("{e}"));
+}
+
+#[test]
+fn segments_name_their_index_and_refuse_bad_sizes() {
+    let text = edited(
+        "hairpin",
+        "{ radius_m = 12.0, angle_deg = -180.0 },",
+        "{ radius_m = -12.0, angle_deg = -180.0 },",
+    );
+    expect_invalid(
+        &text,
+        "road.segments[1].radius_m",
+        "positive",
+        "radius_m = -12.0",
+    );
+    let text = edited("hairpin", "{ straight_m = 80.0 },", "{ straight_m = 0.0 },");
+    expect_invalid(
+        &text,
+        "road.segments[0].straight_m",
+        "positive",
+        "straight_m = 0.0",
+    );
+    let text = edited(
+        "hairpin",
+        "{ straight_m = 60.0 },",
+        "{ straight_m = 60.0, radius_m = 3.0 },",
+    );
+    expect_invalid(
+        &text,
+        "road.segments[2].straight_m",
+        "either",
+        "straight_m = 60.0",
+    );
+    let text = edited(
+        "hairpin",
+        "{ radius_m = 12.0, angle_deg = -180.0 },",
+        "{ radius_m = 12.0 },",
+    );
+    expect_invalid(
+        &text,
+        "road.segments[1].angle_deg",
+        "needs `angle_deg`",
+        "radius_m = 12.0",
+    );
+    // A bend tighter than the road is wide.
+    let text = edited(
+        "hairpin",
+        "{ radius_m = 12.0, angle_deg = -180.0 },",
+        "{ radius_m = 2.5, angle_deg = -180.0 },",
+    );
+    expect_invalid(
+        &text,
+        "road.segments[1].radius_m",
+        "half the road width",
+        "radius_m = 2.5",
+    );
+}
+
+#[test]
+fn each_road_kind_requires_its_own_fields_and_refuses_others() {
+    let text = edited("oval", "straight_m = 100.0", "# no straight");
+    expect_invalid(
+        &text,
+        "road.straight_m",
+        "required for kind = \"oval\"",
+        "[road]",
+    );
+    let text = edited("oval", "kind = \"oval\"", "kind = \"ring\"");
+    expect_invalid(
+        &text,
+        "road.straight_m",
+        "does not apply",
+        "straight_m = 100.0",
+    );
+    let text = edited("hairpin", "kind = \"track\"", "kind = \"ring\"");
+    expect_invalid(
+        &text,
+        "road.radius_m",
+        "required for kind = \"ring\"",
+        "[road]",
+    );
+    let text = edited("oval", "kind = \"oval\"", "kind = \"figure-eight\"");
+    let msg = Scenario::from_toml(&text, "bad.toml")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        msg.contains("bad.toml:") && msg.contains("unknown variant"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn lanes_that_do_not_exist_are_refused() {
+    let text = edited("oval", "target_lane = 1", "target_lane = 3");
+    expect_invalid(
+        &text,
+        "road.target_lane",
+        "does not exist",
+        "target_lane = 3",
+    );
+    let text = edited("oval", "lanes = 3", "lanes = 5");
+    expect_invalid(&text, "road.lanes", "1 to 4", "lanes = 5");
+    let text = edited(
+        "ring-obstacles",
+        "lane = 1                 # the outer",
+        "lane = 2 # the outer",
+    );
+    expect_invalid(&text, "obstacles[1].lane", "does not exist", "lane = 2");
+}
+
+#[test]
+fn obstacles_in_the_target_lane_or_off_the_shoulder_are_refused() {
+    let text = edited("ring-obstacles", "offset_m = -4.7", "offset_m = -3.0");
+    expect_invalid(
+        &text,
+        "obstacles[0].offset_m",
+        "overlaps the target lane",
+        "offset_m = -3.0",
+    );
+    // Askew enough that a corner of the car reaches into the target lane.
+    let text = edited("ring-obstacles", "heading_deg = 8.0", "heading_deg = 40.0");
+    expect_invalid(
+        &text,
+        "obstacles[3].lane",
+        "overlaps the target lane",
+        "lane = 1",
+    );
+    let text = edited("ring-obstacles", "offset_m = -4.7", "offset_m = -12.0");
+    expect_invalid(
+        &text,
+        "obstacles[0].offset_m",
+        "shoulder",
+        "offset_m = -12.0",
+    );
+    let text = edited(
+        "ring-obstacles",
+        "s_m = 25.0\noffset_m = -4.7",
+        "s_m = 25.0\nlane = 1\noffset_m = -4.7",
+    );
+    expect_invalid(
+        &text,
+        "obstacles[0].offset_m",
+        "exactly one",
+        "offset_m = -4.7",
+    );
+    let text = edited("ring-obstacles", "width_m = 2.0", "width_m = 0.0");
+    expect_invalid(&text, "obstacles[6].width_m", "positive", "width_m = 0.0");
+    let text = edited("ring-obstacles", "s_m = 295.0", "s_m = 400.0");
+    expect_invalid(&text, "obstacles[7].s_m", "lap length", "s_m = 400.0");
+}
+
+#[test]
+fn buildings_on_the_road_and_bad_sizes_are_refused() {
+    let text = edited(
+        "ring-dense-city",
+        "setback_m = [1.0, 2.5]",
+        "setback_m = [0.0, 2.5]",
+    );
+    expect_invalid(
+        &text,
+        "buildings.setback_m",
+        "positive",
+        "setback_m = [0.0, 2.5]",
+    );
+    let text = edited(
+        "ring-dense-city",
+        "setback_m = [1.0, 2.5]",
+        "setback_m = [0.3, 2.5]",
+    );
+    expect_invalid(
+        &text,
+        "buildings.setback_m",
+        "clear of the road",
+        "setback_m = [0.3, 2.5]",
+    );
+    let text = edited(
+        "ring-dense-city",
+        "depth_m = [8.0, 14.0]",
+        "depth_m = [8.0, 44.0]",
+    );
+    expect_invalid(&text, "buildings.setback_m", "centre", "setback_m");
+    let text = edited(
+        "ring-dense-city",
+        "height_m = [15.0, 45.0]",
+        "height_m = [-1.0, 45.0]",
+    );
+    expect_invalid(
+        &text,
+        "buildings.height_m",
+        "positive",
+        "height_m = [-1.0, 45.0]",
+    );
+    let text = edited(
+        "ring-dense-city",
+        "length_m = [7.0, 11.0]",
+        "length_m = [11.0, 7.0]",
+    );
+    expect_invalid(
+        &text,
+        "buildings.length_m",
+        "min <= max",
+        "length_m = [11.0, 7.0]",
+    );
+    let text = edited("s-bends", "[0.80, 0.74, 0.60]", "[0.80, 1.74, 0.60]");
+    expect_invalid(&text, "buildings.colours[0]", "[0, 1]", "colours");
+}
+
+#[test]
+fn v0_dt_and_vehicle_sizes_out_of_range_are_refused() {
+    let text = edited("hairpin", "v0_mps = 6.0", "v0_mps = 0.0");
+    expect_invalid(&text, "task.v0_mps", "(0, 40]", "v0_mps = 0.0");
+    let text = edited("hairpin", "v0_mps = 6.0", "v0_mps = 45.0");
+    expect_invalid(&text, "task.v0_mps", "(0, 40]", "v0_mps = 45.0");
+    let text = edited("oval", "dt_s = 0.05", "dt_s = 0.0");
+    expect_invalid(&text, "task.dt_s", "(0, 0.2]", "dt_s = 0.0");
+    let text = edited("oval", "mass_kg = 1500.0", "mass_kg = -1500.0");
+    expect_invalid(&text, "vehicle.mass_kg", "positive", "mass_kg = -1500.0");
+    let text = edited("oval", "radius_m = 40.0", "radius_m = 0.0");
+    expect_invalid(&text, "road.radius_m", "positive", "radius_m = 0.0");
+    let text = edited("ring-night", "headlights = 2.0", "headlights = -1.0");
+    expect_invalid(&text, "lighting.headlights", "[0, 4]", "headlights = -1.0");
+    let text = edited("ring-dense-city", "cloud_cover = 0.7", "cloud_cover = 1.5");
+    expect_invalid(&text, "lighting.cloud_cover", "[0, 1]", "cloud_cover = 1.5");
+}
+
+#[test]
+fn unknown_keys_and_wrong_types_in_new_sections_are_refused_with_a_line() {
+    for (name, from, to) in [
+        (
+            "hairpin",
+            "{ straight_m = 80.0 },",
+            "{ straight_m = 80.0, bank_deg = 3.0 },",
+        ),
+        (
+            "ring-obstacles",
+            "s_m = 25.0",
+            "s_m = 25.0\ncolour = \"red\"",
+        ),
+        (
+            "oval",
+            "eval_seeds = [1000000000, 1000000019]",
+            "eval_seeds = [1000000000, 1000000019]\nholdout = 3",
+        ),
+        ("ring-obstacles", "s_m = 60.0", "s_m = \"sixty\""),
+        (
+            "oval",
+            "train_seeds = [0, 999999999]",
+            "train_seeds = [0, -5]",
+        ),
+    ] {
+        let text = edited(name, from, to);
+        match Scenario::from_toml(&text, "bad.toml").unwrap_err() {
+            ScenarioError::Parse {
+                line: Some(l),
+                reason,
+                ..
+            } => {
+                let at = text.lines().nth(l - 1).unwrap();
+                let bad = to.lines().last().unwrap();
+                assert!(
+                    at.contains(bad.split('=').next().unwrap().trim()),
+                    "{name}: line {l} `{at}`: {reason}"
+                );
+            }
+            other => panic!("{name}: expected a parse error with a line, got {other:?}"),
+        }
+    }
+}
+
+#[test]
+fn seed_split_is_disjoint_and_readable() {
+    let sc = load("oval").unwrap().scenario;
+    assert_eq!(sc.train_seed(0), 0);
+    assert_eq!(sc.train_seed(7), 7);
+    assert_eq!(sc.train_seed(1_000_000_000), 0, "cycles within the range");
+    let eval = sc.eval_seeds();
+    assert_eq!(eval.len(), 20);
+    assert_eq!(eval[0], 1_000_000_000);
+    assert!(eval.iter().all(|&s| sc.is_eval_seed(s)));
+    assert!(!sc.is_eval_seed(sc.train_seed(123)));
+    // The ring has no [seeds] section: the default split is the same.
+    let ring = Scenario::ring();
+    assert_eq!(ring.seeds, sc.seeds);
+    let text = edited(
+        "oval",
+        "train_seeds = [0, 999999999]",
+        "train_seeds = [0, 1000000005]",
+    );
+    expect_invalid(&text, "seeds.eval_seeds", "must not overlap", "eval_seeds");
+    let text = edited(
+        "oval",
+        "train_seeds = [0, 999999999]",
+        "train_seeds = [10, 9]",
+    );
+    expect_invalid(
+        &text,
+        "seeds.train_seeds",
+        "first <= last",
+        "train_seeds = [10, 9]",
+    );
+}
+
+/// The guide's example file (the ```toml block under "Add a scenario in five minutes" in
+/// scenarios/README.md) loads, validates and builds a drivable road.
+#[test]
+fn readme_guide_example_is_a_valid_scenario() {
+    let readme = std::fs::read_to_string(scenarios_dir().join("README.md")).unwrap();
+    let guide = readme
+        .split("## Add a scenario in five minutes")
+        .nth(1)
+        .expect("the guide's heading");
+    let start = guide
+        .find("```toml\n")
+        .expect("a ```toml block in the guide")
+        + 8;
+    let end = start + guide[start..].find("```").unwrap();
+    let example = &guide[start..end];
+    let sc = Scenario::from_toml(example, "README.md example").unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(sc.road.kind, RoadKind::Track);
+    let road = crate::road::Road::from_config(&sc.road);
+    assert!(road.length() > 100.0);
+}
