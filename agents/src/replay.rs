@@ -207,49 +207,97 @@ impl Replay {
         self.rng.set_word_pos(s.word_pos);
     }
 
-    /// Writes the episodes and the RNG position (bincode-free: JSON header + raw columns would
-    /// be smaller, but JSON keeps it dependency-light; images dominate and are stored as bytes).
+    /// Writes the episodes and the RNG position. Binary, because JSON made checkpoints of a
+    /// replay of images several times larger than the images and slow to write: a magic line,
+    /// a little-endian u64 length and a JSON header (RNG, ids, each episode's length and
+    /// whether it is closed), then each episode's columns as raw bytes: images (u8), then
+    /// states, actions, rewards and terminals (f32, little-endian).
     pub fn save(&self, path: &Path) -> Result<()> {
-        #[derive(Serialize)]
-        struct Saved<'a> {
-            rng: ReplayRngState,
-            first_id: u64,
-            episodes: &'a VecDeque<Episode>,
-        }
-        let saved = Saved {
+        use std::io::Write;
+        let fail = |e: std::io::Error| AgentError::Checkpoint {
+            path: path.into(),
+            reason: e.to_string(),
+        };
+        let header = SavedHeader {
             rng: self.rng_state(),
             first_id: self.first_id,
-            episodes: &self.episodes,
+            episodes: self.episodes.iter().map(|e| (e.len, e.closed)).collect(),
         };
+        let json = serde_json::to_vec(&header).map_err(|e| AgentError::Checkpoint {
+            path: path.into(),
+            reason: e.to_string(),
+        })?;
         let file = std::fs::File::create(path).map_err(io_err(path))?;
-        serde_json::to_writer(std::io::BufWriter::new(file), &saved).map_err(|e| {
-            AgentError::Checkpoint {
-                path: path.into(),
-                reason: e.to_string(),
+        let mut w = std::io::BufWriter::with_capacity(1 << 20, file);
+        w.write_all(REPLAY_MAGIC).map_err(fail)?;
+        w.write_all(&(json.len() as u64).to_le_bytes())
+            .map_err(fail)?;
+        w.write_all(&json).map_err(fail)?;
+        for ep in &self.episodes {
+            w.write_all(&ep.images).map_err(fail)?;
+            for col in [&ep.states, &ep.actions, &ep.rewards, &ep.terminals] {
+                let bytes: Vec<u8> = col.iter().flat_map(|x| x.to_le_bytes()).collect();
+                w.write_all(&bytes).map_err(fail)?;
             }
-        })
+        }
+        w.flush().map_err(fail)
     }
 
     pub fn load(&mut self, path: &Path) -> Result<()> {
-        #[derive(Deserialize)]
-        struct Saved {
-            rng: ReplayRngState,
-            first_id: u64,
-            episodes: VecDeque<Episode>,
-        }
+        use std::io::Read;
+        let fail = |reason: String| AgentError::Checkpoint {
+            path: path.into(),
+            reason,
+        };
         let file = std::fs::File::open(path).map_err(io_err(path))?;
-        let saved: Saved = serde_json::from_reader(std::io::BufReader::new(file)).map_err(|e| {
-            AgentError::Checkpoint {
-                path: path.into(),
-                reason: e.to_string(),
-            }
-        })?;
-        self.set_rng_state(&saved.rng);
-        self.first_id = saved.first_id;
-        self.total_steps = saved.episodes.iter().map(|e| e.len).sum();
-        self.episodes = saved.episodes;
+        let mut r = std::io::BufReader::with_capacity(1 << 20, file);
+        let mut read = |n: usize| -> Result<Vec<u8>> {
+            let mut buf = vec![0u8; n];
+            r.read_exact(&mut buf)
+                .map_err(|e| fail(format!("truncated replay file: {e}")))?;
+            Ok(buf)
+        };
+        if read(REPLAY_MAGIC.len())? != REPLAY_MAGIC {
+            return Err(fail("not a replay file (bad magic)".into()));
+        }
+        let n = u64::from_le_bytes(read(8)?.try_into().expect("8 bytes")) as usize;
+        let header: SavedHeader =
+            serde_json::from_slice(&read(n)?).map_err(|e| fail(e.to_string()))?;
+        let (img, sd, ad) = (self.obs.image.len(), self.obs.state_dim, self.action_dim);
+        let floats = |bytes: Vec<u8>| -> Vec<f32> {
+            bytes
+                .chunks_exact(4)
+                .map(|c| f32::from_le_bytes(c.try_into().expect("4 bytes")))
+                .collect()
+        };
+        let mut episodes = VecDeque::with_capacity(header.episodes.len());
+        for &(len, closed) in &header.episodes {
+            episodes.push_back(Episode {
+                images: read(len * img)?,
+                states: floats(read(len * sd * 4)?),
+                actions: floats(read(len * ad * 4)?),
+                rewards: floats(read(len * 4)?),
+                terminals: floats(read(len * 4)?),
+                len,
+                closed,
+            });
+        }
+        self.set_rng_state(&header.rng);
+        self.first_id = header.first_id;
+        self.total_steps = episodes.iter().map(|e| e.len).sum();
+        self.episodes = episodes;
         Ok(())
     }
+}
+
+const REPLAY_MAGIC: &[u8] = b"agents-replay-v1\n";
+
+#[derive(Serialize, Deserialize)]
+struct SavedHeader {
+    rng: ReplayRngState,
+    first_id: u64,
+    /// (length, closed) of each episode, oldest first.
+    episodes: Vec<(usize, bool)>,
 }
 
 #[cfg(test)]
@@ -373,6 +421,36 @@ mod tests {
             next,
             "a different seed, different draws"
         );
+    }
+
+    #[test]
+    fn save_and_load_round_trip_contents_open_episode_and_rng() {
+        let mut a = Replay::new(spec(), &ActionSpec::default(), 12, 5);
+        fill(&mut a, &[6, 9]); // over capacity: the first episode is evicted
+        a.push(&step(3, 0, false)).unwrap(); // an open episode
+        a.sample(4, 3).unwrap();
+        let dir = std::env::temp_dir().join(format!("replay-rt-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("replay.bin");
+        a.save(&path).unwrap();
+        let mut b = Replay::new(spec(), &ActionSpec::default(), 12, 99);
+        b.load(&path).unwrap();
+        assert_eq!(
+            (b.len(), b.num_episodes(), b.first_id),
+            (a.len(), a.num_episodes(), a.first_id)
+        );
+        for (x, y) in a.episodes().zip(b.episodes()) {
+            assert_eq!(
+                (&x.images, &x.actions, &x.rewards, &x.terminals),
+                (&y.images, &y.actions, &y.rewards, &y.terminals)
+            );
+            assert_eq!((x.len, x.closed), (y.len, y.closed));
+        }
+        let (sa, sb) = (a.sample(8, 3).unwrap(), b.sample(8, 3).unwrap());
+        assert_eq!((sa.origins, sa.rewards), (sb.origins, sb.rewards));
+        std::fs::write(&path, b"not a replay").unwrap();
+        assert!(b.load(&path).unwrap_err().to_string().contains("replay"));
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]

@@ -633,7 +633,7 @@ impl Agent for SlacAgent {
             replay: self.replay.rng_state(),
         };
         save_json(&dir.join("rng.json"), &rng)?;
-        self.replay.save(&dir.join("replay.json"))
+        self.replay.save(&dir.join("replay.bin"))
     }
 
     fn load(&mut self, dir: &Path) -> Result<()> {
@@ -648,7 +648,7 @@ impl Agent for SlacAgent {
         self.critic_opt
             .load(&dir.join("critics.adam.safetensors"))?;
         self.alpha_opt.load(&dir.join("alpha.adam.safetensors"))?;
-        self.replay.load(&dir.join("replay.json"))?;
+        self.replay.load(&dir.join("replay.bin"))?;
         let rng: SlacRngStates = load_json(&dir.join("rng.json"))?;
         self.train_rng = rng.train;
         self.act_rng = rng.act;

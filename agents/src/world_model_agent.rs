@@ -230,7 +230,7 @@ impl Agent for WorldModelAgent {
             replay: self.replay.rng_state(),
         };
         save_json(&dir.join("rng.json"), &rng)?;
-        self.replay.save(&dir.join("replay.json"))
+        self.replay.save(&dir.join("replay.bin"))
     }
 
     fn load(&mut self, dir: &Path) -> Result<()> {
@@ -249,7 +249,7 @@ impl Agent for WorldModelAgent {
         self.learner
             .critic_opt
             .load(&dir.join("critics.adam.safetensors"))?;
-        self.replay.load(&dir.join("replay.json"))?;
+        self.replay.load(&dir.join("replay.bin"))?;
         let rng: RngStates = load_json(&dir.join("rng.json"))?;
         self.train_rng = rng.train;
         self.act_rng = rng.act;
