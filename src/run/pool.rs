@@ -52,7 +52,13 @@ pub fn run_all(
             let bar = bars.add(ProgressBar::new(plan.harness.steps));
             bar.set_style(style.clone());
             bar.set_prefix(job.dir.clone());
-            let mut child = Command::new(&exe)
+            let mut command = Command::new(&exe);
+            // Mesa's software rasterisers start one thread per core in every process; for
+            // 64×64 frames they only contend with the other jobs. One each, unless set.
+            if std::env::var_os("LP_NUM_THREADS").is_none() {
+                command.env("LP_NUM_THREADS", "1");
+            }
+            let mut child = command
                 .arg("--log-level")
                 .arg(log_level.name())
                 .arg("worker")
