@@ -23,10 +23,10 @@ pub fn run(cmd: ScenariosCmd) -> Result<()> {
             for name in scenario::registered_names() {
                 match scenario::load(&name) {
                     Ok(l) => println!(
-                        "{name:<20} {:<14} {}",
+                        "{name:<16} {:<19} {}",
                         l.scenario.id, l.scenario.description
                     ),
-                    Err(e) => println!("{name:<20} INVALID        {e}"),
+                    Err(e) => println!("{name:<16} {:<19} {e}", "INVALID"),
                 }
             }
         }
