@@ -34,7 +34,7 @@ pub fn run(args: EvalArgs) -> Result<()> {
     let mut evaluated = 0;
     for job in &plan.jobs {
         let dir = args.run.join(&job.dir);
-        let Some(ckpt) = state::find(&dir) else {
+        let Some(ckpt) = state::find(&dir)? else {
             log::warn!("{}: no checkpoint yet; skipped", job.dir);
             continue;
         };

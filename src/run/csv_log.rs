@@ -91,6 +91,10 @@ impl CsvLog {
 
     fn write_line(&mut self, line: &str) -> Result<()> {
         let bytes = format!("{line}\n");
+        if super::fault::due("csv-row") {
+            let _ = self.file.write_all(&bytes.as_bytes()[..bytes.len() / 2]);
+            super::fault::die("csv-row");
+        }
         self.file
             .write_all(bytes.as_bytes())
             .with_context(|| format!("appending to {}", self.path.display()))?;

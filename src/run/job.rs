@@ -80,7 +80,7 @@ pub fn run(run_dir: &Path, plan: &Plan, index: usize) -> Result<()> {
     )
     .with_context(|| format!("building the {} agent", job.algo))?;
 
-    let st = match state::find(&dir) {
+    let st = match state::find(&dir)? {
         Some(ckpt) => {
             agent
                 .load(&state::agent_dir(&ckpt))
@@ -256,6 +256,7 @@ impl Runner {
             .agent
             .train(self.train.updates_per_train)
             .context("agent train")?;
+        super::fault::point("update");
         self.st.time.update_s += t0.elapsed().as_secs_f64();
         let c = &mut self.st.counters;
         c.updates += m.updates as u64;

@@ -5,6 +5,7 @@ pub mod actions;
 pub mod csv_log;
 pub mod episode;
 pub mod eval;
+pub mod fault;
 pub mod job;
 pub mod plan;
 mod pool;
@@ -299,7 +300,7 @@ fn prepare_resume(out: &Path, plan: &Plan) -> Result<Vec<usize>> {
     let mut pending = Vec::new();
     for (i, job) in plan.jobs.iter().enumerate() {
         let dir = out.join(&job.dir);
-        let finished = state::find(&dir)
+        let finished = state::find(&dir)?
             .map(|c| state::read(&c))
             .transpose()?
             .is_some_and(|s| s.counters.finished);

@@ -7,12 +7,13 @@
 //! on `is_first`. So env state = the episode counter, and an exact resume needs only the
 //! agent's own checkpoint (weights, optimisers, RNGs, replay) plus the counters below.
 //!
-//! Layout: `checkpoint/agent/` (what `Agent::save` writes) and `checkpoint/harness.json`
-//! (written last). A new checkpoint is built in `checkpoint.tmp/`, then the old one is moved
+//! Layout: `checkpoint/agent/` (what `Agent::save` writes), `checkpoint/harness.json` and
+//! `checkpoint/manifest.json` (written last: size and CRC-32 of every other file; a
+//! checkpoint that does not match its manifest is damaged and never loaded). A new checkpoint is built in `checkpoint.tmp/`, then the old one is moved
 //! to `checkpoint.old/`, the new one renamed into place and the old one deleted: at every
 //! instant one complete checkpoint exists under one of the two names.
 
-use anyhow::{Context, Result};
+use anyhow::{bail, Context, Result};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -124,13 +125,174 @@ pub struct HarnessState {
 
 const HARNESS_FILE: &str = "harness.json";
 const AGENT_DIR: &str = "agent";
+/// Sizes and CRC-32s of every other file of the checkpoint, written last: a checkpoint whose
+/// files do not match it (torn by a kill, truncated, bit-flipped) is never loaded.
+const MANIFEST_FILE: &str = "manifest.json";
+/// Checkpoint folders of a job, newest first.
+const SLOTS: [&str; 2] = ["checkpoint", "checkpoint.old"];
 
-/// The newest complete checkpoint of a job folder, if any.
-pub fn find(job_dir: &Path) -> Option<PathBuf> {
-    ["checkpoint", "checkpoint.old"]
+#[derive(Debug, PartialEq, Serialize, Deserialize)]
+struct Manifest {
+    /// Paths relative to the checkpoint folder, sorted.
+    files: Vec<ManifestEntry>,
+}
+
+#[derive(Debug, PartialEq, Serialize, Deserialize)]
+struct ManifestEntry {
+    path: String,
+    bytes: u64,
+    crc32: u32,
+}
+
+/// The newest checkpoint of a job folder that passes [`verify`], if any. A damaged newest
+/// checkpoint is skipped with a warning when an intact older one exists; when every
+/// checkpoint present is damaged it is an error (never a silent restart from scratch).
+/// `checkpoint.tmp` (an unfinished write) is never used.
+pub fn find(job_dir: &Path) -> Result<Option<PathBuf>> {
+    let mut damaged = Vec::new();
+    for slot in SLOTS {
+        let dir = job_dir.join(slot);
+        if !dir.exists() {
+            continue;
+        }
+        match verify(&dir) {
+            Ok(()) => {
+                for (d, why) in &damaged {
+                    log::warn!("{}: damaged ({why}); using {} instead", d, dir.display());
+                }
+                return Ok(Some(dir));
+            }
+            Err(e) => damaged.push((dir.display().to_string(), format!("{e:#}"))),
+        }
+    }
+    if damaged.is_empty() {
+        return Ok(None);
+    }
+    let list: Vec<String> = damaged
         .iter()
-        .map(|n| job_dir.join(n))
-        .find(|d| d.join(HARNESS_FILE).is_file())
+        .map(|(d, why)| format!("{d}: {why}"))
+        .collect();
+    bail!(
+        "no intact checkpoint in {}: {}; delete the job folder to rerun the job from scratch",
+        job_dir.display(),
+        list.join("; ")
+    )
+}
+
+/// Checks a checkpoint folder against its manifest: every listed file present with its size
+/// and CRC-32, and no file left out. Errors name the file and what is wrong.
+pub fn verify(checkpoint: &Path) -> Result<()> {
+    let path = checkpoint.join(MANIFEST_FILE);
+    let text = std::fs::read_to_string(&path).with_context(|| {
+        format!(
+            "reading {} (missing: the checkpoint is incomplete)",
+            path.display()
+        )
+    })?;
+    let manifest: Manifest = serde_json::from_str(&text)
+        .with_context(|| format!("parsing {} (torn or edited)", path.display()))?;
+    let on_disk = files_of(checkpoint)?;
+    let listed: Vec<&str> = manifest.files.iter().map(|e| e.path.as_str()).collect();
+    if let Some(extra) = on_disk.iter().find(|f| !listed.contains(&f.as_str())) {
+        bail!(
+            "{}: not in {MANIFEST_FILE}",
+            checkpoint.join(extra).display()
+        );
+    }
+    for e in &manifest.files {
+        let file = checkpoint.join(&e.path);
+        let (bytes, crc32) = digest(&file)?;
+        if bytes != e.bytes {
+            bail!(
+                "{}: {bytes} bytes, {MANIFEST_FILE} says {} (truncated or replaced)",
+                file.display(),
+                e.bytes
+            );
+        }
+        if crc32 != e.crc32 {
+            bail!(
+                "{}: CRC-32 {crc32:08x}, {MANIFEST_FILE} says {:08x} (corrupted)",
+                file.display(),
+                e.crc32
+            );
+        }
+    }
+    Ok(())
+}
+
+/// Files under `dir` (recursively), relative, sorted; the manifest itself left out.
+fn files_of(dir: &Path) -> Result<Vec<String>> {
+    fn walk(root: &Path, dir: &Path, out: &mut Vec<String>) -> Result<()> {
+        let entries =
+            std::fs::read_dir(dir).with_context(|| format!("listing {}", dir.display()))?;
+        for entry in entries {
+            let path = entry
+                .with_context(|| format!("listing {}", dir.display()))?
+                .path();
+            if path.is_dir() {
+                walk(root, &path, out)?;
+            } else {
+                let rel = path.strip_prefix(root).expect("under root");
+                out.push(rel.to_string_lossy().replace('\\', "/"));
+            }
+        }
+        Ok(())
+    }
+    let mut out = Vec::new();
+    walk(dir, dir, &mut out)?;
+    out.retain(|f| f != MANIFEST_FILE);
+    out.sort();
+    Ok(out)
+}
+
+/// Size and CRC-32 of a file.
+fn digest(path: &Path) -> Result<(u64, u32)> {
+    use std::io::Read;
+    let mut file =
+        std::fs::File::open(path).with_context(|| format!("opening {}", path.display()))?;
+    let mut hasher = crc32fast::Hasher::new();
+    let mut buf = vec![0u8; 1 << 20];
+    let mut bytes = 0u64;
+    loop {
+        let n = file
+            .read(&mut buf)
+            .with_context(|| format!("reading {}", path.display()))?;
+        if n == 0 {
+            break;
+        }
+        hasher.update(&buf[..n]);
+        bytes += n as u64;
+    }
+    Ok((bytes, hasher.finalize()))
+}
+
+fn write_manifest(checkpoint: &Path) -> Result<()> {
+    let mut files = Vec::new();
+    for rel in files_of(checkpoint)? {
+        let path = checkpoint.join(&rel);
+        let (bytes, crc32) = digest(&path)?;
+        // The manifest must not reach the disk before the files it vouches for.
+        std::fs::File::open(&path)
+            .and_then(|f| f.sync_all())
+            .with_context(|| format!("syncing {}", path.display()))?;
+        files.push(ManifestEntry {
+            path: rel,
+            bytes,
+            crc32,
+        });
+    }
+    let text = serde_json::to_string_pretty(&Manifest { files })?;
+    let path = checkpoint.join(MANIFEST_FILE);
+    let mut file =
+        std::fs::File::create(&path).with_context(|| format!("creating {}", path.display()))?;
+    use std::io::Write;
+    let half = text.len() / 2;
+    file.write_all(&text.as_bytes()[..half])
+        .with_context(|| format!("writing {}", path.display()))?;
+    super::fault::point("checkpoint-manifest");
+    file.write_all(&text.as_bytes()[half..])
+        .and_then(|()| file.sync_all())
+        .with_context(|| format!("writing {}", path.display()))
 }
 
 pub fn agent_dir(checkpoint: &Path) -> PathBuf {
@@ -144,11 +306,12 @@ pub fn read(checkpoint: &Path) -> Result<HarnessState> {
     serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))
 }
 
-/// Writes a complete checkpoint atomically (see the module comment).
+/// Writes a complete checkpoint atomically (see the module comment): the agent, then
+/// `harness.json`, then the manifest, all in `checkpoint.tmp/`, then the swap.
 pub fn write(job_dir: &Path, agent: &dyn agents::Agent, state: &HarnessState) -> Result<()> {
     let tmp = job_dir.join("checkpoint.tmp");
-    let live = job_dir.join("checkpoint");
-    let old = job_dir.join("checkpoint.old");
+    let live = job_dir.join(SLOTS[0]);
+    let old = job_dir.join(SLOTS[1]);
     if tmp.exists() {
         std::fs::remove_dir_all(&tmp).with_context(|| format!("removing {}", tmp.display()))?;
     }
@@ -156,15 +319,18 @@ pub fn write(job_dir: &Path, agent: &dyn agents::Agent, state: &HarnessState) ->
     agent
         .save(&agent_dir(&tmp))
         .with_context(|| format!("saving the agent into {}", tmp.display()))?;
+    super::fault::point("checkpoint-agent");
     let text = serde_json::to_string_pretty(state)?;
     std::fs::write(tmp.join(HARNESS_FILE), text)
         .with_context(|| format!("writing {}", tmp.join(HARNESS_FILE).display()))?;
+    write_manifest(&tmp)?;
     if old.exists() {
         std::fs::remove_dir_all(&old).with_context(|| format!("removing {}", old.display()))?;
     }
     if live.exists() {
         std::fs::rename(&live, &old).with_context(|| format!("moving {}", live.display()))?;
     }
+    super::fault::point("checkpoint-swap");
     std::fs::rename(&tmp, &live).with_context(|| format!("renaming into {}", live.display()))?;
     if old.exists() {
         std::fs::remove_dir_all(&old).with_context(|| format!("removing {}", old.display()))?;
