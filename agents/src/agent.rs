@@ -96,6 +96,11 @@ pub trait Agent {
 
     fn config(&self) -> &AgentConfig;
 
+    /// Test hook for the numerical guards: makes the loss of `component` NaN in the update
+    /// `after` updates from now (0: the next). An unknown component is an error that lists
+    /// the agent's components. `train` then fails with [`crate::AgentError::NonFinite`].
+    fn inject_nan(&mut self, after: usize, component: &str) -> Result<()>;
+
     /// For figures (the paper's Fig. 5): filters the first `context` frames of one sequence
     /// through the model, then predicts the rest open loop from the actions alone. Uses
     /// posterior and prior means, so it draws no random numbers and leaves the agent as it was.

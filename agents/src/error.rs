@@ -20,6 +20,9 @@ pub enum AgentError {
     Spec(String),
     #[error("checkpoint {path}: {reason}")]
     Checkpoint { path: PathBuf, reason: String },
+    /// A NaN or ±inf in a loss or gradient; the component's optimiser step was not taken.
+    #[error("non-finite {what} in the {component} update")]
+    NonFinite { component: String, what: String },
     #[error("device: {0}")]
     Device(String),
 }

@@ -6,6 +6,8 @@
 //! Dreamer v1: K = 1, one critic, tanh-normal actor. LVM: K > 1, two critics, deterministic actor.
 
 use crate::actor::{Actor, ActorConfig, ActorKind};
+use crate::error::Result;
+use crate::guard::{check_loss, Poison};
 use crate::nets::{Activation, Mlp};
 use crate::optim::Adam;
 use crate::returns::{lambda_return, min_target};
@@ -151,8 +153,10 @@ impl ImaginationLearner {
                 .collect();
             (actor, critics)
         });
-        let actor_opt = Adam::new(&actor_vs, cfg.actor_lr, cfg.adam_eps, Some(cfg.grad_clip));
-        let critic_opt = Adam::new(&critic_vs, cfg.critic_lr, cfg.adam_eps, Some(cfg.grad_clip));
+        let actor_opt =
+            Adam::new(&actor_vs, cfg.actor_lr, cfg.adam_eps, Some(cfg.grad_clip)).named("actor");
+        let critic_opt = Adam::new(&critic_vs, cfg.critic_lr, cfg.adam_eps, Some(cfg.grad_clip))
+            .named("critics");
         ImaginationLearner {
             cfg: cfg.clone(),
             actor_vs,
@@ -219,12 +223,15 @@ impl ImaginationLearner {
     /// critic regressed to the shared target. The starts are processed in chunks of at most
     /// `max_rollouts` trajectories with gradients accumulated, then one optimiser step each:
     /// the same update as one big batch, with peak memory bounded by the chunk size.
+    /// A non-finite loss or gradient is an error naming `actor` or `critic{i}`, before any
+    /// optimiser step of this update.
     pub fn update(
         &mut self,
         wm: &mut WorldModel,
         start: &LatentState,
         rng: &mut TorchRng,
-    ) -> ImagMetrics {
+        poison: &Poison,
+    ) -> Result<ImagMetrics> {
         let n_starts = start.deter.size()[0];
         let per_chunk = (self.cfg.max_rollouts / self.cfg.traj_num).max(1);
         self.actor_opt.zero_grad();
@@ -249,9 +256,14 @@ impl ImaginationLearner {
             self.critic_vs.freeze();
             let rollout = self.imagine(wm, &chunk, rng);
             let (actor_loss, target, weights) = self.actor_loss(wm, &rollout);
-            (&actor_loss * share).backward();
+            let actor_loss = poison.apply("actor", actor_loss);
+            let checked = check_loss("actor", &actor_loss);
+            if checked.is_ok() {
+                (&actor_loss * share).backward();
+            }
             wm.vs.unfreeze();
             self.critic_vs.unfreeze();
+            checked?;
 
             let h = self.cfg.horizon;
             let size = rollout.feats.size();
@@ -263,6 +275,9 @@ impl ImaginationLearner {
             for i in 0..self.critics.len() {
                 let v = self.value(i, &states).view([h, size[1]]);
                 let loss = (&weights * (v - &target).square() * 0.5).mean(Kind::Float);
+                let name = format!("critic{}", i + 1);
+                let loss = poison.apply(&name, loss);
+                check_loss(&name, &loss)?;
                 (&loss * share).backward();
                 m.critic_losses[i] += loss.double_value(&[]) * share;
             }
@@ -271,10 +286,16 @@ impl ImaginationLearner {
             entropy.extend(rollout.entropy.map(|e| e * share));
             first += len;
         }
-        self.actor_opt.step_with_grads();
-        self.critic_opt.step_with_grads();
+        // Both checked before either steps: a bad critic gradient leaves the actor as it was.
+        for opt in [&self.actor_opt, &self.critic_opt] {
+            if !opt.grad_norm().is_finite() {
+                return Err(opt.nonfinite_gradient());
+            }
+        }
+        self.actor_opt.step_with_grads()?;
+        self.critic_opt.step_with_grads()?;
         m.entropy = (!entropy.is_empty()).then(|| entropy.iter().sum());
-        m
+        Ok(m)
     }
 
     /// Forward FLOPs of one update for `starts` start states (rollout + targets + critic fit).

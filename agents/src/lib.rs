@@ -10,6 +10,7 @@ pub mod config;
 pub mod device;
 pub mod dist;
 pub mod error;
+pub mod guard;
 pub mod imagination;
 pub mod nets;
 pub mod optim;

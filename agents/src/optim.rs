@@ -19,6 +19,8 @@ pub struct Adam {
     pub eps: f64,
     /// Global L2 norm limit on the gradients; `None` for no clipping.
     pub clip: Option<f64>,
+    /// The component these parameters make up, for non-finite errors (`world_model`, `actor`, ...).
+    pub name: String,
 }
 
 impl Adam {
@@ -42,7 +44,14 @@ impl Adam {
             beta2: 0.999,
             eps,
             clip,
+            name: "parameters".into(),
         }
+    }
+
+    /// Names the component (in non-finite errors).
+    pub fn named(mut self, name: &str) -> Adam {
+        self.name = name.to_string();
+        self
     }
 
     pub fn zero_grad(&mut self) {
@@ -71,15 +80,21 @@ impl Adam {
     }
 
     /// Backward pass of `loss`, clipping, and one Adam step. Returns the pre-clip grad norm.
-    pub fn backward_step(&mut self, loss: &Tensor) -> f64 {
+    /// A non-finite loss or gradient is an error and no step is taken.
+    pub fn backward_step(&mut self, loss: &Tensor) -> Result<f64> {
+        crate::guard::check_loss(&self.name, loss)?;
         self.zero_grad();
         loss.backward();
         self.step_with_grads()
     }
 
-    /// One Adam step on the gradients already accumulated.
-    pub fn step_with_grads(&mut self) -> f64 {
+    /// One Adam step on the gradients already accumulated; none when a gradient is NaN or
+    /// infinite (the error names the parameter's component).
+    pub fn step_with_grads(&mut self) -> Result<f64> {
         let norm = self.grad_norm();
+        if !norm.is_finite() {
+            return Err(self.nonfinite_gradient());
+        }
         let _guard = tch::no_grad_guard();
         let scale = match self.clip {
             Some(c) if norm > c => c / (norm + 1e-6),
@@ -103,7 +118,21 @@ impl Adam {
             let denom = (self.v[i].sqrt() / bc2.sqrt()) + self.eps;
             let _ = p.addcdiv_(&self.m[i], &(denom * (-bc1 / self.lr)));
         }
-        norm
+        Ok(norm)
+    }
+
+    /// The error for a non-finite gradient norm: the first parameter with a bad gradient.
+    pub fn nonfinite_gradient(&self) -> crate::error::AgentError {
+        let _guard = tch::no_grad_guard();
+        let bad = self.params.iter().find(|(_, p)| {
+            let g = p.grad();
+            g.defined() && !bool::try_from(g.isfinite().all()).unwrap_or(false)
+        });
+        let param = bad.map_or("?", |(n, _)| n.as_str());
+        crate::error::AgentError::NonFinite {
+            component: crate::guard::component_of(&self.name, param),
+            what: format!("gradient (parameter `{param}`)"),
+        }
     }
 
     /// Moments and step count, as named tensors for a safetensors file.

@@ -126,7 +126,9 @@ pub fn run(s: &PerfSetup, sanity_updates: usize) -> PerfResult {
     });
     let mut wm_step = |wm: &mut WorldModel, rng: &mut TorchRng| {
         let out = wm.loss(&batch, rng);
-        wm_opt.backward_step(&out.loss);
+        wm_opt
+            .backward_step(&out.loss)
+            .expect("finite losses on synthetic data");
         out
     };
     let first = wm_step(&mut wm, &mut rng).loss.double_value(&[]);
@@ -139,7 +141,9 @@ pub fn run(s: &PerfSetup, sanity_updates: usize) -> PerfResult {
     });
     let starts = wm_step(&mut wm, &mut rng).posts;
     let imag_update_s = time_median(s.reps, s.warmup, || {
-        learner.update(&mut wm, &starts, &mut rng);
+        learner
+            .update(&mut wm, &starts, &mut rng, &Default::default())
+            .expect("finite losses on synthetic data");
     });
     PerfResult {
         wm_update_s,

@@ -12,6 +12,7 @@ use crate::checkpoint::{check_config, load_json, load_vars, save_config, save_js
 use crate::config::AgentConfig;
 use crate::dist::DiagGaussian;
 use crate::error::{AgentError, Result};
+use crate::guard::Poison;
 use crate::nets::{Activation, ConvDecoder, ConvEncoder, Mlp};
 use crate::optim::Adam;
 use crate::replay::{Replay, ReplayRngState};
@@ -255,7 +256,12 @@ pub struct SlacAgent {
     act_rng: TorchRng,
     /// Acting history: the last seq_len − 1 features [F] and the actions between them.
     history: VecDeque<(Tensor, Tensor)>,
+    /// Test-only NaN injection (see [`Agent::inject_nan`]).
+    poison: Poison,
 }
+
+/// The parts whose losses and gradients are guarded, as errors name them.
+const COMPONENTS: [&str; 5] = ["latent_model", "actor", "critic1", "critic2", "alpha"];
 
 impl SlacAgent {
     pub fn new(cfg: &AgentConfig, obs: &ObsSpec, action: &ActionSpec) -> Result<SlacAgent> {
@@ -316,10 +322,11 @@ impl SlacAgent {
                 .root()
                 .var("log_alpha", &[1], nn::Init::Const(slac.init_alpha.ln()));
         Ok(SlacAgent {
-            model_opt: Adam::new(&model_vs, slac.model_lr, 1e-8, None),
-            actor_opt: Adam::new(&actor_vs, slac.actor_lr, 1e-8, None),
-            critic_opt: Adam::new(&critic_vs, slac.critic_lr, 1e-8, None),
-            alpha_opt: Adam::new(&alpha_vs, slac.alpha_lr, 1e-8, None),
+            model_opt: Adam::new(&model_vs, slac.model_lr, 1e-8, None).named("latent_model"),
+            actor_opt: Adam::new(&actor_vs, slac.actor_lr, 1e-8, None).named("actor"),
+            critic_opt: Adam::new(&critic_vs, slac.critic_lr, 1e-8, None).named("critics"),
+            alpha_opt: Adam::new(&alpha_vs, slac.alpha_lr, 1e-8, None).named("alpha"),
+            poison: Poison::default(),
             target_entropy: -(action.dim as f64),
             replay: Replay::new(
                 obs.clone(),
@@ -399,8 +406,10 @@ impl SlacAgent {
         let reward_nll =
             (((&r.mean - r_target) / &r.std).square() * 0.5 + r.std.log()).mean(Kind::Float);
         let kl_mean = kl.sum_dim_intlist(1, false, Kind::Float).mean(Kind::Float) / l as f64;
-        let loss = &recon_loss + &reward_nll + &kl_mean;
-        self.model_opt.backward_step(&loss);
+        let loss = self
+            .poison
+            .apply("latent_model", &recon_loss + &reward_nll + &kl_mean);
+        self.model_opt.backward_step(&loss)?;
         Ok((
             loss.double_value(&[]),
             recon_loss.double_value(&[]),
@@ -462,8 +471,13 @@ impl SlacAgent {
                     .mean(Kind::Float)
                     * 0.5
             })
+            .enumerate()
+            .map(|(i, l)| self.poison.apply(&format!("critic{}", i + 1), l))
             .collect();
-        self.critic_opt.backward_step(&(&losses[0] + &losses[1]));
+        for (i, l) in losses.iter().enumerate() {
+            crate::guard::check_loss(&format!("critic{}", i + 1), l)?;
+        }
+        self.critic_opt.backward_step(&(&losses[0] + &losses[1]))?;
 
         self.critic_vs.freeze();
         let (a_new, logp, _) = self.actor.sample(&h_now, &mut self.train_rng);
@@ -472,13 +486,19 @@ impl SlacAgent {
             .forward(&qin)
             .minimum(&self.critics[1].forward(&qin))
             .squeeze_dim(-1);
-        let actor_loss = (&alpha * &logp - q).mean(Kind::Float);
-        self.actor_opt.backward_step(&actor_loss);
+        let actor_loss = self
+            .poison
+            .apply("actor", (&alpha * &logp - q).mean(Kind::Float));
+        let stepped = self.actor_opt.backward_step(&actor_loss);
         self.critic_vs.unfreeze();
+        stepped?;
 
         let entropy = -logp.detach().mean(Kind::Float).double_value(&[]);
-        let alpha_loss = -(&self.log_alpha * (-entropy + self.target_entropy)).mean(Kind::Float);
-        self.alpha_opt.backward_step(&alpha_loss);
+        let alpha_loss = self.poison.apply(
+            "alpha",
+            -(&self.log_alpha * (-entropy + self.target_entropy)).mean(Kind::Float),
+        );
+        self.alpha_opt.backward_step(&alpha_loss)?;
 
         tch::no_grad(|| {
             let src = self.critic_vs.variables();
@@ -570,8 +590,11 @@ impl Agent for SlacAgent {
     fn train(&mut self, n_updates: usize) -> Result<Metrics> {
         let mut m = Metrics::default();
         for _ in 0..n_updates {
-            let (loss, recon, reward, kl) = self.model_update()?;
-            let (critic, actor, _alpha, entropy) = self.sac_update()?;
+            let both = self
+                .model_update()
+                .and_then(|model| Ok((model, self.sac_update()?)));
+            self.poison.tick();
+            let ((loss, recon, reward, kl), (critic, actor, _alpha, entropy)) = both?;
             m.accumulate(&Metrics {
                 updates: 1,
                 loss_model: Some(loss),
@@ -591,7 +614,9 @@ impl Agent for SlacAgent {
     fn train_model(&mut self, n_updates: usize) -> Result<Metrics> {
         let mut m = Metrics::default();
         for _ in 0..n_updates {
-            let (loss, recon, reward, kl) = self.model_update()?;
+            let model = self.model_update();
+            self.poison.tick();
+            let (loss, recon, reward, kl) = model?;
             m.accumulate(&Metrics {
                 updates: 1,
                 loss_model: Some(loss),
@@ -655,6 +680,10 @@ impl Agent for SlacAgent {
         self.replay.set_rng_state(&rng.replay);
         self.history.clear();
         Ok(())
+    }
+
+    fn inject_nan(&mut self, after: usize, component: &str) -> Result<()> {
+        self.poison.arm(after, component, &COMPONENTS)
     }
 
     fn config(&self) -> &AgentConfig {

@@ -5,6 +5,7 @@ use crate::agent::{Agent, Metrics};
 use crate::checkpoint::{check_config, load_json, load_vars, save_config, save_json};
 use crate::config::{AgentConfig, Algo};
 use crate::error::{AgentError, Result};
+use crate::guard::Poison;
 use crate::imagination::{ImagMetrics, ImaginationLearner};
 use crate::optim::Adam;
 use crate::replay::{Replay, ReplayRngState};
@@ -31,7 +32,12 @@ pub struct WorldModelAgent {
     act_rng: TorchRng,
     /// Filter state while acting: latent state and the previous action.
     act_state: Option<(LatentState, Tensor)>,
+    /// Test-only NaN injection (see [`Agent::inject_nan`]).
+    poison: Poison,
 }
+
+/// The parts whose losses and gradients are guarded, as errors name them.
+const COMPONENTS: [&str; 4] = ["world_model", "actor", "critic1", "critic2"];
 
 #[derive(Serialize, Deserialize)]
 struct RngStates {
@@ -77,7 +83,8 @@ impl WorldModelAgent {
             model_cfg.lr,
             model_cfg.adam_eps,
             Some(model_cfg.grad_clip),
-        );
+        )
+        .named("world_model");
         Ok(WorldModelAgent {
             cfg: cfg.clone(),
             obs_spec: obs.clone(),
@@ -95,6 +102,7 @@ impl WorldModelAgent {
             train_rng: TorchRng::new(crate::rng::mix(cfg.seed ^ 0x7a1)),
             act_rng: TorchRng::new(crate::rng::mix(cfg.seed ^ 0xac7)),
             act_state: None,
+            poison: Poison::default(),
         })
     }
 
@@ -112,16 +120,31 @@ impl WorldModelAgent {
     }
 
     /// One world-model gradient step; returns its output (posterior states for imagination).
-    pub fn model_step(&mut self, batch: &WmBatch) -> WmOutput {
-        let out = self.wm.loss(batch, &mut self.train_rng);
-        self.wm_opt.backward_step(&out.loss);
-        out
+    pub fn model_step(&mut self, batch: &WmBatch) -> Result<WmOutput> {
+        let mut out = self.wm.loss(batch, &mut self.train_rng);
+        out.loss = self.poison.apply("world_model", out.loss);
+        self.wm_opt.backward_step(&out.loss)?;
+        Ok(out)
     }
 
     /// One actor-critic step in imagination from the given posterior states.
-    pub fn imagination_step(&mut self, starts: &LatentState) -> ImagMetrics {
+    pub fn imagination_step(&mut self, starts: &LatentState) -> Result<ImagMetrics> {
         self.learner
-            .update(&mut self.wm, starts, &mut self.train_rng)
+            .update(&mut self.wm, starts, &mut self.train_rng, &self.poison)
+    }
+
+    /// One full update: model learning, then imagination learning.
+    fn update(&mut self) -> Result<Metrics> {
+        let batch = self.sample_batch()?;
+        let out = self.model_step(&batch)?;
+        let imag = self.imagination_step(&out.posts)?;
+        let mut one = Self::model_metrics(&out);
+        one.loss_actor = Some(imag.actor_loss);
+        one.loss_critic1 = imag.critic_losses.first().copied();
+        one.loss_critic2 = imag.critic_losses.get(1).copied();
+        one.value_mean = Some(imag.value_mean);
+        one.entropy = imag.entropy;
+        Ok(one)
     }
 
     fn model_metrics(out: &WmOutput) -> Metrics {
@@ -181,16 +204,9 @@ impl Agent for WorldModelAgent {
     fn train(&mut self, n_updates: usize) -> Result<Metrics> {
         let mut m = Metrics::default();
         for _ in 0..n_updates {
-            let batch = self.sample_batch()?;
-            let out = self.model_step(&batch);
-            let imag = self.imagination_step(&out.posts);
-            let mut one = Self::model_metrics(&out);
-            one.loss_actor = Some(imag.actor_loss);
-            one.loss_critic1 = imag.critic_losses.first().copied();
-            one.loss_critic2 = imag.critic_losses.get(1).copied();
-            one.value_mean = Some(imag.value_mean);
-            one.entropy = imag.entropy;
-            m.accumulate(&one);
+            let one = self.update();
+            self.poison.tick();
+            m.accumulate(&one?);
         }
         Ok(m)
     }
@@ -198,9 +214,9 @@ impl Agent for WorldModelAgent {
     fn train_model(&mut self, n_updates: usize) -> Result<Metrics> {
         let mut m = Metrics::default();
         for _ in 0..n_updates {
-            let batch = self.sample_batch()?;
-            let out = self.model_step(&batch);
-            m.accumulate(&Self::model_metrics(&out));
+            let out = self.sample_batch().and_then(|b| self.model_step(&b));
+            self.poison.tick();
+            m.accumulate(&Self::model_metrics(&out?));
         }
         Ok(m)
     }
@@ -256,6 +272,12 @@ impl Agent for WorldModelAgent {
         self.replay.set_rng_state(&rng.replay);
         self.act_state = None;
         Ok(())
+    }
+
+    fn inject_nan(&mut self, after: usize, component: &str) -> Result<()> {
+        let n_critics = self.learner.cfg.n_critics;
+        self.poison
+            .arm(after, component, &COMPONENTS[..2 + n_critics])
     }
 
     fn config(&self) -> &AgentConfig {

@@ -122,7 +122,7 @@ fn actor_gradients_reach_the_actor_and_never_the_world_model() {
     setup();
     let mut agent = wm_agent(&smoke(Algo::Lvm, &[]));
     let batch = agent.sample_batch().unwrap();
-    let out = agent.model_step(&batch);
+    let out = agent.model_step(&batch).unwrap();
     agent.wm_opt.zero_grad();
     let before: Vec<Tensor> = agent
         .wm
@@ -131,7 +131,7 @@ fn actor_gradients_reach_the_actor_and_never_the_world_model() {
         .iter()
         .map(|t| t.copy())
         .collect();
-    agent.imagination_step(&out.posts);
+    agent.imagination_step(&out.posts).unwrap();
     let mut actor_grad = 0.0;
     for p in agent.learner.actor_vs.trainable_variables() {
         let g = p.grad();
@@ -162,7 +162,7 @@ fn k_rollouts_per_start_are_distinct() {
     let cfg = smoke(Algo::Lvm, &["lvm.traj_num=4"]);
     let mut agent = wm_agent(&cfg);
     let batch = agent.sample_batch().unwrap();
-    let out = agent.model_step(&batch);
+    let out = agent.model_step(&batch).unwrap();
     let starts = out.posts.deter.size()[0];
     let mut rng = TorchRng::new(3);
     let roll = agent.learner.imagine(&agent.wm, &out.posts, &mut rng);
@@ -210,10 +210,10 @@ fn world_model_learns_road_frames() {
     );
     let mut agent = wm_agent(&cfg);
     let batch = agent.sample_batch().unwrap();
-    let first = agent.model_step(&batch).loss.double_value(&[]);
+    let first = agent.model_step(&batch).unwrap().loss.double_value(&[]);
     let mut last = first;
     for _ in 0..100 {
-        last = agent.model_step(&batch).loss.double_value(&[]);
+        last = agent.model_step(&batch).unwrap().loss.double_value(&[]);
     }
     // Stated factor: the loss on a fixed batch falls at least 3× within 100 updates.
     assert!(last < first / 3.0, "loss {first} -> {last}: not a 3× drop");

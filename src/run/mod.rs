@@ -94,7 +94,7 @@ fn scenario_key(arg: &str) -> String {
         .unwrap_or_else(|| arg.to_string())
 }
 
-fn resolve_plan(args: &RunArgs) -> Result<Plan> {
+pub fn resolve_plan(args: &RunArgs) -> Result<Plan> {
     let algos = parse_algos(&args.algo)?;
     if args.seeds == 0 {
         bail!("--seeds must be >= 1");

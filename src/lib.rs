@@ -1,0 +1,88 @@
+//! `bench`: the command-line front end, as a library so that fuzz targets (`fuzz/`) drive the
+//! very argument parsing and plan resolution the binary uses. `src/main.rs` only calls
+//! [`execute`].
+
+mod config_cmd;
+mod eval_cmd;
+mod io;
+pub mod logging;
+mod perf_sim;
+mod perf_train;
+mod report;
+pub mod run;
+mod scenarios_cmd;
+mod sim_cmd;
+
+use clap::{Parser, Subcommand};
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "bench",
+    version,
+    about = "LVM / Dreamer / SLAC driving benchmark"
+)]
+pub struct Cli {
+    /// How much to log on stderr.
+    #[arg(long, global = true, value_enum, default_value_t = logging::LogLevel::Info)]
+    pub log_level: logging::LogLevel,
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Train algorithms × scenarios × seeds, one worker process per job.
+    Run(run::RunArgs),
+    /// Re-evaluate the saved checkpoints of a run.
+    Eval(eval_cmd::EvalArgs),
+    /// Summarise a run: summary.csv, summary.md, curves.png, curves.svg.
+    Report(report::ReportArgs),
+    /// One job of a run (started by `bench run`).
+    #[command(hide = true)]
+    Worker(run::WorkerArgs),
+    /// Run the simulator with a scripted policy; optionally write a filmstrip of camera frames.
+    Sim(sim_cmd::SimArgs),
+    /// List, show or validate scenario files.
+    Scenarios {
+        #[command(subcommand)]
+        cmd: scenarios_cmd::ScenariosCmd,
+    },
+    /// Throughput benchmarks.
+    Perf {
+        #[command(subcommand)]
+        what: PerfCmd,
+    },
+    /// Agent configurations (presets and overrides).
+    Config {
+        #[command(subcommand)]
+        cmd: config_cmd::ConfigCmd,
+    },
+    /// Check that headless rendering works and print the adapter.
+    Doctor,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum PerfCmd {
+    /// Env-steps/s with and without the camera.
+    Sim(perf_sim::PerfSimArgs),
+    /// Seconds per world-model and imagination update.
+    Train(perf_train::PerfTrainArgs),
+}
+
+/// Runs one parsed command line.
+pub fn execute(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Command::Run(args) => run::run(args, cli.log_level),
+        Command::Eval(args) => eval_cmd::run(args),
+        Command::Report(args) => report::run(args),
+        Command::Worker(args) => run::worker(args),
+        Command::Sim(args) => sim_cmd::run(args),
+        Command::Scenarios { cmd } => scenarios_cmd::run(cmd),
+        Command::Perf { what } => match what {
+            PerfCmd::Sim(args) => perf_sim::run(args),
+            PerfCmd::Train(args) => perf_train::run(args),
+        },
+        Command::Config { cmd } => config_cmd::run(cmd),
+        Command::Doctor => sim_cmd::doctor(),
+    }
+}
