@@ -7,7 +7,7 @@ use sim::env::{Env, Obs};
 use sim::policy::{LaneFollow, Policy, RandomPolicy};
 use sim::render::IMAGE_SIZE;
 use sim::{scenario, DrivingEnv};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -74,7 +74,9 @@ pub fn run(args: SimArgs) -> Result<()> {
     };
     let mut digest = Digest256(Sha256::new());
     let mut film: Vec<Vec<u8>> = Vec::new();
-    let film_every = (max_steps / args.frame_count.max(1) as u64).max(1);
+    // Spread the filmstrip over the part of the first episode that will actually run.
+    let filmed_steps = max_steps.min(step_budget);
+    let film_every = (filmed_steps / args.frame_count.max(1) as u64).max(1);
 
     let started = Instant::now();
     let (mut steps, mut episodes, mut returns, mut lengths) = (0u64, 0u64, Vec::new(), Vec::new());
@@ -158,7 +160,7 @@ pub fn run(args: SimArgs) -> Result<()> {
 }
 
 /// Lays frames side by side, 8 to a row, each scaled up 2× so a person can see them.
-fn write_filmstrip(path: &PathBuf, frames: &[Vec<u8>]) -> Result<()> {
+fn write_filmstrip(path: &Path, frames: &[Vec<u8>]) -> Result<()> {
     const SCALE: u32 = 2;
     const PER_ROW: usize = 8;
     const GAP: u32 = 2;
