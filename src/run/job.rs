@@ -17,7 +17,7 @@ use super::actions::{ActionMap, GaussianPolicy};
 use super::csv_log::{self, num, opt, CsvLog};
 use super::episode::{observation, step_repeated, EpisodeStats};
 use super::eval::{evaluate, EvalResult};
-use super::plan::{train_episode_seed, HarnessConfig, Job, Plan};
+use super::plan::{train_episode_seed, HarnessConfig, Job, OnNonFinite, Plan};
 use super::progress::{Report, Reporter};
 use super::state::{self, HarnessState};
 use anyhow::{Context, Result};
@@ -252,10 +252,7 @@ impl Runner {
             return Ok(());
         }
         let t0 = Instant::now();
-        let m = self
-            .agent
-            .train(self.train.updates_per_train)
-            .context("agent train")?;
+        let m = self.updates(self.train.updates_per_train, false)?;
         super::fault::point("update");
         self.st.time.update_s += t0.elapsed().as_secs_f64();
         let c = &mut self.st.counters;
@@ -266,6 +263,79 @@ impl Runner {
             c.next_train_at += every;
         }
         Ok(())
+    }
+
+    /// `n` agent updates (`model_only`: world-model pretraining) under the numerical guards:
+    /// with `run.on_nonfinite = "stop"` the first NaN or ±inf stops the job, naming the
+    /// component (no checkpoint is written after it, so the last one on disk is intact); with
+    /// "skip" the updates run one by one and a poisoned one is dropped and counted.
+    fn updates(&mut self, n: usize, model_only: bool) -> Result<agents::Metrics> {
+        let done = self.st.counters.updates + self.st.counters.skipped_updates;
+        if let Some(at) = self.harness.inject_nan_at_update {
+            if at > done && at <= done + n as u64 {
+                let into = self
+                    .harness
+                    .inject_nan_into
+                    .as_deref()
+                    .unwrap_or(match self.job.algo {
+                        agents::Algo::Slac => "latent_model",
+                        _ => "world_model",
+                    });
+                self.agent
+                    .inject_nan((at - done - 1) as usize, into)
+                    .context("run.inject_nan_into")?;
+            }
+        }
+        let what = if model_only {
+            "pretraining update"
+        } else {
+            "update"
+        };
+        let call = |agent: &mut dyn agents::Agent, k: usize| {
+            if model_only {
+                agent.train_model(k)
+            } else {
+                agent.train(k)
+            }
+        };
+        let stop_hint = |first: u64, last: u64| {
+            let which = if first == last {
+                format!("{what} {first}")
+            } else {
+                format!("one of {what}s {first}..={last}")
+            };
+            format!(
+                "{}: {which} failed; the job stops here and keeps its last checkpoint \
+                 (`--set run.on_nonfinite=skip` drops such updates instead)",
+                self.job.dir
+            )
+        };
+        match self.harness.on_nonfinite {
+            OnNonFinite::Stop => {
+                call(self.agent.as_mut(), n).with_context(|| stop_hint(done + 1, done + n as u64))
+            }
+            OnNonFinite::Skip => {
+                let mut m = agents::Metrics::default();
+                for i in 0..n {
+                    match call(self.agent.as_mut(), 1) {
+                        Ok(one) => m.accumulate(&one),
+                        Err(e @ agents::AgentError::NonFinite { .. }) => {
+                            self.st.counters.skipped_updates += 1;
+                            log::warn!(
+                                "{}: {what} {} skipped: {e}",
+                                self.job.dir,
+                                done + i as u64 + 1
+                            );
+                        }
+                        Err(e) => {
+                            let at = done + i as u64 + 1;
+                            return Err(e).context(stop_hint(at, at));
+                        }
+                    }
+                }
+                Ok(m)
+            }
+        }
     }
 
     /// A `train.csv` row once `log_every` env steps have passed and updates happened.
@@ -325,10 +395,7 @@ impl Runner {
             self.agent.replay_len()
         );
         let t0 = Instant::now();
-        let m = self
-            .agent
-            .train_model(self.train.pretrain_updates)
-            .context("agent pretraining (train_model)")?;
+        let m = self.updates(self.train.pretrain_updates, true)?;
         self.st.time.update_s += t0.elapsed().as_secs_f64();
         let c = &mut self.st.counters;
         c.updates += m.updates as u64;

@@ -27,9 +27,46 @@ pub struct HarnessConfig {
     pub checkpoint_every: u64,
     /// A `train.csv` row (mean over the updates since the last row) every this many env steps.
     pub log_every: u64,
+    /// What a NaN or ±inf in a loss or gradient does (see [`OnNonFinite`]).
+    #[serde(default)]
+    pub on_nonfinite: OnNonFinite,
+    /// Test hook: a NaN in the loss of `inject_nan_into` at the N-th update (from 1,
+    /// pretraining counted), to exercise `on_nonfinite`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub inject_nan_at_update: Option<u64>,
+    /// The component `inject_nan_at_update` poisons: world_model (latent_model for SLAC),
+    /// actor, critic1, critic2.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub inject_nan_into: Option<String>,
+}
+
+/// What the harness does when an update meets a NaN or ±inf (the agents detect it at the
+/// loss or gradient where it appears, before the optimiser step).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum OnNonFinite {
+    /// Stop the job with the component named; its last checkpoint (all finite) is kept.
+    #[default]
+    Stop,
+    /// Drop the update (the offending component's step is not taken; an earlier component's
+    /// step within the same update may already be), count it in `skipped_updates`, go on.
+    Skip,
 }
 
 impl HarnessConfig {
+    /// The guard settings every preset shares.
+    const GUARDS: HarnessConfig = HarnessConfig {
+        steps: 0,
+        action_repeat: 0,
+        eval_every: 0,
+        eval_episodes: 0,
+        checkpoint_every: 0,
+        log_every: 0,
+        on_nonfinite: OnNonFinite::Stop,
+        inject_nan_at_update: None,
+        inject_nan_into: None,
+    };
+
     pub fn preset(preset: Preset) -> HarnessConfig {
         match preset {
             Preset::Paper => HarnessConfig {
@@ -39,6 +76,7 @@ impl HarnessConfig {
                 eval_episodes: 20,
                 checkpoint_every: 10_000,
                 log_every: 1_000,
+                ..Self::GUARDS
             },
             Preset::Cpu => HarnessConfig {
                 steps: 100_000,
@@ -47,6 +85,7 @@ impl HarnessConfig {
                 eval_episodes: 20,
                 checkpoint_every: 5_000,
                 log_every: 1_000,
+                ..Self::GUARDS
             },
             // Seconds, for tests: not a measurement (2 eval episodes, not 20).
             Preset::Smoke => HarnessConfig {
@@ -56,6 +95,7 @@ impl HarnessConfig {
                 eval_episodes: 2,
                 checkpoint_every: 200,
                 log_every: 32,
+                ..Self::GUARDS
             },
         }
     }
@@ -74,6 +114,12 @@ impl HarnessConfig {
                 bail!("`{name}` must be >= 1");
             }
         }
+        if self.inject_nan_at_update == Some(0) {
+            bail!("`run.inject_nan_at_update` counts updates from 1");
+        }
+        if self.inject_nan_into.is_some() && self.inject_nan_at_update.is_none() {
+            bail!("`run.inject_nan_into` needs `run.inject_nan_at_update`");
+        }
         Ok(())
     }
 
@@ -84,16 +130,30 @@ impl HarnessConfig {
                 format!("`run.{what}` expects a non-negative integer, got `{raw}`")
             })
         };
+        let parse32 = |what: &str| -> Result<u32> {
+            u32::try_from(parse(what)?)
+                .map_err(|_| anyhow::anyhow!("`run.{what}` is too large: `{raw}`"))
+        };
         match key {
             "steps" => self.steps = parse(key)?,
-            "action_repeat" => self.action_repeat = parse(key)? as u32,
+            "action_repeat" => self.action_repeat = parse32(key)?,
             "eval_every" => self.eval_every = parse(key)?,
-            "eval_episodes" => self.eval_episodes = parse(key)? as u32,
+            "eval_episodes" => self.eval_episodes = parse32(key)?,
             "checkpoint_every" => self.checkpoint_every = parse(key)?,
             "log_every" => self.log_every = parse(key)?,
+            "on_nonfinite" => {
+                self.on_nonfinite = match raw.trim() {
+                    "stop" => OnNonFinite::Stop,
+                    "skip" => OnNonFinite::Skip,
+                    _ => bail!("`run.on_nonfinite` is `stop` or `skip`, got `{raw}`"),
+                }
+            }
+            "inject_nan_at_update" => self.inject_nan_at_update = Some(parse(key)?),
+            "inject_nan_into" => self.inject_nan_into = Some(raw.trim().to_string()),
             other => bail!(
                 "unknown key `run.{other}`: `run` has action_repeat, checkpoint_every, \
-                 eval_episodes, eval_every, log_every, steps"
+                 eval_episodes, eval_every, inject_nan_at_update, inject_nan_into, log_every, \
+                 on_nonfinite, steps"
             ),
         }
         Ok(())

@@ -34,6 +34,9 @@ pub struct Counters {
     pub next_log_at: u64,
     /// Metrics of the updates since the last `train.csv` row.
     pub pending: PendingMetrics,
+    /// Updates dropped for a NaN or ±inf under `run.on_nonfinite = "skip"`.
+    #[serde(default)]
+    pub skipped_updates: u64,
     pub finished: bool,
 }
 
