@@ -15,6 +15,17 @@ pub struct EvalPoint {
 fn read_csv(path: &Path) -> Result<(Vec<String>, Vec<Vec<String>>)> {
     let text =
         std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    // Every row the harness writes ends with a newline: a file that does not was cut
+    // mid-row (a job killed and not resumed, or a damaged copy), and half a number must not
+    // be summarised as a number.
+    if !text.is_empty() && !text.ends_with('\n') {
+        let last = text.lines().count();
+        bail!(
+            "{} line {last}: torn last line (no newline at the end); resume the run with \
+             `bench run ... --resume` to cut it back, or delete that line",
+            path.display()
+        );
+    }
     let mut lines = text.lines();
     let header: Vec<String> = lines
         .next()

@@ -204,6 +204,9 @@ pub fn verify(checkpoint: &Path) -> Result<()> {
     }
     for e in &manifest.files {
         let file = checkpoint.join(&e.path);
+        if !file.is_file() {
+            bail!("{}: missing (listed in {MANIFEST_FILE})", file.display());
+        }
         let (bytes, crc32) = digest(&file)?;
         if bytes != e.bytes {
             bail!(
@@ -327,10 +330,12 @@ pub fn write(job_dir: &Path, agent: &dyn agents::Agent, state: &HarnessState) ->
     std::fs::write(tmp.join(HARNESS_FILE), text)
         .with_context(|| format!("writing {}", tmp.join(HARNESS_FILE).display()))?;
     write_manifest(&tmp)?;
-    if old.exists() {
-        std::fs::remove_dir_all(&old).with_context(|| format!("removing {}", old.display()))?;
-    }
+    // With no live checkpoint (a previous write was killed mid-swap), `checkpoint.old` is
+    // the only complete one: it stays until the new one is in place.
     if live.exists() {
+        if old.exists() {
+            std::fs::remove_dir_all(&old).with_context(|| format!("removing {}", old.display()))?;
+        }
         std::fs::rename(&live, &old).with_context(|| format!("moving {}", live.display()))?;
     }
     super::fault::point("checkpoint-swap");

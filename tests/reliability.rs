@@ -1,0 +1,460 @@
+//! Reliability (issue 7): kills at named and random points, corrupt inputs, numerical guards,
+//! adversarial actions in the simulator, full and read-only output. Runs use the smoke preset
+//! on a 60-step-episode ring so that each takes seconds. Counts printed with `--nocapture`
+//! feed `docs/reliability.md`.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::time::Duration;
+
+fn bench() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_bench"));
+    c.stdin(Stdio::null()).env_remove("BENCH_FAULT");
+    c
+}
+
+fn stderr(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+fn run_ok(cmd: &mut Command) -> Output {
+    let out = cmd.output().expect("bench starts");
+    assert!(
+        out.status.success(),
+        "{cmd:?} failed ({}):\n{}",
+        out.status,
+        stderr(&out)
+    );
+    out
+}
+
+/// Runs `cmd`, which must fail with every one of `needles` in its stderr; returns stderr.
+fn fails_with(cmd: &mut Command, needles: &[&str]) -> String {
+    let out = cmd.output().expect("bench starts");
+    let err = stderr(&out);
+    assert!(!out.status.success(), "{cmd:?} succeeded:\n{err}");
+    assert!(!err.contains("panicked"), "{cmd:?} panicked:\n{err}");
+    for n in needles {
+        assert!(err.contains(n), "{cmd:?}: stderr lacks `{n}`:\n{err}");
+    }
+    err
+}
+
+/// The shipped ring with 60-step episodes, written into `dir`.
+fn short_ring(dir: &Path) -> PathBuf {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(root.join("scenarios/ring.toml")).unwrap();
+    let short: Vec<String> = text
+        .lines()
+        .map(|l| {
+            if l.trim_start().starts_with("max_steps") {
+                "max_steps = 60".to_string()
+            } else {
+                l.to_string()
+            }
+        })
+        .collect();
+    let path = dir.join("ring-short.toml");
+    std::fs::write(&path, short.join("\n")).unwrap();
+    path
+}
+
+/// `bench run` of one LVM job on the smoke preset: 400 steps, checkpoints every 100.
+fn smoke_run(scenario: &Path, out: &Path, extra: &[&str]) -> Command {
+    let mut c = bench();
+    c.args(["run", "--preset", "smoke", "--algo", "lvm", "--seeds", "1"])
+        .args(["--steps", "400", "--log-level", "info", "--scenario"])
+        .arg(scenario)
+        .arg("--out")
+        .arg(out)
+        .args([
+            "--set",
+            "run.eval_every=100",
+            "--set",
+            "run.checkpoint_every=100",
+        ])
+        .args(extra);
+    c
+}
+
+const JOB: &str = "lvm/seed-0";
+const CSVS: [&str; 3] = ["curve.csv", "eval.csv", "train.csv"];
+
+fn read(path: &Path) -> String {
+    std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+/// A CSV's text without the wall-clock column.
+fn without_wall_clock(text: &str) -> String {
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
+    let keep: Vec<usize> = (0..header.len())
+        .filter(|&i| header[i] != "wall_time_s")
+        .collect();
+    std::iter::once(header.join(","))
+        .chain(lines.map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            keep.iter().map(|&i| f[i]).collect::<Vec<_>>().join(",")
+        }))
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+/// Every row complete (the header's field count, a final newline) and every number finite.
+fn assert_whole_rows(path: &Path) {
+    let text = read(path);
+    assert!(text.ends_with('\n'), "{}: torn last line", path.display());
+    let mut lines = text.lines();
+    let width = lines.next().unwrap().split(',').count();
+    for (i, l) in lines.enumerate() {
+        let fields: Vec<&str> = l.split(',').collect();
+        assert_eq!(
+            fields.len(),
+            width,
+            "{} row {}: `{l}`",
+            path.display(),
+            i + 1
+        );
+        for f in fields.iter().filter(|f| !f.is_empty()) {
+            let x: f64 = f
+                .parse()
+                .unwrap_or_else(|_| panic!("{}: `{f}`", path.display()));
+            assert!(x.is_finite(), "{}: {l}", path.display());
+        }
+    }
+}
+
+fn assert_same_csvs(a: &Path, b: &Path) {
+    for csv in CSVS {
+        let (pa, pb) = (a.join(JOB).join(csv), b.join(JOB).join(csv));
+        assert_whole_rows(&pb);
+        assert_eq!(
+            without_wall_clock(&read(&pa)),
+            without_wall_clock(&read(&pb)),
+            "{csv} differs between {} and {}",
+            a.display(),
+            b.display()
+        );
+    }
+}
+
+/// The uninterrupted reference run, once per test binary.
+fn reference(tmp: &Path, scenario: &Path) -> PathBuf {
+    let out = tmp.join("whole");
+    run_ok(&mut smoke_run(scenario, &out, &[]));
+    out
+}
+
+/// SIGKILLs a process and its children (the workers), children first.
+fn kill_tree(pid: u32) {
+    let children =
+        std::fs::read_to_string(format!("/proc/{pid}/task/{pid}/children")).unwrap_or_default();
+    for child in children.split_whitespace() {
+        let _ = Command::new("kill").args(["-KILL", child]).status();
+    }
+    let _ = Command::new("kill")
+        .args(["-KILL", &pid.to_string()])
+        .status();
+}
+
+fn finished(out: &Path) -> bool {
+    std::fs::read_to_string(out.join(JOB).join("checkpoint/harness.json"))
+        .is_ok_and(|t| t.contains("\"finished\": true"))
+}
+
+#[test]
+fn killed_at_every_named_point_and_at_random_times_a_run_resumes_to_the_same_csvs() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scenario = short_ring(tmp.path());
+    let whole = reference(tmp.path(), &scenario);
+    let killed = tmp.path().join("killed");
+
+    // Deterministic kills inside the work: each run dies at its point, the next resumes.
+    // The counts are per worker process, from its (re)start.
+    // Ordered so that every point is reached: checkpoints fall at the first episode ends
+    // after steps 100, 200, 300 and at 400.
+    let faults = [
+        "update:3",              // in training, before any checkpoint: restart from scratch
+        "csv-row:12",            // half a CSV row on disk, after the first checkpoint
+        "checkpoint-manifest:1", // a torn manifest in checkpoint.tmp
+        "checkpoint-agent:2",    // one checkpoint written, then agent saved, no harness.json
+        "checkpoint-swap:1",     // only checkpoint.old and checkpoint.tmp exist
+        "update:2",              // resumed from checkpoint.old
+        "csv-row:4",
+    ];
+    let mut kills = 0;
+    let mut after_swap = false;
+    for fault in faults {
+        let resume = killed.exists();
+        let mut cmd = smoke_run(&scenario, &killed, if resume { &["--resume"] } else { &[] });
+        cmd.env("BENCH_FAULT", format!("kill-at:{fault}"));
+        let point = fault.split(':').next().unwrap();
+        let err = fails_with(&mut cmd, &[&format!("killing the worker at `{point}`")]);
+        if after_swap {
+            // The live checkpoint had been moved aside: the previous one is used.
+            assert!(
+                err.contains("checkpoint.old"),
+                "not resumed from checkpoint.old:\n{err}"
+            );
+        }
+        after_swap = point == "checkpoint-swap";
+        if after_swap {
+            let job = killed.join(JOB);
+            assert!(!job.join("checkpoint").exists() && job.join("checkpoint.old").exists());
+        }
+        kills += 1;
+    }
+    // Kills at random wall-clock times (the run and its worker, SIGKILL), until one lands
+    // after the end; a fixed seed keeps the test reproducible.
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    let mut random_kills = 0;
+    for _ in 0..4 {
+        let mut child = smoke_run(&scenario, &killed, &["--resume"])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(Duration::from_millis(rng.random_range(200..1500)));
+        if child.try_wait().unwrap().is_none() {
+            kill_tree(child.id());
+            random_kills += 1;
+        }
+        child.wait().unwrap();
+        // Let the kernel reap the worker before the next run opens the same files.
+        std::thread::sleep(Duration::from_millis(200));
+    }
+    run_ok(&mut smoke_run(&scenario, &killed, &["--resume"]));
+    assert!(finished(&killed));
+    assert_same_csvs(&whole, &killed);
+    kills += random_kills;
+    println!("reliability: {kills} kills survived ({random_kills} at random times), 0 failures");
+    assert!(
+        random_kills >= 2,
+        "too few random kills landed: {random_kills}"
+    );
+}
+
+/// A finished reference run copied to `name`, for damaging.
+fn copy_run(from: &Path, to: &Path) {
+    let status = Command::new("cp")
+        .arg("-a")
+        .arg(from)
+        .arg(to)
+        .status()
+        .unwrap();
+    assert!(status.success());
+}
+
+fn flip_byte(path: &Path, at: usize) {
+    let mut bytes = std::fs::read(path).unwrap();
+    let i = at.min(bytes.len() - 1);
+    bytes[i] ^= 0x10;
+    std::fs::write(path, bytes).unwrap();
+}
+
+fn truncate(path: &Path, keep: u64) {
+    let f = std::fs::OpenOptions::new().write(true).open(path).unwrap();
+    f.set_len(keep).unwrap();
+}
+
+#[test]
+fn corrupt_checkpoints_run_files_results_and_csvs_give_clear_errors_or_documented_recovery() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scenario = short_ring(tmp.path());
+    let whole = reference(tmp.path(), &scenario);
+    let mut tried = 0;
+    let eval = |run: &Path| {
+        let mut c = bench();
+        c.args(["eval", "--episodes", "1", "--run"]).arg(run);
+        c
+    };
+
+    // 1. Damaged checkpoints with no previous one: refused, naming the file and the reason.
+    let damage: [(&str, &str, fn(&Path)); 5] = [
+        ("agent/replay.bin", "truncated", |p| truncate(p, 100)),
+        ("agent/world_model.safetensors", "corrupted", |p| {
+            flip_byte(p, 5000)
+        }),
+        ("agent/rng.json", "missing", |p| {
+            std::fs::remove_file(p).unwrap()
+        }),
+        ("harness.json", "corrupted", |p| flip_byte(p, 40)),
+        ("manifest.json", "torn", |p| truncate(p, 30)),
+    ];
+    for (i, (file, reason, hurt)) in damage.iter().enumerate() {
+        let run = tmp.path().join(format!("damaged-{i}"));
+        copy_run(&whole, &run);
+        hurt(&run.join(JOB).join("checkpoint").join(file));
+        let needle = if *reason == "missing" {
+            "rng.json"
+        } else {
+            file
+        };
+        fails_with(&mut eval(&run), &["no intact checkpoint", needle, reason]);
+        // --resume refuses too, and says how to start over.
+        fails_with(
+            &mut smoke_run(&scenario, &run, &["--resume"]),
+            &[needle, "delete the job folder"],
+        );
+        tried += 1;
+    }
+
+    // 2. A damaged newest checkpoint with an intact previous one: the previous one is used.
+    let run = tmp.path().join("fallback");
+    copy_run(&whole, &run);
+    let job = run.join(JOB);
+    copy_run(&job.join("checkpoint"), &job.join("checkpoint.old"));
+    flip_byte(&job.join("checkpoint/agent/actor.safetensors"), 3000);
+    let out = run_ok(&mut eval(&run));
+    let err = stderr(&out);
+    assert!(
+        err.contains("damaged") && err.contains("checkpoint.old"),
+        "{err}"
+    );
+    tried += 1;
+
+    // 3. run.toml edited to another algorithm: resume and eval refuse it.
+    let run = tmp.path().join("edited");
+    copy_run(&whole, &run);
+    let toml_path = run.join("run.toml");
+    let text = read(&toml_path);
+    assert!(text.contains("algo = \"lvm\""));
+    std::fs::write(
+        &toml_path,
+        text.replace("algo = \"lvm\"", "algo = \"dreamer\""),
+    )
+    .unwrap();
+    fails_with(
+        &mut smoke_run(&scenario, &run, &["--resume"]),
+        &["run.toml", "differs", "agent configs"],
+    );
+    fails_with(&mut eval(&run), &["run.toml", "dreamer"]);
+    tried += 1;
+    // ... or edited inside the algorithm's config: the checkpoint's own config disagrees.
+    let run = tmp.path().join("edited-config");
+    copy_run(&whole, &run);
+    let toml_path = run.join("run.toml");
+    let text = read(&toml_path);
+    let edited = text.replacen("lambda = 0.95", "lambda = 0.5", 1);
+    assert_ne!(edited, text, "run.toml has no lambda to edit");
+    std::fs::write(&toml_path, edited).unwrap();
+    fails_with(&mut eval(&run), &["config.toml", "another config"]);
+    tried += 1;
+    // ... or torn: a parse error naming the file.
+    truncate(&toml_path, 200);
+    fails_with(&mut eval(&run), &["run.toml"]);
+    tried += 1;
+
+    // 4. The results directory of another scenario: resume refuses to mix them.
+    fails_with(
+        &mut smoke_run(Path::new("oval"), &whole, &["--resume"]),
+        &["differs", "scenarios"],
+    );
+    tried += 1;
+
+    // 5. A CSV cut below what the checkpoint recorded (a torn last line): resume refuses.
+    let run = tmp.path().join("torn-csv");
+    let mut child = smoke_run(&scenario, &run, &[])
+        .env("BENCH_FAULT", "kill-at:update:6")
+        .output()
+        .unwrap();
+    assert!(!child.status.success());
+    let curve = run.join(JOB).join("curve.csv");
+    let len = std::fs::metadata(&curve).unwrap().len();
+    truncate(&curve, len.min(60));
+    fails_with(
+        &mut smoke_run(&scenario, &run, &["--resume"]),
+        &["curve.csv", "bytes but the checkpoint recorded"],
+    );
+    tried += 1;
+    // A torn last line after the checkpoint (what a kill leaves) is the documented
+    // recovery: cut back on resume (see the kill test); here checked in `bench report`,
+    // which reads finished runs and must not take half a row for a number.
+    let run = tmp.path().join("torn-report");
+    copy_run(&whole, &run);
+    let eval_csv = run.join(JOB).join("eval.csv");
+    let len = std::fs::metadata(&eval_csv).unwrap().len();
+    truncate(&eval_csv, len - 7);
+    child = bench().arg("report").arg(&run).output().unwrap();
+    let err = stderr(&child);
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(
+        !child.status.success(),
+        "a torn eval.csv was summarised:\n{err}"
+    );
+    assert!(err.contains("eval.csv"), "{err}");
+    tried += 1;
+
+    println!("reliability: {tried} corrupt inputs tried, 0 failures");
+}
+
+#[test]
+fn a_nan_at_update_n_stops_the_job_naming_the_component_or_is_skipped() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scenario = short_ring(tmp.path());
+    let stop = tmp.path().join("stop");
+    let inject = [
+        "--set",
+        "run.inject_nan_at_update=20",
+        "--set",
+        "run.inject_nan_into=critic2",
+    ];
+    let err = fails_with(
+        &mut smoke_run(&scenario, &stop, &inject),
+        &["non-finite loss", "critic2", "keeps its last checkpoint"],
+    );
+    assert!(
+        err.contains("updates 19..=20") || err.contains("update 20"),
+        "{err}"
+    );
+    // The last checkpoint is intact, from before the NaN, and its rows are finite.
+    let job = stop.join(JOB);
+    let harness: serde_json::Value =
+        serde_json::from_str(&read(&job.join("checkpoint/harness.json"))).unwrap();
+    let updates = harness["counters"]["updates"].as_u64().unwrap();
+    assert!((1..20).contains(&updates), "checkpoint at update {updates}");
+    for csv in CSVS {
+        assert_whole_rows(&job.join(csv));
+    }
+    bench()
+        .args(["eval", "--episodes", "1", "--run"])
+        .arg(&stop)
+        .output()
+        .map(|o| assert!(o.status.success(), "{}", stderr(&o)))
+        .unwrap();
+
+    let skip = tmp.path().join("skip");
+    let out = run_ok(&mut smoke_run(
+        &scenario,
+        &skip,
+        &[&inject[..], &["--set", "run.on_nonfinite=skip"]].concat(),
+    ));
+    let err = stderr(&out);
+    assert!(
+        err.contains("update 20 skipped") && err.contains("critic2"),
+        "{err}"
+    );
+    let job = skip.join(JOB);
+    let harness: serde_json::Value =
+        serde_json::from_str(&read(&job.join("checkpoint/harness.json"))).unwrap();
+    assert_eq!(harness["counters"]["skipped_updates"].as_u64(), Some(1));
+    for csv in CSVS {
+        assert_whole_rows(&job.join(csv));
+    }
+    // A component the agent does not have is a clear error at the injection.
+    fails_with(
+        &mut smoke_run(
+            &scenario,
+            &tmp.path().join("bad"),
+            &[
+                "--set",
+                "run.inject_nan_at_update=1",
+                "--set",
+                "run.inject_nan_into=decoder",
+            ],
+        ),
+        &["decoder", "world_model"],
+    );
+}
