@@ -458,3 +458,357 @@ fn a_nan_at_update_n_stops_the_job_naming_the_component_or_is_skipped() {
         &["decoder", "world_model"],
     );
 }
+
+/// Whether the segment `a`→`b` (planar) meets the box `o` (centre, heading, length × depth).
+fn segment_meets_box(a: [f64; 2], b: [f64; 2], o: &sim::world::Building) -> bool {
+    let (c, s) = (o.heading.cos(), o.heading.sin());
+    let local = |p: [f64; 2]| {
+        let (dx, dy) = (p[0] - o.centre[0], p[1] - o.centre[1]);
+        [dx * c + dy * s, -dx * s + dy * c]
+    };
+    let (p, q) = (local(a), local(b));
+    let half = [o.length / 2.0, o.depth / 2.0];
+    // Slab test on [0, 1] along p + t (q − p).
+    let (mut t0, mut t1) = (0.0f64, 1.0f64);
+    for k in 0..2 {
+        let d = q[k] - p[k];
+        if d.abs() < 1e-12 {
+            if p[k].abs() > half[k] {
+                return false;
+            }
+        } else {
+            let (mut ta, mut tb) = ((-half[k] - p[k]) / d, (half[k] - p[k]) / d);
+            if ta > tb {
+                std::mem::swap(&mut ta, &mut tb);
+            }
+            t0 = t0.max(ta);
+            t1 = t1.min(tb);
+            if t0 > t1 {
+                return false;
+            }
+        }
+    }
+    true
+}
+
+/// The car's planar position (the render world's x and −z).
+fn planar(car: &sim::env::Car) -> [f64; 2] {
+    let t = car.camera_view().body_translation;
+    [t[0] as f64, -t[2] as f64]
+}
+
+/// The kinds of action sequence, by index.
+const PATTERNS: [&str; 7] = [
+    "uniform beyond the bounds",
+    "extremes",
+    "alternating signs every step",
+    "full throttle straight",
+    "huge magnitudes",
+    "NaN at a random step",
+    "±inf at a random step",
+];
+
+/// Action `t` of a sequence of `pattern` (`bad_at`: the step of a NaN / ±inf).
+fn adversarial_action(
+    pattern: usize,
+    t: usize,
+    bad_at: usize,
+    rng: &mut ChaCha8Rng,
+) -> sim::env::Action {
+    let sign = |t: usize| if t % 2 == 0 { 1.0 } else { -1.0 };
+    let (accel, steer) = match pattern {
+        0 => (rng.random_range(-20.0..20.0), rng.random_range(-2.0..2.0)),
+        1 => (
+            if rng.random::<bool>() { 1e3 } else { -1e3 },
+            if rng.random::<bool>() { 1e3 } else { -1e3 },
+        ),
+        2 => (5.0 * sign(t), 1.0 * sign(t)),
+        3 => (1e6, 0.0),
+        4 => (f64::MAX * sign(t / 3), -f64::MAX * sign(t)),
+        5 if t == bad_at => (f64::NAN, rng.random_range(-1.0..1.0)),
+        6 if t == bad_at => {
+            let inf = if rng.random::<bool>() {
+                f64::INFINITY
+            } else {
+                f64::NEG_INFINITY
+            };
+            if rng.random::<bool>() {
+                (inf, 0.0)
+            } else {
+                (0.5, inf)
+            }
+        }
+        _ => (rng.random_range(-3.0..3.0), rng.random_range(-0.5..0.5)),
+    };
+    sim::env::Action { accel, steer }
+}
+
+#[test]
+fn ten_thousand_adversarial_action_sequences_on_every_shipped_scenario() {
+    let names = sim::scenario::registered_names();
+    assert!(names.len() >= 2, "scenarios: {names:?}");
+    // The tunnelling check itself: a 4 × 2 m box at (10, 0) turned 90°.
+    let probe = sim::world::Building {
+        centre: [10.0, 0.0],
+        heading: std::f64::consts::FRAC_PI_2,
+        length: 4.0,
+        depth: 2.0,
+        height: 3.0,
+        colour: [0.5; 3],
+    };
+    assert!(
+        segment_meets_box([5.0, 0.0], [15.0, 0.0], &probe),
+        "through it"
+    );
+    assert!(
+        segment_meets_box([10.5, 1.5], [10.6, 1.6], &probe),
+        "inside it"
+    );
+    assert!(
+        !segment_meets_box([5.0, 2.5], [15.0, 2.5], &probe),
+        "beside it"
+    );
+    assert!(
+        !segment_meets_box([11.5, -3.0], [11.5, 3.0], &probe),
+        "past its depth"
+    );
+    const SEQUENCES: usize = 10_000;
+    const MAX_LEN: usize = 40;
+    let per_scenario = SEQUENCES.div_ceil(names.len());
+    let mut rng = ChaCha8Rng::seed_from_u64(2026);
+    let (mut sequences, mut steps, mut rejected, mut collisions) = (0usize, 0usize, 0usize, 0usize);
+    for name in &names {
+        let loaded = sim::scenario::load(name).unwrap();
+        let world = sim::env::World::new(&loaded.scenario);
+        let boxes = world.solid_boxes();
+        let mut car = sim::env::Car::new(world);
+        for k in 0..per_scenario {
+            let pattern = k % PATTERNS.len();
+            let bad_at = rng.random_range(0..MAX_LEN / 2);
+            let info = car.reset(rng.random());
+            assert!(
+                info.numbers().iter().all(|(_, v)| v.is_finite()),
+                "{name}: reset"
+            );
+            let mut at = planar(&car);
+            for t in 0..MAX_LEN {
+                let action = adversarial_action(pattern, t, bad_at, &mut rng);
+                let finite = action.accel.is_finite() && action.steer.is_finite();
+                let before = *car.info();
+                match car.advance(&action) {
+                    Err(sim::env::EnvError::InvalidAction { .. }) if !finite => {
+                        assert_eq!(
+                            *car.info(),
+                            before,
+                            "{name}: a refused action moved the car"
+                        );
+                        rejected += 1;
+                        continue;
+                    }
+                    Err(e) => panic!("{name}, {}: step {t}: {e}", PATTERNS[pattern]),
+                    Ok(_) if !finite => panic!("{name}: {action:?} was accepted"),
+                    Ok((reward, terminated, truncated)) => {
+                        steps += 1;
+                        let info = *car.info();
+                        assert!(reward.is_finite(), "{name}: reward {reward}");
+                        for (field, v) in info.numbers() {
+                            assert!(
+                                v.is_finite(),
+                                "{name}, {}: {field} = {v}",
+                                PATTERNS[pattern]
+                            );
+                        }
+                        // No tunnelling: a path into or through a box ends in a collision.
+                        let now = planar(&car);
+                        if let Some(b) = boxes.iter().find(|b| segment_meets_box(at, now, b)) {
+                            assert!(
+                                info.collision && terminated,
+                                "{name}, {}: the car crossed a box at {:?} without a collision \
+                                 (from {at:?} to {now:?})",
+                                PATTERNS[pattern],
+                                b.centre
+                            );
+                        }
+                        collisions += usize::from(info.collision);
+                        at = now;
+                        if terminated || truncated {
+                            break;
+                        }
+                    }
+                }
+            }
+            sequences += 1;
+        }
+    }
+    println!(
+        "reliability: {sequences} adversarial action sequences, {steps} steps over {} scenarios, \
+         {rejected} non-finite actions rejected, {collisions} collisions, 0 failures",
+        names.len()
+    );
+    assert!(rejected > 0 && sequences >= SEQUENCES);
+}
+
+#[test]
+fn rendered_steps_under_adversarial_actions_stay_finite() {
+    use sim::env::Env;
+    sim::render::prepare_headless_environment();
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let mut steps = 0;
+    for name in ["ring", "ring-night"] {
+        let loaded = sim::scenario::load(name).unwrap();
+        let mut env = sim::DrivingEnv::new(&loaded.scenario).expect("headless rendering");
+        let mut k = 0;
+        while steps < 150 * (1 + usize::from(name != "ring")) {
+            let pattern = k % PATTERNS.len();
+            env.reset(rng.random()).unwrap();
+            for t in 0..30 {
+                let action = adversarial_action(pattern, t, 5, &mut rng);
+                match env.step(&action) {
+                    Ok(step) => {
+                        steps += 1;
+                        assert_eq!(step.obs.image.len(), 64 * 64 * 3);
+                        assert!(step.obs.state.iter().all(|x| x.is_finite()));
+                        assert!(step.reward.is_finite());
+                        if step.terminated || step.truncated {
+                            break;
+                        }
+                    }
+                    Err(sim::env::EnvError::InvalidAction { .. }) => {
+                        assert!(!(action.accel.is_finite() && action.steer.is_finite()));
+                    }
+                    Err(e) => panic!("{name}: {e}"),
+                }
+            }
+            k += 1;
+        }
+    }
+    println!("reliability: {steps} rendered adversarial steps, 0 failures");
+}
+
+/// A tmpfs mounted for one test (root only); unmounted when dropped.
+struct Tmpfs(PathBuf);
+
+impl Tmpfs {
+    /// `None`, with a message saying why, where mounting is not permitted.
+    fn mount(dir: &Path, options: &str) -> Option<Tmpfs> {
+        std::fs::create_dir_all(dir).unwrap();
+        let out = Command::new("mount")
+            .args(["-t", "tmpfs", "-o", options, "tmpfs"])
+            .arg(dir)
+            .output();
+        match out {
+            Ok(o) if o.status.success() => Some(Tmpfs(dir.to_path_buf())),
+            Ok(o) => {
+                eprintln!(
+                    "SKIPPED (full and read-only tmpfs cases): mount -t tmpfs is not permitted \
+                     here: {}",
+                    stderr(&o).trim()
+                );
+                None
+            }
+            Err(e) => {
+                eprintln!("SKIPPED (full and read-only tmpfs cases): no mount command: {e}");
+                None
+            }
+        }
+    }
+
+    fn remount(&self, options: &str) {
+        let status = Command::new("mount")
+            .args(["-o", &format!("remount,{options}")])
+            .arg(&self.0)
+            .status()
+            .unwrap();
+        assert!(status.success(), "remount {options}");
+    }
+}
+
+impl Drop for Tmpfs {
+    fn drop(&mut self) {
+        let _ = Command::new("umount").arg("-l").arg(&self.0).status();
+    }
+}
+
+/// Every file under `dir` with its bytes, for before/after comparisons.
+fn contents(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                out.push((p.clone(), std::fs::read(&p).unwrap()));
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+#[test]
+fn a_full_or_read_only_output_fails_clearly_and_damages_nothing() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scenario = short_ring(tmp.path());
+    let mut cases = 0;
+
+    // A file where the output directory should be.
+    let file = tmp.path().join("file.txt");
+    std::fs::write(&file, "mine").unwrap();
+    fails_with(
+        &mut smoke_run(&scenario, &file.join("run"), &[]),
+        &["creating", "file.txt/run", "Not a directory"],
+    );
+    assert_eq!(read(&file), "mine");
+    // A directory nobody may create files in, even root.
+    fails_with(
+        &mut smoke_run(&scenario, Path::new("/proc/bench-results"), &[]),
+        &["/proc/bench-results"],
+    );
+    cases += 2;
+
+    // Read-only: refused at the start, nothing left behind.
+    if let Some(ro) = Tmpfs::mount(&tmp.path().join("ro"), "size=1m,ro") {
+        fails_with(
+            &mut smoke_run(&scenario, &ro.0.join("run"), &[]),
+            &["ro/run", "Read-only file system"],
+        );
+        cases += 1;
+    }
+    // Too full for run.toml: refused at the start, and the half-made folder removed.
+    if let Some(tiny) = Tmpfs::mount(&tmp.path().join("tiny"), "size=4k") {
+        let out = tiny.0.join("run");
+        fails_with(
+            &mut smoke_run(&scenario, &out, &[]),
+            &["run.toml", "No space left on device"],
+        );
+        assert!(!out.exists(), "a failed start left {}", out.display());
+        cases += 1;
+    }
+    // Full at the first checkpoint: the job fails naming the file; what was written before
+    // is intact, and once there is room `--resume` ends with the uninterrupted run's CSVs.
+    if let Some(small) = Tmpfs::mount(&tmp.path().join("small"), "size=600k") {
+        let out = small.0.join("run");
+        fails_with(
+            &mut smoke_run(&scenario, &out, &[]),
+            &["checkpoint", "No space left on device"],
+        );
+        let run_toml: toml::Table = toml::from_str(&read(&out.join("run.toml"))).unwrap();
+        assert!(run_toml.contains_key("plan"));
+        // Read-only now: resume refuses and changes nothing.
+        let before = contents(&out);
+        small.remount("ro");
+        fails_with(
+            &mut smoke_run(&scenario, &out, &["--resume"]),
+            &["Read-only file system"],
+        );
+        small.remount("rw,size=64m");
+        assert_eq!(before, contents(&out), "a refused resume changed files");
+        run_ok(&mut smoke_run(&scenario, &out, &["--resume"]));
+        let whole = reference(tmp.path(), &scenario);
+        assert_same_csvs(&whole, &out);
+        cases += 2;
+    }
+    println!("reliability: {cases} full or read-only output cases, 0 failures");
+}

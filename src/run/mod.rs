@@ -245,11 +245,17 @@ pub fn run(args: RunArgs, log_level: LogLevel) -> Result<()> {
             );
         }
         std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
-        RunFile {
+        let written = RunFile {
             provenance: provenance(),
             plan: plan.clone(),
         }
-        .write(&out)?;
+        .write(&out);
+        if let Err(e) = written {
+            // The folder is ours and holds nothing yet: leave no half-made run behind (a
+            // full or read-only disk fails here, before any job starts).
+            let _ = std::fs::remove_dir_all(&out);
+            return Err(e.context(format!("starting the run in {}", out.display())));
+        }
         (0..plan.jobs.len()).collect()
     };
     log::info!(
