@@ -247,6 +247,9 @@ fn copy_run(from: &Path, to: &Path) {
     assert!(status.success());
 }
 
+/// A checkpoint file (relative), the reason the error must give, and how it is damaged.
+type Damage = (&'static str, &'static str, fn(&Path));
+
 fn flip_byte(path: &Path, at: usize) {
     let mut bytes = std::fs::read(path).unwrap();
     let i = at.min(bytes.len() - 1);
@@ -272,7 +275,7 @@ fn corrupt_checkpoints_run_files_results_and_csvs_give_clear_errors_or_documente
     };
 
     // 1. Damaged checkpoints with no previous one: refused, naming the file and the reason.
-    let damage: [(&str, &str, fn(&Path)); 5] = [
+    let damage: [Damage; 5] = [
         ("agent/replay.bin", "truncated", |p| truncate(p, 100)),
         ("agent/world_model.safetensors", "corrupted", |p| {
             flip_byte(p, 5000)
