@@ -815,3 +815,188 @@ fn a_full_or_read_only_output_fails_clearly_and_damages_nothing() {
     }
     println!("reliability: {cases} full or read-only output cases, 0 failures");
 }
+
+const EXTREMES: [&str; 15] = [
+    "0",
+    "-1",
+    "1e308",
+    "-1e308",
+    "nan",
+    "inf",
+    "-inf",
+    "18446744073709551616",
+    "4294967297",
+    "\"\"",
+    "[]",
+    "{}",
+    "true",
+    "\"x\"",
+    "1e-300",
+];
+/// Without the huge magnitudes: a road of 4.3e9 m makes validation run for minutes (see
+/// `issue_7_a_road_of_4e9_m_is_validated_in_bounded_time`), which would stall this loop.
+const SCENARIO_EXTREMES: [&str; 11] = [
+    "0", "-1", "nan", "inf", "-inf", "\"\"", "[]", "{}", "true", "\"x\"", "1e-300",
+];
+
+/// Found by `seeded_mutation_fuzzing_of_the_parsers_finds_no_panic`: the shipped oval with
+/// `straight_m = 4294967297` does not finish validating (`bench scenarios validate` > 20 s;
+/// the self-overlap check walks the centre line at a fixed spacing). A fix belongs in `sim`
+/// (an upper bound on road lengths in `validate`); until then this regression test is ignored.
+#[test]
+#[ignore = "sim: validation time grows with the road length; bound lengths in sim::scenario"]
+fn issue_7_a_road_of_4e9_m_is_validated_in_bounded_time() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let text = read(&root.join("scenarios/oval.toml"));
+    let line = text
+        .lines()
+        .find(|l| l.trim_start().starts_with("straight_m"))
+        .unwrap();
+    let huge = text.replace(line, "straight_m = 4294967297");
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let _ = tx.send(sim::Scenario::from_toml(&huge, "huge.toml").is_err());
+    });
+    let refused = rx
+        .recv_timeout(Duration::from_secs(5))
+        .expect("validation of a 4.3e9 m straight still running after 5 s");
+    assert!(
+        refused,
+        "a 4.3e9 m straight should be refused as out of range"
+    );
+}
+
+/// Structure-aware mutations of a seed text: token swaps for extreme values, cut lines,
+/// duplicated lines, flipped bytes.
+fn mutate(seed: &str, extremes: &[&str], rng: &mut ChaCha8Rng) -> String {
+    let mut lines: Vec<String> = seed.lines().map(str::to_string).collect();
+    for _ in 0..rng.random_range(1..4) {
+        if lines.is_empty() {
+            lines.push(String::new());
+        }
+        let i = rng.random_range(0..lines.len());
+        match rng.random_range(0..5) {
+            0 => {
+                // Replace a value after `=` (TOML) or after the key (`--set k=v`).
+                if let Some((k, _)) = lines[i].split_once('=') {
+                    lines[i] = format!("{k}= {}", extremes[rng.random_range(0..extremes.len())]);
+                }
+            }
+            1 => {
+                lines.remove(i);
+            }
+            2 => {
+                let l = lines[i].clone();
+                lines.insert(i, l);
+            }
+            3 => {
+                let mut bytes = lines[i].clone().into_bytes();
+                if !bytes.is_empty() {
+                    let j = rng.random_range(0..bytes.len());
+                    bytes[j] = rng.random_range(0x20..0x7f);
+                }
+                lines[i] = String::from_utf8_lossy(&bytes).into_owned();
+            }
+            _ => {
+                let cut = rng.random_range(0..=lines[i].len());
+                let cut = (0..=cut)
+                    .rev()
+                    .find(|&c| lines[i].is_char_boundary(c))
+                    .unwrap();
+                lines[i].truncate(cut);
+            }
+        }
+    }
+    lines.join("\n")
+}
+
+/// A stable-toolchain stand-in for `scripts/fuzz`, short enough for CI: seeded mutations of
+/// the shipped scenarios, of `--set` lists and of `bench run` command lines, each parser
+/// under `catch_unwind`. Any panic is a failure (and belongs in `fuzz_regressions`).
+#[test]
+fn seeded_mutation_fuzzing_of_the_parsers_finds_no_panic() {
+    use agents::config::{AgentConfig, Algo, Preset};
+    use clap::Parser;
+    // Inputs per target (about a second each); RELIABILITY_FUZZ_ITERS runs longer locally.
+    let iterations: usize = std::env::var("RELIABILITY_FUZZ_ITERS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(3000);
+    let mut rng = ChaCha8Rng::seed_from_u64(99);
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let scenarios: Vec<String> = std::fs::read_dir(root.join("scenarios"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .map(|p| read(&p))
+        .collect();
+    let sets = "model.deter=64\nlvm.traj_num=8\ntrain.batch=4\nslac.gamma=0.9\nseed=3\n\
+                run.eval_every=1000\nrun.action_repeat=2\nrun.on_nonfinite=skip\n\
+                run.inject_nan_at_update=7\nrun.inject_nan_into=actor";
+    let args = "run\n--algo\nlvm,dreamer,slac\n--seeds\n5\n--preset\nsmoke\n--steps\n100\n\
+                --scenario\nring\n--set\nmodel.deter=64\n--set\nrun.log_every=5\n--jobs\n2";
+    let mut counts = [0usize; 3];
+    let mut panics = Vec::new();
+    for (target, count) in counts.iter_mut().enumerate() {
+        for _ in 0..iterations {
+            let input = match target {
+                0 => mutate(
+                    &scenarios[rng.random_range(0..scenarios.len())],
+                    &SCENARIO_EXTREMES,
+                    &mut rng,
+                ),
+                1 => mutate(sets, &EXTREMES, &mut rng),
+                _ => mutate(args, &EXTREMES, &mut rng),
+            };
+            if let Some(trace) = std::env::var_os("RELIABILITY_FUZZ_TRACE") {
+                std::fs::write(trace, &input).unwrap();
+            }
+            let outcome = std::panic::catch_unwind(|| match target {
+                0 => {
+                    let _ = sim::Scenario::from_toml(&input, "fuzz.toml");
+                }
+                1 => {
+                    let lines: Vec<&str> = input.lines().collect();
+                    for algo in [Algo::Lvm, Algo::Dreamer, Algo::Slac] {
+                        if let Ok(cfg) =
+                            AgentConfig::preset(algo, Preset::Smoke).with_overrides(&lines)
+                        {
+                            let _ = cfg.validate();
+                        }
+                    }
+                    let owned: Vec<String> = lines.iter().map(|s| s.to_string()).collect();
+                    let (harness, _) = bench::run::plan::split_overrides(&owned);
+                    let mut h = bench::run::plan::HarnessConfig::preset(Preset::Smoke);
+                    if harness.iter().all(|(k, v)| h.set(k, v).is_ok()) {
+                        let _ = h.validate();
+                    }
+                }
+                _ => {
+                    let argv = std::iter::once("bench").chain(input.lines());
+                    if let Ok(cli) = bench::Cli::try_parse_from(argv) {
+                        if let bench::Command::Run(run) = cli.command {
+                            let _ = bench::run::resolve_plan(&run);
+                        }
+                    }
+                }
+            });
+            if outcome.is_err() {
+                panics.push((target, input));
+            }
+            *count += 1;
+        }
+    }
+    println!(
+        "reliability: seeded mutation fuzzing: {} scenario, {} --set, {} command-line inputs, \
+         {} panics",
+        counts[0],
+        counts[1],
+        counts[2],
+        panics.len()
+    );
+    assert!(
+        panics.is_empty(),
+        "parser panics on: {:#?}",
+        &panics[..panics.len().min(3)]
+    );
+}

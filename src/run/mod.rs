@@ -67,6 +67,9 @@ pub struct WorkerArgs {
     pub job: usize,
 }
 
+/// The most seeds one run may have.
+pub const MAX_SEEDS: u64 = 10_000;
+
 pub fn cores() -> usize {
     std::thread::available_parallelism().map_or(1, |n| n.get())
 }
@@ -96,8 +99,11 @@ fn scenario_key(arg: &str) -> String {
 
 pub fn resolve_plan(args: &RunArgs) -> Result<Plan> {
     let algos = parse_algos(&args.algo)?;
-    if args.seeds == 0 {
-        bail!("--seeds must be >= 1");
+    if args.seeds == 0 || args.seeds > MAX_SEEDS {
+        // Above 2³¹ training episode seeds would collide with each other and with the
+        // evaluation seeds (see `plan::train_episode_seed`); far below that the job list
+        // itself would not fit in memory (found by fuzzing).
+        bail!("--seeds must be between 1 and {MAX_SEEDS}, got {}", args.seeds);
     }
     let preset: Preset = args
         .preset
