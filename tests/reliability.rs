@@ -842,9 +842,8 @@ const SCENARIO_EXTREMES: [&str; 11] = [
 /// Found by `seeded_mutation_fuzzing_of_the_parsers_finds_no_panic`: the shipped oval with
 /// `straight_m = 4294967297` does not finish validating (`bench scenarios validate` > 20 s;
 /// the self-overlap check walks the centre line at a fixed spacing). A fix belongs in `sim`
-/// (an upper bound on road lengths in `validate`); until then this regression test is ignored.
+/// (an upper bound on road lengths in `validate`): laps are now limited to 20 km.
 #[test]
-#[ignore = "sim: validation time grows with the road length; bound lengths in sim::scenario"]
 fn issue_7_a_road_of_4e9_m_is_validated_in_bounded_time() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let text = read(&root.join("scenarios/oval.toml"));

@@ -323,6 +323,29 @@ fn is_versioned_id(id: &str) -> bool {
     }
 }
 
+/// The longest lap a scenario may describe. Validation and meshing walk the centre-line at a
+/// fixed spacing, so an absurd length (a typo, a fuzzer's 4e9 m) would otherwise hang them.
+const MAX_LAP_M: f64 = 20_000.0;
+
+/// Length of one lap as the fields describe it, before the road is built.
+fn lap_length(r: &RoadConfig) -> f64 {
+    let radius = r.radius_m.unwrap_or(0.0).abs();
+    match r.kind {
+        RoadKind::Ring => std::f64::consts::TAU * radius,
+        RoadKind::Oval => std::f64::consts::TAU * radius + 2.0 * r.straight_m.unwrap_or(0.0).abs(),
+        RoadKind::Track => r
+            .segments
+            .iter()
+            .flatten()
+            .map(|seg| match (seg.straight_m, seg.radius_m, seg.angle_deg) {
+                (Some(length), _, _) => length.abs(),
+                (None, Some(radius), Some(angle)) => radius.abs() * angle.abs().to_radians(),
+                _ => 0.0,
+            })
+            .sum(),
+    }
+}
+
 /// Fields that each road kind needs, and refuses when they belong to another kind.
 fn road_shape(v: &mut Validator, r: &RoadConfig, half_width: f64) {
     let needs = format!("required for kind = \"{}\"", r.kind);
@@ -355,6 +378,20 @@ fn road_shape(v: &mut Validator, r: &RoadConfig, half_width: f64) {
     if let Some(straight) = r.straight_m {
         v.positive("road.straight_m", straight);
     }
+    let lap = lap_length(r);
+    let lap_field = match r.kind {
+        RoadKind::Ring => "road.radius_m",
+        RoadKind::Oval if r.straight_m.unwrap_or(0.0) > r.radius_m.unwrap_or(0.0) => {
+            "road.straight_m"
+        }
+        RoadKind::Oval => "road.radius_m",
+        RoadKind::Track => "road.segments",
+    };
+    v.check(
+        lap_field,
+        !lap.is_finite() || lap <= MAX_LAP_M,
+        &format!("makes a lap of {lap:.0} m, longer than the {MAX_LAP_M:.0} m allowed"),
+    );
     v.check(
         "road.closure_tolerance_m",
         r.closure_tolerance_m > 0.0 && r.closure_tolerance_m <= 1.0,
