@@ -40,7 +40,8 @@ pub fn run(args: EvalArgs) -> Result<()> {
         };
         let st = state::read(&ckpt)?;
         let cfg = plan.agent_config(job)?;
-        let mut env = sim::DrivingEnv::new(&plan.scenario(job)?).context("creating the env")?;
+        let scenario = plan.scenario(job)?;
+        let mut env = sim::DrivingEnv::new(&scenario).context("creating the env")?;
         let map = ActionMap::new(&env.spec());
         let mut agent = agents::build(
             &cfg,
@@ -52,6 +53,7 @@ pub fn run(args: EvalArgs) -> Result<()> {
             .with_context(|| format!("loading {}", ckpt.display()))?;
         let result = evaluate(
             &mut env,
+            &scenario,
             agent.as_mut(),
             &map,
             plan.harness.action_repeat,

@@ -151,7 +151,7 @@ pub fn run(args: ReportArgs) -> Result<()> {
         md,
         "**Evaluation protocol.** Every {} env steps (at the first episode end after each \
          multiple) and at the end of training, {} episodes with fixed evaluation seeds \
-         (2⁶³ + i, disjoint from every training seed), exploration noise off, action repeat {}; \
+         (the scenario's `[seeds] eval_seeds`, which its validation keeps disjoint from `train_seeds`), exploration noise off, action repeat {}; \
          an evaluation point is the mean over its episodes of the return and of the mean \
          absolute lateral error. Below, *final* is each seed's last evaluation (at {} env \
          steps); statistics are across seeds: mean, sample std, IQM (25 % trimmed mean) and \

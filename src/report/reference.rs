@@ -4,7 +4,7 @@
 //! they run on the car alone.
 
 use crate::run::eval::mean_std;
-use crate::run::plan::eval_episode_seed;
+use crate::run::plan::scenario_eval_seed;
 use sim::env::{Car, World};
 use sim::policy::{LaneFollow, Policy, RandomPolicy};
 
@@ -24,7 +24,7 @@ pub fn references(scenario: &sim::Scenario, episodes: u32) -> anyhow::Result<Vec
     for name in ["lane-follow controller", "random policy"] {
         let (mut returns, mut laterals) = (Vec::new(), Vec::new());
         for i in 0..episodes {
-            let seed = eval_episode_seed(i as u64);
+            let seed = scenario_eval_seed(scenario, i as u64);
             let mut policy: Box<dyn Policy> = if name == "random policy" {
                 Box::new(RandomPolicy::new(&spec, seed))
             } else {

@@ -1,11 +1,11 @@
 //! The evaluation protocol (design §7): `eval_episodes` episodes with fixed seeds disjoint
-//! from the training seeds ([`super::plan::eval_episode_seed`]), noise off (`Mode::Eval`),
+//! from the training seeds ([`super::plan::scenario_eval_seed`]), noise off (`Mode::Eval`),
 //! the same action repeat as training; reported as the mean and the population standard
 //! deviation (ddof 0) over episodes of the return and of the mean absolute lateral error.
 
 use super::actions::ActionMap;
 use super::episode::{observation, step_repeated, EpisodeStats};
-use super::plan::eval_episode_seed;
+use super::plan::scenario_eval_seed;
 use super::state::TimeSplit;
 use anyhow::{Context, Result};
 use sim::env::Env;
@@ -60,8 +60,10 @@ pub fn mean_std(x: &[f64]) -> (f64, f64) {
     (mean, var.sqrt())
 }
 
+#[allow(clippy::too_many_arguments)]
 pub fn evaluate(
     env: &mut impl Env,
+    scenario: &sim::Scenario,
     agent: &mut dyn agents::Agent,
     map: &ActionMap,
     repeat: u32,
@@ -76,7 +78,7 @@ pub fn evaluate(
     for i in 0..episodes {
         let t0 = Instant::now();
         let (obs, _) = env
-            .reset(eval_episode_seed(i as u64))
+            .reset(scenario_eval_seed(scenario, i as u64))
             .context("env reset")?;
         time.env_s += t0.elapsed().as_secs_f64();
         let record = i == 0 && record_frames > 0;

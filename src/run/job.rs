@@ -17,7 +17,7 @@ use super::actions::{ActionMap, GaussianPolicy};
 use super::csv_log::{self, num, opt, CsvLog};
 use super::episode::{observation, step_repeated, EpisodeStats};
 use super::eval::{evaluate, EvalResult};
-use super::plan::{train_episode_seed, HarnessConfig, Job, OnNonFinite, Plan};
+use super::plan::{scenario_train_seed, HarnessConfig, Job, OnNonFinite, Plan};
 use super::progress::{Report, Reporter};
 use super::state::{self, HarnessState};
 use anyhow::{Context, Result};
@@ -47,6 +47,8 @@ struct Runner {
     job: Job,
     harness: HarnessConfig,
     train: agents::config::TrainConfig,
+    /// The job's scenario: its train and eval seed splits choose every episode's seed.
+    scenario: sim::Scenario,
     env: DrivingEnv,
     agent: Box<dyn agents::Agent>,
     map: ActionMap,
@@ -127,6 +129,7 @@ pub fn run(run_dir: &Path, plan: &Plan, index: usize) -> Result<()> {
     let mut runner = Runner {
         dir,
         harness: plan.harness.clone(),
+        scenario: scenario.clone(),
         train: cfg.train.clone(),
         job,
         env,
@@ -173,7 +176,7 @@ impl Runner {
     /// cut episode gets no `curve.csv` row).
     fn episode(&mut self) -> Result<()> {
         let c = &self.st.counters;
-        let seed = train_episode_seed(self.job.seed, c.episode);
+        let seed = scenario_train_seed(&self.scenario, self.job.seed, c.episode);
         let random = c.env_step < self.train.prefill_steps as u64;
         let mut prefill = GaussianPolicy::new(agents::rng::mix(seed ^ 0x9a55));
         let t0 = Instant::now();
@@ -411,6 +414,7 @@ impl Runner {
         let frames = if record { super::recon::FRAMES } else { 0 };
         let result = evaluate(
             &mut self.env,
+            &self.scenario,
             self.agent.as_mut(),
             &self.map,
             self.harness.action_repeat,

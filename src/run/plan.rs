@@ -265,6 +265,19 @@ pub fn eval_episode_seed(i: u64) -> u64 {
     (1u64 << 63) | i
 }
 
+/// The env seed of a training episode on `scenario`: the stream index above, mapped into the
+/// scenario's `[seeds] train_seeds` range, which its validation keeps apart from `eval_seeds`.
+pub fn scenario_train_seed(scenario: &sim::Scenario, job_seed: u64, episode: u64) -> u64 {
+    scenario.train_seed(train_episode_seed(job_seed, episode))
+}
+
+/// The env seed of evaluation episode `i` on `scenario`: its `[seeds] eval_seeds`, in order
+/// (cycling when more episodes than seeds are asked for).
+pub fn scenario_eval_seed(scenario: &sim::Scenario, i: u64) -> u64 {
+    let range = scenario.seeds.eval_seeds;
+    range.first + i % range.count()
+}
+
 /// Jobs in a fixed order: algorithms as given, then scenarios, then seeds.
 pub fn jobs(algos: &[Algo], scenarios: &[String], seeds: u64) -> Vec<Job> {
     let mut out = Vec::new();
@@ -317,5 +330,21 @@ mod tests {
             }
         }
         assert!(eval_episode_seed(0) >= 1 << 63);
+    }
+
+    #[test]
+    fn scenario_seed_splits_are_honoured() {
+        let sc = sim::Scenario::ring();
+        for s in 0..5 {
+            for k in [0, 1, 1000, 1 << 31] {
+                let t = scenario_train_seed(&sc, s, k);
+                assert!(
+                    sc.seeds.train_seeds.contains(t) && !sc.is_eval_seed(t),
+                    "{t}"
+                );
+            }
+        }
+        let evals: Vec<u64> = (0..20).map(|i| scenario_eval_seed(&sc, i)).collect();
+        assert_eq!(evals, sc.eval_seeds());
     }
 }
