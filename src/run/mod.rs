@@ -103,7 +103,10 @@ pub fn resolve_plan(args: &RunArgs) -> Result<Plan> {
         // Above 2³¹ training episode seeds would collide with each other and with the
         // evaluation seeds (see `plan::train_episode_seed`); far below that the job list
         // itself would not fit in memory.
-        bail!("--seeds must be between 1 and {MAX_SEEDS}, got {}", args.seeds);
+        bail!(
+            "--seeds must be between 1 and {MAX_SEEDS}, got {}",
+            args.seeds
+        );
     }
     let preset: Preset = args
         .preset
