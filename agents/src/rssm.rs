@@ -168,6 +168,35 @@ impl WmBatch {
     }
 }
 
+/// One recorded stretch of steps as tensors for `Agent::reconstruct`: frames [T, C, H, W] in
+/// [-0.5, 0.5] and actions [T, A]; an error unless the bytes and values make whole steps.
+pub fn recorded_steps(
+    images: &[u8],
+    actions: &[f32],
+    obs: &crate::spec::ObsSpec,
+    action: &crate::spec::ActionSpec,
+    device: tch::Device,
+) -> crate::error::Result<(Tensor, Tensor)> {
+    let img = &obs.image;
+    let a = action.dim as i64;
+    let t = (images.len() / img.len()) as i64;
+    if t == 0 || actions.len() as i64 != t * a {
+        return Err(crate::error::AgentError::Spec(format!(
+            "reconstruct: {} image bytes and {} action values do not make whole steps",
+            images.len(),
+            actions.len()
+        )));
+    }
+    let frames = preprocess_image(
+        &Tensor::from_slice(images)
+            .to_device(device)
+            .view([t, img.height as i64, img.width as i64, img.channels as i64])
+            .permute([0, 3, 1, 2]),
+    );
+    let acts = Tensor::from_slice(actions).to_device(device).view([t, a]);
+    Ok((frames, acts))
+}
+
 /// u8 -> float in [-0.5, 0.5], any shape.
 pub fn preprocess_image(u8_images: &Tensor) -> Tensor {
     u8_images.to_kind(Kind::Float) / 255.0 - 0.5

@@ -291,26 +291,14 @@ impl Agent for WorldModelAgent {
         context: usize,
     ) -> Result<Option<crate::agent::Reconstruction>> {
         let _guard = tch::no_grad_guard();
-        let img = &self.obs_spec.image;
-        let a = self.action_spec.dim as i64;
-        let t = (images.len() / img.len()) as i64;
-        if t == 0 || actions.len() as i64 != t * a {
-            return Err(AgentError::Spec(format!(
-                "reconstruct: {} image bytes and {} action values do not make whole steps",
-                images.len(),
-                actions.len()
-            )));
-        }
-        // [T, C, H, W] in [-0.5, 0.5]; [T, A].
-        let frames = preprocess_image(
-            &Tensor::from_slice(images)
-                .to_device(self.device)
-                .view([t, img.height as i64, img.width as i64, img.channels as i64])
-                .permute([0, 3, 1, 2]),
-        );
-        let acts = Tensor::from_slice(actions)
-            .to_device(self.device)
-            .view([t, a]);
+        let (frames, acts) = crate::rssm::recorded_steps(
+            images,
+            actions,
+            &self.obs_spec,
+            &self.action_spec,
+            self.device,
+        )?;
+        let t = frames.size()[0];
         let embed = self.wm.embed(&frames);
         let mut filtered = LatentState::zeros(&self.wm.cfg, 1, self.device);
         let mut dreamed = LatentState::zeros(&self.wm.cfg, 1, self.device);
