@@ -1,6 +1,8 @@
 //! End-to-end tests of `bench run`, `bench eval` and `bench report` (issue 4, section 8), on
 //! the smoke preset with a short-episode copy of the ring scenario so that runs take seconds.
 
+mod common;
+use common::{read, without_wall_clock};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
@@ -69,26 +71,6 @@ fn smoke_run(
         ])
         .args(extra);
     c
-}
-
-fn read(path: &Path) -> String {
-    std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
-}
-
-/// A CSV's text without the wall-clock column, for comparing runs.
-fn without_wall_clock(text: &str) -> String {
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
-    let keep: Vec<usize> = (0..header.len())
-        .filter(|&i| header[i] != "wall_time_s")
-        .collect();
-    std::iter::once(header.join(","))
-        .chain(lines.map(|l| {
-            let f: Vec<&str> = l.split(',').collect();
-            keep.iter().map(|&i| f[i]).collect::<Vec<_>>().join(",")
-        }))
-        .collect::<Vec<_>>()
-        .join("\n")
 }
 
 fn assert_same_csvs(a: &Path, b: &Path, jobs: &[&str]) {

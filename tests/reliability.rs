@@ -3,6 +3,8 @@
 //! on a 60-step-episode ring so that each takes seconds. Counts printed with `--nocapture`
 //! feed `docs/reliability.md`.
 
+mod common;
+use common::{read, without_wall_clock};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::path::{Path, PathBuf};
@@ -81,26 +83,6 @@ fn smoke_run(scenario: &Path, out: &Path, extra: &[&str]) -> Command {
 
 const JOB: &str = "lvm/seed-0";
 const CSVS: [&str; 3] = ["curve.csv", "eval.csv", "train.csv"];
-
-fn read(path: &Path) -> String {
-    std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
-}
-
-/// A CSV's text without the wall-clock column.
-fn without_wall_clock(text: &str) -> String {
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
-    let keep: Vec<usize> = (0..header.len())
-        .filter(|&i| header[i] != "wall_time_s")
-        .collect();
-    std::iter::once(header.join(","))
-        .chain(lines.map(|l| {
-            let f: Vec<&str> = l.split(',').collect();
-            keep.iter().map(|&i| f[i]).collect::<Vec<_>>().join(",")
-        }))
-        .collect::<Vec<_>>()
-        .join("\n")
-}
 
 /// Every row complete (the header's field count, a final newline) and every number finite.
 fn assert_whole_rows(path: &Path) {
