@@ -147,13 +147,16 @@ fn three_algorithms_two_seeds_write_every_file_and_column_then_eval_and_report()
             let eval = read(&dir.join("eval.csv"));
             assert_eq!(
                 eval.lines().next().unwrap(),
-                "env_step,episodes,return_mean,return_std,lateral_error_mean_m,lateral_error_std_m"
+                "env_step,episodes,return_mean,return_std,lateral_error_mean_m,lateral_error_std_m,\
+                 completed"
             );
             let eval_rows = rows(&eval);
             // One evaluation after 100 steps, one at the end (200).
             assert_eq!(eval_rows.len(), 2, "{algo}/{seed}: {eval}");
             assert_eq!(eval_rows[1][0], "200");
             assert_eq!(eval_rows[1][1], "2", "smoke evaluates 2 episodes");
+            let completed: u32 = eval_rows[1][6].parse().unwrap();
+            assert!(completed <= 2, "completed {completed} of 2 episodes");
             let train = read(&dir.join("train.csv"));
             assert_eq!(
                 train.lines().next().unwrap(),

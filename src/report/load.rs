@@ -9,6 +9,19 @@ pub struct EvalPoint {
     pub env_step: u64,
     pub return_mean: f64,
     pub lateral_error_mean_m: f64,
+    /// Episodes evaluated, and of those the ones that reached the time limit (`None` in an
+    /// `eval.csv` written before the `completed` column existed).
+    pub episodes: u64,
+    pub completed: Option<u64>,
+}
+
+/// A job's training throughput: env steps and updates over the job's wall time (evaluations
+/// and checkpoints included), from the last rows of `curve.csv` and `train.csv`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Throughput {
+    pub env_steps: u64,
+    pub updates: u64,
+    pub wall_s: f64,
 }
 
 /// Reads a CSV into its header and rows of fields.
@@ -60,11 +73,13 @@ fn column(header: &[String], name: &str, path: &Path) -> Result<usize> {
 
 pub fn eval_points(path: &Path) -> Result<Vec<EvalPoint>> {
     let (header, rows) = read_csv(path)?;
-    let (s, r, l) = (
+    let (s, r, l, n) = (
         column(&header, "env_step", path)?,
         column(&header, "return_mean", path)?,
         column(&header, "lateral_error_mean_m", path)?,
+        column(&header, "episodes", path)?,
     );
+    let done = column(&header, "completed", path).ok();
     rows.iter()
         .enumerate()
         .map(|(i, row)| {
@@ -82,7 +97,52 @@ pub fn eval_points(path: &Path) -> Result<Vec<EvalPoint>> {
                 env_step: field(s)? as u64,
                 return_mean: field(r)?,
                 lateral_error_mean_m: field(l)?,
+                episodes: field(n)? as u64,
+                completed: done.map(field).transpose()?.map(|c| c as u64),
             })
         })
         .collect()
+}
+
+/// The last value of `name` in a CSV, parsed as a number (`None` if it has no rows).
+fn last_number(path: &Path, name: &str) -> Result<Option<f64>> {
+    let (header, rows) = read_csv(path)?;
+    let k = column(&header, name, path)?;
+    rows.last()
+        .map(|row| {
+            row[k].parse::<f64>().with_context(|| {
+                format!(
+                    "{} line {}: `{}` is not a number",
+                    path.display(),
+                    rows.len() + 1,
+                    row[k]
+                )
+            })
+        })
+        .transpose()
+}
+
+/// `None` until the job has finished a training episode.
+pub fn throughput(job_dir: &Path) -> Result<Option<Throughput>> {
+    let curve = job_dir.join("curve.csv");
+    let train = job_dir.join("train.csv");
+    if !curve.is_file() {
+        return Ok(None);
+    }
+    let (Some(steps), Some(wall)) = (
+        last_number(&curve, "env_step")?,
+        last_number(&curve, "wall_time_s")?,
+    ) else {
+        return Ok(None);
+    };
+    let updates = if train.is_file() {
+        last_number(&train, "update")?.unwrap_or(0.0)
+    } else {
+        0.0
+    };
+    Ok(Some(Throughput {
+        env_steps: steps as u64,
+        updates: updates as u64,
+        wall_s: wall,
+    }))
 }

@@ -38,9 +38,39 @@ struct Group {
     scenario: String,
     algo: Algo,
     curves: Vec<(u64, Vec<EvalPoint>)>,
+    throughput: Vec<load::Throughput>,
 }
 
 impl Group {
+    /// Each seed's standard deviation (ddof 1) of its evaluation return over the evaluations
+    /// at or after two thirds of `steps`: how steady the learned policy is late in training.
+    fn late_return_std(&self, steps: u64) -> Vec<f64> {
+        self.curves
+            .iter()
+            .map(|(_, c)| {
+                let late: Vec<f64> = c
+                    .iter()
+                    .filter(|p| 3 * p.env_step >= 2 * steps)
+                    .map(|p| p.return_mean)
+                    .collect();
+                stats::std(&late)
+            })
+            .collect()
+    }
+
+    /// The fewest completed episodes in any seed's final evaluation, and the episodes
+    /// evaluated (`None` if an `eval.csv` predates the column).
+    fn worst_final_completed(&self) -> Option<(u64, u64)> {
+        let finals: Vec<&EvalPoint> = self.curves.iter().filter_map(|(_, c)| c.last()).collect();
+        let worst = finals
+            .iter()
+            .map(|p| p.completed)
+            .collect::<Option<Vec<u64>>>()?
+            .into_iter()
+            .min()?;
+        Some((worst, finals.iter().map(|p| p.episodes).max()?))
+    }
+
     fn finals(&self, f: fn(&EvalPoint) -> f64) -> Vec<f64> {
         self.curves
             .iter()
@@ -110,15 +140,17 @@ pub fn run(args: ReportArgs) -> Result<()> {
             missing.push(job.dir.clone());
             continue;
         }
-        groups
+        let throughput = load::throughput(&dir.join(&job.dir))?;
+        let group = groups
             .entry((job.scenario.clone(), job.algo.to_string()))
             .or_insert_with(|| Group {
                 scenario: job.scenario.clone(),
                 algo: job.algo,
                 curves: Vec::new(),
-            })
-            .curves
-            .push((job.seed, points));
+                throughput: Vec::new(),
+            });
+        group.curves.push((job.seed, points));
+        group.throughput.extend(throughput);
     }
     if groups.is_empty() {
         bail!(
@@ -174,10 +206,10 @@ pub fn run(args: ReportArgs) -> Result<()> {
         writeln!(md, "## Scenario `{name}` ({})\n", plan.scenarios[name].id)?;
         writeln!(
             md,
-            "| algorithm | seeds | final return: mean ± std | IQM [95 % CI] | final lateral error (m): mean ± std | IQM [95 % CI] | steps to return ≥ {} |",
+            "| algorithm | seeds | final return: mean ± std | IQM [95 % CI] | final lateral error (m): mean ± std | IQM [95 % CI] | final episodes completed, worst seed | steps to return ≥ {} |",
             fmt(threshold, 1)
         )?;
-        writeln!(md, "|---|---|---|---|---|---|---|")?;
+        writeln!(md, "|---|---|---|---|---|---|---|---|")?;
         for (gi, g) in groups.values().filter(|g| &g.scenario == name).enumerate() {
             let seed = 1000 * si as u64 + 10 * gi as u64;
             let ret = stats::summarise(&[g.finals(|p| p.return_mean)], seed);
@@ -228,9 +260,12 @@ pub fn run(args: ReportArgs) -> Result<()> {
                     g.curves.len()
                 )
             };
+            let completed = g
+                .worst_final_completed()
+                .map_or("–".into(), |(c, n)| format!("{c}/{n}"));
             writeln!(
                 md,
-                "| {} | {} | {} ± {} | {} [{}, {}] | {} ± {} | {} [{}, {}] | {} |",
+                "| {} | {} | {} ± {} | {} [{}, {}] | {} ± {} | {} [{}, {}] | {} | {} |",
                 g.algo,
                 ret.n,
                 fmt(ret.mean, 1),
@@ -243,6 +278,7 @@ pub fn run(args: ReportArgs) -> Result<()> {
                 fmt(lat.iqm, 3),
                 fmt(lat.iqm_ci.0, 3),
                 fmt(lat.iqm_ci.1, 3),
+                completed,
                 steps_text
             )?;
             let entry = panels_by_scenario.entry(name.clone()).or_default();
@@ -287,6 +323,49 @@ pub fn run(args: ReportArgs) -> Result<()> {
         }
         writeln!(md)?;
     }
+
+    writeln!(md, "## Steadiness and throughput\n")?;
+    writeln!(
+        md,
+        "*Late std*: each seed's standard deviation of its evaluation return over the \
+         evaluations at or after {} env steps (the last third), then the mean over seeds; \
+         lower is steadier. *Throughput*: each seed's env steps and updates divided by its \
+         wall time (evaluations and checkpoints included; the machine's cores shared by \
+         `--jobs` workers), then the mean over seeds.\n",
+        2 * p.steps / 3
+    )?;
+    writeln!(
+        md,
+        "| scenario | algorithm | late std of return: mean over seeds | per seed | env steps/s | updates/s | wall h per job |"
+    )?;
+    writeln!(md, "|---|---|---|---|---|---|---|")?;
+    for g in groups.values() {
+        let late = g.late_return_std(p.steps);
+        let t = &g.throughput;
+        let per = |f: fn(&load::Throughput) -> f64| stats::mean(&t.iter().map(f).collect::<Vec<_>>());
+        let steps_s = per(|t| t.env_steps as f64 / t.wall_s);
+        let updates_s = per(|t| t.updates as f64 / t.wall_s);
+        let hours = per(|t| t.wall_s / 3600.0);
+        writeln!(
+            md,
+            "| {} | {} | {} | {} | {} | {} | {} |",
+            g.scenario,
+            g.algo,
+            fmt(stats::mean(&late), 1),
+            late.iter().map(|v| fmt(*v, 1)).collect::<Vec<_>>().join(", "),
+            fmt(steps_s, 1),
+            fmt(updates_s, 2),
+            fmt(hours, 2)
+        )?;
+        for (metric, v) in [
+            ("late_return_std", stats::mean(&late)),
+            ("env_steps_per_s", steps_s),
+            ("updates_per_s", updates_s),
+        ] {
+            writeln!(csv, "{},{},{metric},{},{v},,,,,,,,,", g.scenario, g.algo, late.len())?;
+        }
+    }
+    writeln!(md)?;
 
     writeln!(md, "## The paper's Table II beside ours\n")?;
     writeln!(md, "Average lateral position error [m] over 20 random tests (paper), and the IQM across our seeds of each seed's final evaluation:\n")?;
@@ -364,4 +443,52 @@ fn write_text(path: &Path, text: &str) -> Result<()> {
     crate::io::write_atomically(path, |tmp| {
         std::fs::write(tmp, text).with_context(|| format!("writing {}", tmp.display()))
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn point(env_step: u64, return_mean: f64, completed: Option<u64>) -> EvalPoint {
+        EvalPoint {
+            env_step,
+            return_mean,
+            lateral_error_mean_m: 0.0,
+            episodes: 20,
+            completed,
+        }
+    }
+
+    fn group(curves: Vec<Vec<EvalPoint>>) -> Group {
+        Group {
+            scenario: "ring".into(),
+            algo: Algo::Lvm,
+            curves: curves.into_iter().enumerate().map(|(s, c)| (s as u64, c)).collect(),
+            throughput: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn late_std_uses_only_the_last_third_of_training() {
+        // steps = 300: evaluations at 200 and later count. Seed 0: 10, 14 -> std √8;
+        // the early 1000 is ignored. Seed 1: one late point -> 0.
+        let g = group(vec![
+            vec![point(100, 1000.0, None), point(200, 10.0, None), point(300, 14.0, None)],
+            vec![point(100, -50.0, None), point(300, 7.0, None)],
+        ]);
+        let late = g.late_return_std(300);
+        assert!((late[0] - 8f64.sqrt()).abs() < 1e-12, "{late:?}");
+        assert_eq!(late[1], 0.0);
+    }
+
+    #[test]
+    fn worst_completed_is_the_minimum_over_seeds_final_evaluations() {
+        let g = group(vec![
+            vec![point(100, 0.0, Some(0)), point(200, 0.0, Some(20))],
+            vec![point(100, 0.0, Some(20)), point(200, 0.0, Some(17))],
+        ]);
+        assert_eq!(g.worst_final_completed(), Some((17, 20)));
+        let old = group(vec![vec![point(100, 0.0, None)]]);
+        assert_eq!(old.worst_final_completed(), None);
+    }
 }

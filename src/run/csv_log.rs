@@ -17,13 +17,16 @@ pub const CURVE_COLUMNS: [&str; 7] = [
     "mean_abs_lateral_error_m",
     "terminated",
 ];
-pub const EVAL_COLUMNS: [&str; 6] = [
+/// `completed`: evaluation episodes that reached the time limit without leaving the road or
+/// hitting anything (the "drives whole episodes" count).
+pub const EVAL_COLUMNS: [&str; 7] = [
     "env_step",
     "episodes",
     "return_mean",
     "return_std",
     "lateral_error_mean_m",
     "lateral_error_std_m",
+    "completed",
 ];
 /// `update,env_step` then `agents::Metrics::COLUMNS`.
 pub fn train_columns() -> Vec<&'static str> {

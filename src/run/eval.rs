@@ -38,7 +38,12 @@ impl EvalResult {
     }
 
     /// `eval.csv` fields after `env_step`.
-    pub fn row(&self) -> [String; 5] {
+    /// Episodes that ended at the time limit, not by leaving the road or a collision.
+    pub fn completed(&self) -> usize {
+        self.episodes.iter().filter(|e| !e.terminated).count()
+    }
+
+    pub fn row(&self) -> [String; 6] {
         use super::csv_log::num;
         let (rm, rs) = mean_std(&self.returns());
         let (lm, ls) = mean_std(&self.lateral_errors());
@@ -48,6 +53,7 @@ impl EvalResult {
             num(rs),
             num(lm),
             num(ls),
+            self.completed().to_string(),
         ]
     }
 }
@@ -111,4 +117,25 @@ pub fn evaluate(
         result.episodes.push(stats);
     }
     Ok(result)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn completed_counts_episodes_that_ended_at_the_time_limit() {
+        let ep = |terminated| EpisodeStats {
+            episode_return: 1.0,
+            length: 10,
+            abs_lateral_sum: 0.0,
+            terminated,
+        };
+        let result = EvalResult {
+            episodes: vec![ep(false), ep(true), ep(false)],
+            recording: Recording::default(),
+        };
+        assert_eq!(result.completed(), 2);
+        assert_eq!(result.row()[5], "2");
+    }
 }

@@ -427,11 +427,13 @@ impl Runner {
         row.extend(result.row());
         self.logs.eval.row(&row)?;
         log::info!(
-            "{}: eval at env step {}: return {} lateral error {} m",
+            "{}: eval at env step {}: return {} lateral error {} m, {}/{} episodes completed",
             self.job.dir,
             self.st.counters.env_step,
             row[2],
-            row[4]
+            row[4],
+            row[6],
+            row[1]
         );
         Ok(result)
     }

@@ -31,10 +31,18 @@ pub struct VehicleState {
     pub body_rotation: [f32; 4],
 }
 
+/// Below this forward speed the side-slip angle is measured against this speed instead:
+/// atan2(v_lat, v_long) of a car at rest is the angle of numerical noise, anywhere in ±π, and
+/// the reward's slip term (2 β²) then charged a parked car up to 20 per step — a random
+/// policy that braked to a stop filled whole episodes with it. 1 m/s is where the bicycle
+/// model also stops trusting slip angles.
+pub const SLIP_MIN_SPEED_MPS: f64 = 1.0;
+
 impl VehicleState {
-    /// Side-slip angle β = atan2(v_lat, v_long).
+    /// Side-slip angle β = atan2(v_lat, max(v_long, [`SLIP_MIN_SPEED_MPS`])): the usual
+    /// definition while moving, bounded by |v_lat| near rest.
     pub fn slip(&self) -> f64 {
-        self.v_lat.atan2(self.v_long)
+        self.v_lat.atan2(self.v_long.max(SLIP_MIN_SPEED_MPS))
     }
 }
 

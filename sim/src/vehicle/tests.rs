@@ -126,6 +126,10 @@ fn braking_stops_without_reversing() {
             "{model:?}: still at {}",
             last.v_long
         );
+        // At rest the slip angle is that of the settling noise over 1 m/s, not anywhere in ±π.
+        for s in &states[states.len() - 20..] {
+            assert!(s.slip().abs() < 0.05, "{model:?}: slip {} at rest", s.slip());
+        }
         // v²/(2a) = 12.5 m; allow for the suspension settling and the friction budget.
         assert!(
             last.position[0] > 10.0 && last.position[0] < 16.0,
@@ -210,4 +214,24 @@ fn reset_forgets_the_previous_episode() {
     c.reset([0.0, 0.0], 0.0, 10.0);
     let second = run(c.as_mut(), 0.5, 0.1, 3.0);
     assert_eq!(first, second);
+}
+
+#[test]
+fn slip_angle_is_the_usual_one_while_moving_and_bounded_at_rest() {
+    let state = |v_long: f64, v_lat: f64| VehicleState {
+        position: [0.0; 2],
+        heading: 0.0,
+        v_long,
+        v_lat,
+        yaw_rate: 0.0,
+        body_translation: [0.0; 3],
+        body_rotation: [0.0, 0.0, 0.0, 1.0],
+    };
+    // Moving: β = atan(v_lat / v_long).
+    assert!((state(10.0, 1.0).slip() - 0.1f64.atan()).abs() < 1e-12);
+    // At rest with a sliver of backward and sideways noise: atan2 alone would give ≈ ±π.
+    let parked = state(-1e-4, 1e-4);
+    assert!(parked.slip().abs() < 1e-3, "parked slip {}", parked.slip());
+    // Sliding sideways at walking pace stays a large slip, as it should.
+    assert!((state(0.0, 1.0).slip() - std::f64::consts::FRAC_PI_4).abs() < 1e-12);
 }
