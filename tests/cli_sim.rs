@@ -123,7 +123,7 @@ fn scenarios_list_show_validate() {
     assert!(list.status.success());
     assert!(stdout(&list)
         .lines()
-        .any(|l| l.starts_with("ring ") && l.contains("ring-v0")));
+        .any(|l| l.starts_with("ring ") && l.contains("ring-v1")));
     let show = bench(&["scenarios", "show", "ring"]);
     assert!(stdout(&show).contains("# sha256: ") && stdout(&show).contains("[road]"));
     let ok = bench(&["scenarios", "validate", "scenarios/ring.toml"]);

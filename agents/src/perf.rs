@@ -123,6 +123,7 @@ pub fn run(s: &PerfSetup, sanity_updates: usize) -> PerfResult {
         actions: Tensor::rand([b, t, 2], opts) * 2.0 - 1.0,
         rewards: Tensor::randn([b, t], opts),
         terminals: Tensor::zeros([b, t], opts),
+        is_first: Tensor::zeros([b, t], opts),
     });
     let mut wm_step = |wm: &mut WorldModel, rng: &mut TorchRng| {
         let out = wm.loss(&batch, rng);

@@ -1,6 +1,9 @@
-//! Replay buffer: whole episodes with u8 images; uniform sampling of fixed-length sequences that
-//! never cross an episode boundary; capacity in steps with oldest-episode eviction; its own
-//! seeded RNG (ChaCha8, whose position is saved with checkpoints).
+//! Replay buffer: whole episodes with u8 images; capacity in steps with oldest-episode eviction;
+//! its own seeded RNG (ChaCha8, whose position is saved with checkpoints). Two samplers of
+//! fixed-length sequences: [`Replay::sample`] keeps each inside one episode (SLAC's windows),
+//! [`Replay::sample_stream`] reads the episodes as one stream and marks where each begins, so
+//! that episodes shorter than the sequence are learned from too (the RSSM resets its state at
+//! every `is_first`).
 
 use crate::error::{io_err, AgentError, Result};
 use crate::spec::{ActionSpec, ObsSpec, Transition};
@@ -43,7 +46,9 @@ pub struct SequenceBatch {
     pub terminals: Vec<f32>,
     /// B × L × state_dim.
     pub states: Vec<f32>,
-    /// (episode id, start step) of each sequence; ids count episodes ever added.
+    /// B × L: 1.0 where the step is the first of an episode (the model's state starts afresh).
+    pub is_first: Vec<f32>,
+    /// (episode id, start step) of each sequence's first step; ids count episodes ever added.
     pub origins: Vec<(u64, usize)>,
 }
 
@@ -170,6 +175,7 @@ impl Replay {
             rewards: Vec::with_capacity(batch * seq_len),
             terminals: Vec::with_capacity(batch * seq_len),
             states: Vec::with_capacity(batch * seq_len * sd),
+            is_first: Vec::with_capacity(batch * seq_len),
             origins: Vec::with_capacity(batch),
         };
         for _ in 0..batch {
@@ -189,7 +195,72 @@ impl Replay {
                 .extend_from_slice(&ep.actions[start * ad..end * ad]);
             out.rewards.extend_from_slice(&ep.rewards[start..end]);
             out.terminals.extend_from_slice(&ep.terminals[start..end]);
+            out.is_first
+                .extend((start..end).map(|t| if t == 0 { 1.0 } else { 0.0 }));
             out.origins.push((self.first_id + idx as u64, start));
+        }
+        Ok(out)
+    }
+
+    /// Samples `batch` sequences of `seq_len` steps uniformly over every window of the stream
+    /// of stored steps (episodes in the order they were added), so a sequence may run from the
+    /// end of one episode into the next; `is_first` marks where each episode begins. Unlike
+    /// [`Replay::sample`], an episode shorter than `seq_len` (a policy that leaves the road
+    /// within a second) is still learned from: without this, a world model never saw how its
+    /// agent's short episodes ended, and could not learn to avoid it.
+    pub fn sample_stream(&mut self, batch: usize, seq_len: usize) -> Result<SequenceBatch> {
+        if seq_len == 0 || self.total_steps < seq_len {
+            return Err(AgentError::Replay(format!(
+                "{} stored steps, fewer than one sequence of {seq_len}",
+                self.total_steps
+            )));
+        }
+        // offsets[i]: stream position of episodes[i]'s first step.
+        let offsets: Vec<usize> = self
+            .episodes
+            .iter()
+            .scan(0, |at, e| {
+                let here = *at;
+                *at += e.len;
+                Some(here)
+            })
+            .collect();
+        let (img, sd, ad) = (self.obs.image.len(), self.obs.state_dim, self.action_dim);
+        let mut out = SequenceBatch {
+            batch,
+            seq_len,
+            images: Vec::with_capacity(batch * seq_len * img),
+            actions: Vec::with_capacity(batch * seq_len * ad),
+            rewards: Vec::with_capacity(batch * seq_len),
+            terminals: Vec::with_capacity(batch * seq_len),
+            states: Vec::with_capacity(batch * seq_len * sd),
+            is_first: Vec::with_capacity(batch * seq_len),
+            origins: Vec::with_capacity(batch),
+        };
+        for _ in 0..batch {
+            let start = self.rng.random_range(0..=self.total_steps - seq_len);
+            // The episode holding `start`: the last one whose offset is <= start.
+            let mut idx = offsets.partition_point(|&o| o <= start) - 1;
+            let mut t = start - offsets[idx];
+            out.origins.push((self.first_id + idx as u64, t));
+            let mut left = seq_len;
+            while left > 0 {
+                let ep = &self.episodes[idx];
+                let n = left.min(ep.len - t);
+                let end = t + n;
+                out.images
+                    .extend_from_slice(&ep.images[t * img..end * img]);
+                out.states.extend_from_slice(&ep.states[t * sd..end * sd]);
+                out.actions
+                    .extend_from_slice(&ep.actions[t * ad..end * ad]);
+                out.rewards.extend_from_slice(&ep.rewards[t..end]);
+                out.terminals.extend_from_slice(&ep.terminals[t..end]);
+                out.is_first
+                    .extend((t..end).map(|k| if k == 0 { 1.0 } else { 0.0 }));
+                left -= n;
+                idx += 1;
+                t = 0;
+            }
         }
         Ok(out)
     }
@@ -373,6 +444,40 @@ mod tests {
         );
         // The last step of a sampled window ending an episode is marked terminal.
         assert!(b.terminals.contains(&1.0));
+    }
+
+    #[test]
+    fn stream_sequences_run_across_episodes_and_mark_each_start() {
+        let mut r = Replay::new(spec(), &ActionSpec::default(), 1000, 7);
+        // Stream: e0 t0..4 | e1 t0..2 | e2 t0..7: 16 steps, 13 windows of 4.
+        fill(&mut r, &[5, 3, 8]);
+        let b = r.sample_stream(500, 4).unwrap();
+        let stream: Vec<(u8, u8)> = [5u8, 3, 8]
+            .iter()
+            .enumerate()
+            .flat_map(|(e, &n)| (0..n).map(move |t| (e as u8, t)))
+            .collect();
+        let mut starts = std::collections::BTreeSet::new();
+        for i in 0..500 {
+            let at = |k: usize| {
+                let rw = b.rewards[i * 4 + k];
+                ((rw / 100.0).floor() as u8, (rw % 100.0) as u8)
+            };
+            let first = stream.iter().position(|&x| x == at(0)).unwrap();
+            starts.insert(first);
+            for k in 0..4 {
+                assert_eq!(at(k), stream[first + k], "sequence {i} is not the stream");
+                assert_eq!(b.images[(i * 4 + k) * 4 + 1], at(k).1, "image out of step");
+                let want = if at(k).1 == 0 { 1.0 } else { 0.0 };
+                assert_eq!(b.is_first[i * 4 + k], want, "is_first of sequence {i} step {k}");
+            }
+            let (e, t) = at(0);
+            assert_eq!(b.origins[i], (e as u64, t as usize));
+        }
+        assert_eq!(starts.len(), 13, "every window drawn in 500 tries: {starts:?}");
+        // The short episode (3 steps, shorter than L) is sampled, which `sample` never does.
+        assert!(b.rewards.contains(&101.0));
+        assert!(r.sample_stream(1, 17).is_err());
     }
 
     #[test]

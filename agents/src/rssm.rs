@@ -133,6 +133,8 @@ pub struct WmBatch {
     pub rewards: Tensor,
     /// [B, T]: 1 where the step ended the episode inside the task.
     pub terminals: Tensor,
+    /// [B, T]: 1 where an episode begins; the model's state is reset there.
+    pub is_first: Tensor,
 }
 
 impl WmBatch {
@@ -162,6 +164,9 @@ impl WmBatch {
                 .to_device(device)
                 .view([bs, t]),
             terminals: Tensor::from_slice(&b.terminals)
+                .to_device(device)
+                .view([bs, t]),
+            is_first: Tensor::from_slice(&b.is_first)
                 .to_device(device)
                 .view([bs, t]),
         }
@@ -392,6 +397,14 @@ impl WorldModel {
         let mut state = LatentState::zeros(&self.cfg, b, device);
         let (mut deters, mut stochs, mut kls) = (Vec::new(), Vec::new(), Vec::new());
         for i in 0..t {
+            if i > 0 {
+                // A new episode inside the sequence starts from the zero state, as at t = 0.
+                let keep = batch.is_first.select(1, i).neg().g_add_scalar(1.0).unsqueeze(-1);
+                state = LatentState {
+                    deter: &state.deter * &keep,
+                    stoch: &state.stoch * &keep,
+                };
+            }
             let (deter, prior) = self.prior_step(&state, &batch.actions.select(1, i));
             let post = self.posterior(&deter, &embed.select(1, i));
             state = LatentState {

@@ -110,7 +110,7 @@ impl WorldModelAgent {
     pub fn sample_batch(&mut self) -> Result<WmBatch> {
         let b = self
             .replay
-            .sample(self.cfg.train.batch, self.cfg.train.seq_len)?;
+            .sample_stream(self.cfg.train.batch, self.cfg.train.seq_len)?;
         Ok(WmBatch::from_replay(
             &b,
             self.obs_spec.image,

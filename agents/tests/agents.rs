@@ -433,3 +433,45 @@ fn spec_mismatch_is_an_error_not_a_panic() {
         WorldModelAgent::new(&smoke(Algo::Dreamer, &[]), &small, &ActionSpec::default()).is_err()
     );
 }
+
+/// A sequence that crosses into a new episode (`is_first` at step k) forgets what came before:
+/// its posterior states from k on do not depend on the steps before k.
+#[test]
+fn world_model_state_resets_where_an_episode_begins_inside_a_sequence() {
+    setup();
+    let agent = wm_agent(&smoke(Algo::Lvm, &[]));
+    let (b, t, k) = (2i64, 6i64, 3i64);
+    let opts = (Kind::Float, tch::Device::Cpu);
+    let tail_images = Tensor::rand([b, t - k, 3, 64, 64], opts) - 0.5;
+    let tail_actions = Tensor::rand([b, t - k, 2], opts) * 2.0 - 1.0;
+    let batch = |head_seed: i64, is_first_at_k: bool| {
+        tch::manual_seed(head_seed);
+        let head_images = Tensor::rand([b, k, 3, 64, 64], opts) - 0.5;
+        let head_actions = Tensor::rand([b, k, 2], opts) * 2.0 - 1.0;
+        let is_first = Tensor::zeros([b, t], opts);
+        if is_first_at_k {
+            let _ = is_first.narrow(1, k, 1).fill_(1.0);
+        }
+        agents::rssm::WmBatch {
+            images: Tensor::cat(&[head_images, tail_images.shallow_clone()], 1),
+            actions: Tensor::cat(&[head_actions, tail_actions.shallow_clone()], 1),
+            rewards: Tensor::zeros([b, t], opts),
+            terminals: Tensor::zeros([b, t], opts),
+            is_first,
+        }
+    };
+    // Posterior deterministic states [B, T, deter] (flattened batch-major in the output).
+    let deters = |batch: &agents::rssm::WmBatch| {
+        let out = agent.wm.loss(batch, &mut TorchRng::new(5));
+        out.posts.deter.view([b, t, -1])
+    };
+    let tail = |x: &Tensor| x.narrow(1, k, t - k);
+    let (a, c) = (deters(&batch(1, true)), deters(&batch(2, true)));
+    assert!(
+        tail(&a).allclose(&tail(&c), 1e-6, 1e-6, false),
+        "after the reset the states still depend on the previous episode"
+    );
+    // Without the mark the same two sequences differ after k: the test can tell.
+    let (a, c) = (deters(&batch(1, false)), deters(&batch(2, false)));
+    assert!(!tail(&a).allclose(&tail(&c), 1e-6, 1e-6, false));
+}

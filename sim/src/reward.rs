@@ -1,5 +1,6 @@
 //! The paper's lane-keeping reward, as named terms:
-//! `r = c0 − (c1 y² + c2 φ² + c3 ω² + c4 β² + c5 (v − v0)² + c6 δ² + c7 a²)`.
+//! `r = c0 − (c1 y² + c2 φ² + c3 ω² + c4 β² + c5 (v − v0)² + c6 δ² + c7 a²)`, raised to the
+//! scenario's floor if it has one.
 
 use crate::scenario::RewardConfig;
 
@@ -33,6 +34,8 @@ pub struct RewardTerms {
     pub speed: f64,
     pub steer: f64,
     pub accel: f64,
+    /// The scenario's lowest step reward, if any.
+    pub floor: Option<f64>,
 }
 
 impl RewardTerms {
@@ -46,19 +49,21 @@ impl RewardTerms {
             speed: c.speed * (x.speed - v0).powi(2),
             steer: c.steer * x.steer.powi(2),
             accel: c.accel * x.accel.powi(2),
+            floor: c.floor,
         }
     }
 
-    /// The reward: alive bonus minus the sum of the penalties.
+    /// The reward: alive bonus minus the sum of the penalties, at least the floor.
     pub fn total(&self) -> f64 {
-        self.alive
+        let r = self.alive
             - (self.lateral
                 + self.heading
                 + self.yaw_rate
                 + self.slip
                 + self.speed
                 + self.steer
-                + self.accel)
+                + self.accel);
+        self.floor.map_or(r, |f| r.max(f))
     }
 
     /// `(name, value)` pairs in the paper's order, for `info` and logs.
@@ -105,6 +110,30 @@ mod tests {
         assert!(close(t.accel, 0.02 * 2.25)); // 0.045
                                               // 1 − (0.05 + 0.02 + 0.004 + 0.005 + 0.04 + 0.02 + 0.045) = 0.816
         assert!(close(t.total(), 0.816), "{}", t.total());
+    }
+
+    #[test]
+    fn the_floor_bounds_the_reward_from_below_and_nothing_else() {
+        let mut c = Scenario::ring().reward;
+        // Stopped across the road: heading π/2, speed 0.
+        let x = RewardInputs {
+            heading: std::f64::consts::FRAC_PI_2,
+            speed: 0.0,
+            ..Default::default()
+        };
+        c.floor = None;
+        // 1 − (2 (π/2)² + 0.01·100) = −4.93
+        let raw = 1.0 - (2.0 * std::f64::consts::FRAC_PI_2.powi(2) + 1.0);
+        assert!((RewardTerms::compute(&c, 10.0, &x).total() - raw).abs() < 1e-12);
+        c.floor = Some(0.0);
+        assert_eq!(RewardTerms::compute(&c, 10.0, &x).total(), 0.0);
+        // Above the floor the reward is untouched.
+        let good = RewardInputs {
+            lateral: 0.5,
+            speed: 10.0,
+            ..Default::default()
+        };
+        assert!((RewardTerms::compute(&c, 10.0, &good).total() - 0.95).abs() < 1e-12);
     }
 
     #[test]

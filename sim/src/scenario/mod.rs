@@ -100,7 +100,7 @@ impl Range {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Scenario {
-    /// Versioned id, e.g. `ring-v0`: bumped when dynamics, reward or observation change.
+    /// Versioned id, e.g. `ring-v1`: bumped when dynamics, reward or observation change.
     pub id: String,
     /// One line shown by `bench scenarios list`.
     pub description: String,
@@ -257,6 +257,13 @@ pub struct RewardConfig {
     pub steer: f64,
     /// c7, per (m/s²)² of acceleration.
     pub accel: f64,
+    /// The lowest reward of a step, if set: `r = max(floor, c0 − Σ penalties)`. Leaving the
+    /// road ends the episode, so wherever a step's reward is below zero, crashing pays; with
+    /// quadratic penalties a car stopped across the road (heading error 90°: 2·φ² ≈ 4.9 per
+    /// step) is such a place, and agents trained on it learned to drive off the road at once.
+    /// A floor of 0 makes staying on the road never worse than leaving it. Unset: no floor.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub floor: Option<f64>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -500,7 +507,7 @@ pub fn registered_names() -> Vec<String> {
     names
 }
 
-/// Loads a scenario by registered name (`ring`), versioned id (`ring-v0`) or file path.
+/// Loads a scenario by registered name (`ring`), versioned id (`ring-v1`) or file path.
 pub fn load(name_or_path: &str) -> Result<LoadedScenario, ScenarioError> {
     let path = Path::new(name_or_path);
     if name_or_path.ends_with(".toml") || path.components().count() > 1 {

@@ -10,7 +10,7 @@ fn ring_text() -> String {
 #[test]
 fn shipped_ring_parses_and_validates() {
     let s = Scenario::from_toml(&ring_text(), "ring.toml").unwrap();
-    assert_eq!(s.id, "ring-v0");
+    assert_eq!(s.id, "ring-v1");
     assert_eq!(s.road.lanes, 2);
     assert_eq!(s.task.dt_s, 0.05);
 }
@@ -105,8 +105,8 @@ fn invalid_values_name_field_and_reason() {
 #[test]
 fn registry_finds_ring_by_name_and_versioned_id() {
     assert!(registered_names().contains(&"ring".to_string()));
-    assert_eq!(load("ring").unwrap().scenario.id, "ring-v0");
-    assert_eq!(load("ring-v0").unwrap().scenario.id, "ring-v0");
+    assert_eq!(load("ring").unwrap().scenario.id, "ring-v1");
+    assert_eq!(load("ring-v1").unwrap().scenario.id, "ring-v1");
     let err = load("no-such-road").unwrap_err().to_string();
     assert!(
         err.contains("unknown scenario") && err.contains("ring"),
@@ -168,7 +168,7 @@ fn every_shipped_scenario_is_registered_embedded_and_valid() {
     ] {
         assert!(names.contains(&name.to_string()), "{name} not registered");
         let l = load(name).unwrap();
-        assert_eq!(l.scenario.id, format!("{name}-v0"));
+        assert_eq!(l.scenario.id, format!("{name}-v1"));
         assert!(!l.scenario.description.is_empty());
         // The copy compiled into the binary is the file on disk.
         let (_, embedded) = EMBEDDED.iter().find(|(n, _)| *n == name).unwrap();

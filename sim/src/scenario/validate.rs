@@ -124,6 +124,13 @@ impl Scenario {
         ] {
             v.non_negative(name, x);
         }
+        if let Some(floor) = w.floor {
+            v.check(
+                "reward.floor",
+                floor.is_finite() && floor <= w.alive,
+                "must be a number no greater than `reward.alive` (the best step's reward)",
+            );
+        }
 
         let l = &self.lighting;
         v.range("lighting.start_hour", l.start_hour);
