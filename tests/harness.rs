@@ -148,7 +148,7 @@ fn three_algorithms_two_seeds_write_every_file_and_column_then_eval_and_report()
             assert_eq!(
                 eval.lines().next().unwrap(),
                 "env_step,episodes,return_mean,return_std,lateral_error_mean_m,lateral_error_std_m,\
-                 completed"
+                 completed,speed_mean_mps"
             );
             let eval_rows = rows(&eval);
             // One evaluation after 100 steps, one at the end (200).

@@ -27,6 +27,11 @@ pub struct ActorConfig {
     pub init_std: f64,
     pub mean_scale: f64,
     pub min_std: f64,
+    /// Deterministic actor only: weight of the mean squared pre-tanh output in the actor loss.
+    /// Without it the tanh saturates within a few hundred updates (full throttle, say) where
+    /// its gradient vanishes, and the actor cannot come back once the model learns better.
+    #[serde(default)]
+    pub preact_penalty: f64,
 }
 
 pub struct Actor {
@@ -42,6 +47,8 @@ pub struct PolicyOutput {
     pub action: Tensor,
     /// [N] or None for the deterministic actor.
     pub entropy: Option<Tensor>,
+    /// [N, A]: the deterministic actor's pre-tanh output, for its penalty.
+    pub preact: Option<Tensor>,
 }
 
 impl Actor {
@@ -66,6 +73,7 @@ impl Actor {
             ActorKind::Deterministic => PolicyOutput {
                 action: raw.tanh(),
                 entropy: None,
+                preact: Some(raw),
             },
             ActorKind::TanhNormal => {
                 let (mean, std) = self.mean_std(&raw);
@@ -75,6 +83,7 @@ impl Actor {
                 PolicyOutput {
                     action: (mean + std * noise).tanh(),
                     entropy: Some(entropy),
+                    preact: None,
                 }
             }
         }

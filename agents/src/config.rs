@@ -149,37 +149,67 @@ impl AgentConfig {
         cfg
     }
 
-    /// Fits a 2-core CPU: about a second per update.
+    /// Fits a 2-core CPU: one libtorch thread per job, so that `bench run` trains two jobs
+    /// side by side (two one-thread jobs do more work than one two-thread job), and about a
+    /// second per update on one core. Every change from the paper's values, and why, is listed
+    /// in `results/reference/ring-cpu/README.md`; the numbers below are the ones measured there.
     fn shrink_cpu(&mut self) {
-        self.threads = 2;
+        self.threads = 1;
         self.train.replay_capacity = 200_000;
         if let Some(m) = &mut self.model {
+            // Half the paper's state and a quarter of its CNN width: the world-model update is
+            // the cost of training, and lane keeping on one road needs no more.
             *m = RssmConfig {
+                deter: 128,
+                stoch: 32,
+                hidden: 128,
                 depth: 16,
-                dense_units: 200,
+                dense_units: 128,
                 ..m.clone()
             };
         }
         for imag in [&mut self.lvm, &mut self.dreamer].into_iter().flatten() {
+            // 10 decisions at action repeat 2: one second ahead, about the time to leave the
+            // lane from a bad heading.
             imag.horizon = 10;
-            imag.actor.units = imag.actor.units.min(200);
-            imag.critic_units = imag.critic_units.min(200);
+            imag.actor.units = 128;
+            imag.critic_units = 128;
+            // LVM's deterministic actor otherwise saturated at full throttle (19 m/s against
+            // v0 = 10) within 20k steps and could not come back.
+            if imag.actor.kind == crate::actor::ActorKind::Deterministic {
+                imag.actor.preact_penalty = 0.01;
+            }
+            // K = 2 keeps LVM's several-trajectories idea at half the imagination cost of 4.
             imag.traj_num = imag.traj_num.min(2);
         }
         match self.algo {
             Algo::Slac => {
-                self.train.pretrain_updates = 5000;
+                self.train.prefill_steps = 2000;
+                self.train.pretrain_updates = 1000;
+                // One update per six env steps (three decisions at action repeat 2): a SLAC
+                // update costs about a quarter of an LVM one, so both spend about the same
+                // compute on the same env steps.
+                self.train.train_every = 6;
+                self.train.updates_per_train = 1;
                 if let Some(s) = &mut self.slac {
+                    s.depth = 16;
+                    s.hidden = 128;
+                    s.feature_dim = 128;
+                    s.z2 = 128;
+                    s.sac_units = 128;
                     s.sac_batch = 64;
                     s.model_batch = 16;
+                    s.min_std = 0.1;
                     self.train.batch = 16;
                 }
             }
             _ => {
+                // 16 × 32 instead of 50 × 50: a fifth of the pixels per update.
                 self.train.batch = 16;
                 self.train.seq_len = 32;
                 self.train.prefill_steps = 2000;
-                self.train.updates_per_train = 20;
+                // 40 updates per 1000 env steps: replay ratio 16·32·40/1000 ≈ 20 (paper: 250).
+                self.train.updates_per_train = 40;
                 self.train.pretrain_updates = 50;
             }
         }

@@ -61,6 +61,7 @@ impl ImaginationConfig {
                 init_std: 5.0,
                 mean_scale: 5.0,
                 min_std: 1e-4,
+                preact_penalty: 0.0,
             },
             critic_units: 400,
             critic_layers: 3,
@@ -105,6 +106,8 @@ pub struct Rollout {
     pub feats: Tensor,
     /// Mean policy entropy over the rollout, for stochastic actors.
     pub entropy: Option<f64>,
+    /// Mean squared pre-tanh output over the rollout, for the deterministic actor.
+    pub preact_sq: Option<Tensor>,
 }
 
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -173,10 +176,14 @@ impl ImaginationLearner {
         let mut state = start.detach().repeat_each(self.cfg.traj_num);
         let mut feats = vec![state.feat()];
         let mut entropies = Vec::new();
+        let mut preacts = Vec::new();
         for _ in 0..self.cfg.horizon {
             let policy = self.actor.imagine(&feats[feats.len() - 1], rng);
             if let Some(e) = policy.entropy {
                 entropies.push(e.mean(Kind::Float).double_value(&[]));
+            }
+            if let Some(p) = &policy.preact {
+                preacts.push(p.square().mean(Kind::Float));
             }
             state = wm.imagine_step(&state, &policy.action, rng);
             feats.push(state.feat());
@@ -186,6 +193,7 @@ impl ImaginationLearner {
         Rollout {
             feats: Tensor::stack(&feats, 0),
             entropy,
+            preact_sq: (!preacts.is_empty()).then(|| Tensor::stack(&preacts, 0).mean(Kind::Float)),
         }
     }
 
@@ -215,7 +223,12 @@ impl ImaginationLearner {
         let weights = Tensor::cat(&[ones, discount.narrow(0, 0, h - 1)], 0)
             .cumprod(0, Kind::Float)
             .detach();
-        let loss = -(&weights * &target).mean(Kind::Float);
+        let mut loss = -(&weights * &target).mean(Kind::Float);
+        if let Some(sq) = &rollout.preact_sq {
+            if self.cfg.actor.preact_penalty > 0.0 {
+                loss += sq * self.cfg.actor.preact_penalty;
+            }
+        }
         (loss, target.detach(), weights)
     }
 

@@ -31,6 +31,7 @@ pub struct Mlp {
 }
 
 impl Mlp {
+    /// tch's default initialisation (Kaiming uniform with the ReLU gain).
     pub fn new(
         p: &nn::Path,
         input: i64,
@@ -39,23 +40,55 @@ impl Mlp {
         output: i64,
         act: Activation,
     ) -> Mlp {
+        Self::build(p, input, units, layers, output, act, |_, _| Default::default())
+    }
+
+    /// Xavier-uniform weights and zero biases, as slac.pytorch initialises every layer. Its
+    /// recurrent latent model needs it: with tch's default (variance 2/fan_in, six times
+    /// PyTorch's own default) each filtering step amplified the latents, to |z| ≈ 1000 after
+    /// eight steps at initialisation.
+    pub fn xavier(
+        p: &nn::Path,
+        input: i64,
+        units: i64,
+        layers: usize,
+        output: i64,
+        act: Activation,
+    ) -> Mlp {
+        Self::build(p, input, units, layers, output, act, |fan_in, fan_out| {
+            let bound = (6.0 / (fan_in + fan_out) as f64).sqrt();
+            nn::LinearConfig {
+                ws_init: nn::Init::Uniform {
+                    lo: -bound,
+                    up: bound,
+                },
+                bs_init: Some(nn::Init::Const(0.0)),
+                bias: true,
+            }
+        })
+    }
+
+    fn build(
+        p: &nn::Path,
+        input: i64,
+        units: i64,
+        layers: usize,
+        output: i64,
+        act: Activation,
+        config: impl Fn(i64, i64) -> nn::LinearConfig,
+    ) -> Mlp {
         let mut hidden = Vec::with_capacity(layers);
         let mut dims = vec![input];
         let mut d = input;
         for i in 0..layers {
-            hidden.push(nn::linear(
-                p / format!("h{i}"),
-                d,
-                units,
-                Default::default(),
-            ));
+            hidden.push(nn::linear(p / format!("h{i}"), d, units, config(d, units)));
             d = units;
             dims.push(d);
         }
         dims.push(output);
         Mlp {
             hidden,
-            out: nn::linear(p / "out", d, output, Default::default()),
+            out: nn::linear(p / "out", d, output, config(d, output)),
             act,
             dims,
         }

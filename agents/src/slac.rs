@@ -37,6 +37,10 @@ pub struct SlacConfig {
     /// Encoder feature size (after a dense layer on the conv output).
     pub feature_dim: i64,
     pub decoder_std: f64,
+    /// Lower bound of every latent and reward standard deviation (softplus + this).
+    /// slac.pytorch's 1e-5 lets a std collapse on repeated frames (a car at rest) and exact
+    /// rewards (a reward floor), after which one surprise costs 1e10 in the loss.
+    pub min_std: f64,
     /// Steps per sequence: the actor's history is seq_len − 1 features.
     pub seq_len: usize,
     pub model_batch: usize,
@@ -64,6 +68,7 @@ impl SlacConfig {
             hidden: 256,
             feature_dim: 256,
             decoder_std: 0.1f64.sqrt(),
+            min_std: 1e-5,
             seq_len: 8,
             model_batch: 32,
             sac_batch: 256,
@@ -95,15 +100,18 @@ impl SlacConfig {
 }
 
 /// An MLP producing a diagonal Gaussian (std = softplus + 1e-5), as slac.pytorch's Gaussian.
-struct GaussianNet(Mlp);
+struct GaussianNet(Mlp, f64);
 
 impl GaussianNet {
-    fn new(p: &nn::Path, input: i64, hidden: i64, out: i64) -> GaussianNet {
-        GaussianNet(Mlp::new(p, input, hidden, 2, 2 * out, Activation::Elu))
+    fn new(p: &nn::Path, input: i64, hidden: i64, out: i64, min_std: f64) -> GaussianNet {
+        GaussianNet(
+            Mlp::xavier(p, input, hidden, 2, 2 * out, Activation::Elu),
+            min_std,
+        )
     }
 
     fn forward(&self, x: &Tensor) -> DiagGaussian {
-        DiagGaussian::from_raw(&self.0.forward(x), 1e-5)
+        DiagGaussian::from_raw(&self.0.forward(x), self.1)
     }
 }
 
@@ -140,12 +148,12 @@ impl LatentModel {
             encoder,
             enc_fc,
             decoder: ConvDecoder::new(&(p / "decoder"), c.z1 + c.z2, c.depth, channels),
-            z1_post_init: GaussianNet::new(&(p / "z1_post_init"), f, h, c.z1),
-            z2_init: GaussianNet::new(&(p / "z2_init"), c.z1, h, c.z2),
-            z1_prior: GaussianNet::new(&(p / "z1_prior"), c.z2 + a, h, c.z1),
-            z1_post: GaussianNet::new(&(p / "z1_post"), f + c.z2 + a, h, c.z1),
-            z2_step: GaussianNet::new(&(p / "z2_step"), c.z1 + c.z2 + a, h, c.z2),
-            reward: GaussianNet::new(&(p / "reward"), 2 * (c.z1 + c.z2) + a, h, 1),
+            z1_post_init: GaussianNet::new(&(p / "z1_post_init"), f, h, c.z1, c.min_std),
+            z2_init: GaussianNet::new(&(p / "z2_init"), c.z1, h, c.z2, c.min_std),
+            z1_prior: GaussianNet::new(&(p / "z1_prior"), c.z2 + a, h, c.z1, c.min_std),
+            z1_post: GaussianNet::new(&(p / "z1_post"), f + c.z2 + a, h, c.z1, c.min_std),
+            z2_step: GaussianNet::new(&(p / "z2_step"), c.z1 + c.z2 + a, h, c.z2, c.min_std),
+            reward: GaussianNet::new(&(p / "reward"), 2 * (c.z1 + c.z2) + a, h, 1, c.min_std),
         }
     }
 
@@ -286,7 +294,7 @@ impl SlacAgent {
         let hist = slac.feature_dim * (slac.seq_len as i64 - 1) + a * (slac.seq_len as i64 - 2);
         let z = slac.z1 + slac.z2;
         let q = |p: nn::Path| {
-            Mlp::new(
+            Mlp::xavier(
                 &p,
                 z + a,
                 slac.sac_units,
@@ -303,7 +311,7 @@ impl SlacAgent {
                     obs.image.channels as i64,
                     a,
                 ),
-                SacActor(Mlp::new(
+                SacActor(Mlp::xavier(
                     &(actor_vs.root() / "actor"),
                     hist,
                     slac.sac_units,

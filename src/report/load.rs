@@ -13,6 +13,7 @@ pub struct EvalPoint {
     /// `eval.csv` written before the `completed` column existed).
     pub episodes: u64,
     pub completed: Option<u64>,
+    pub speed_mean_mps: Option<f64>,
 }
 
 /// A job's training throughput: env steps and updates over the job's wall time (evaluations
@@ -80,6 +81,7 @@ pub fn eval_points(path: &Path) -> Result<Vec<EvalPoint>> {
         column(&header, "episodes", path)?,
     );
     let done = column(&header, "completed", path).ok();
+    let speed = column(&header, "speed_mean_mps", path).ok();
     rows.iter()
         .enumerate()
         .map(|(i, row)| {
@@ -99,6 +101,7 @@ pub fn eval_points(path: &Path) -> Result<Vec<EvalPoint>> {
                 lateral_error_mean_m: field(l)?,
                 episodes: field(n)? as u64,
                 completed: done.map(field).transpose()?.map(|c| c as u64),
+                speed_mean_mps: speed.map(field).transpose()?,
             })
         })
         .collect()

@@ -42,6 +42,14 @@ struct Group {
 }
 
 impl Group {
+    /// Each seed's final mean speed (empty for an `eval.csv` older than the column).
+    fn final_speeds(&self) -> Vec<f64> {
+        self.curves
+            .iter()
+            .filter_map(|(_, c)| c.last().and_then(|p| p.speed_mean_mps))
+            .collect()
+    }
+
     /// Each seed's standard deviation (ddof 1) of its evaluation return over the evaluations
     /// at or after two thirds of `steps`: how steady the learned policy is late in training.
     fn late_return_std(&self, steps: u64) -> Vec<f64> {
@@ -206,10 +214,10 @@ pub fn run(args: ReportArgs) -> Result<()> {
         writeln!(md, "## Scenario `{name}` ({})\n", plan.scenarios[name].id)?;
         writeln!(
             md,
-            "| algorithm | seeds | final return: mean ± std | IQM [95 % CI] | final lateral error (m): mean ± std | IQM [95 % CI] | final episodes completed, worst seed | steps to return ≥ {} |",
+            "| algorithm | seeds | final return: mean ± std | IQM [95 % CI] | final lateral error (m): mean ± std | IQM [95 % CI] | final episodes completed, worst seed | final speed (m/s): mean | steps to return ≥ {} |",
             fmt(threshold, 1)
         )?;
-        writeln!(md, "|---|---|---|---|---|---|---|---|")?;
+        writeln!(md, "|---|---|---|---|---|---|---|---|---|")?;
         for (gi, g) in groups.values().filter(|g| &g.scenario == name).enumerate() {
             let seed = 1000 * si as u64 + 10 * gi as u64;
             let ret = stats::summarise(&[g.finals(|p| p.return_mean)], seed);
@@ -265,7 +273,7 @@ pub fn run(args: ReportArgs) -> Result<()> {
                 .map_or("–".into(), |(c, n)| format!("{c}/{n}"));
             writeln!(
                 md,
-                "| {} | {} | {} ± {} | {} [{}, {}] | {} ± {} | {} [{}, {}] | {} | {} |",
+                "| {} | {} | {} ± {} | {} [{}, {}] | {} ± {} | {} [{}, {}] | {} | {} | {} |",
                 g.algo,
                 ret.n,
                 fmt(ret.mean, 1),
@@ -279,6 +287,7 @@ pub fn run(args: ReportArgs) -> Result<()> {
                 fmt(lat.iqm_ci.0, 3),
                 fmt(lat.iqm_ci.1, 3),
                 completed,
+                fmt(stats::mean(&g.final_speeds()), 2),
                 steps_text
             )?;
             let entry = panels_by_scenario.entry(name.clone()).or_default();
@@ -456,6 +465,7 @@ mod tests {
             lateral_error_mean_m: 0.0,
             episodes: 20,
             completed,
+            speed_mean_mps: None,
         }
     }
 

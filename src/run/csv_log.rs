@@ -18,8 +18,9 @@ pub const CURVE_COLUMNS: [&str; 7] = [
     "terminated",
 ];
 /// `completed`: evaluation episodes that reached the time limit without leaving the road or
-/// hitting anything (the "drives whole episodes" count).
-pub const EVAL_COLUMNS: [&str; 7] = [
+/// hitting anything (the "drives whole episodes" count); `speed_mean_mps`: the mean
+/// over episodes of each one's mean forward speed (a car parked in its lane completes too).
+pub const EVAL_COLUMNS: [&str; 8] = [
     "env_step",
     "episodes",
     "return_mean",
@@ -27,6 +28,7 @@ pub const EVAL_COLUMNS: [&str; 7] = [
     "lateral_error_mean_m",
     "lateral_error_std_m",
     "completed",
+    "speed_mean_mps",
 ];
 /// `update,env_step` then `agents::Metrics::COLUMNS`.
 pub fn train_columns() -> Vec<&'static str> {

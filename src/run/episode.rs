@@ -27,6 +27,8 @@ pub struct Repeated {
     pub steps: u64,
     /// Σ |lateral error| over those steps (m).
     pub abs_lateral_sum: f64,
+    /// Σ forward speed over those steps (m/s).
+    pub speed_sum: f64,
 }
 
 pub fn step_repeated(
@@ -47,12 +49,14 @@ pub fn step_repeated(
         truncated: false,
         steps: 0,
         abs_lateral_sum: 0.0,
+        speed_sum: 0.0,
     };
     for _ in 0..repeat.max(1) {
         let step = env.step(action).context("env step")?;
         out.reward += step.reward;
         out.steps += 1;
         out.abs_lateral_sum += step.info.lateral_error_m.abs();
+        out.speed_sum += step.info.speed_mps;
         out.terminated = step.terminated;
         out.truncated = step.truncated;
         out.obs = step.obs;
@@ -71,6 +75,7 @@ pub struct EpisodeStats {
     /// Env steps.
     pub length: u64,
     pub abs_lateral_sum: f64,
+    pub speed_sum: f64,
     pub terminated: bool,
 }
 
@@ -79,10 +84,16 @@ impl EpisodeStats {
         self.episode_return += r.reward;
         self.length += r.steps;
         self.abs_lateral_sum += r.abs_lateral_sum;
+        self.speed_sum += r.speed_sum;
         self.terminated = r.terminated;
     }
 
     pub fn mean_abs_lateral_m(&self) -> f64 {
         self.abs_lateral_sum / self.length.max(1) as f64
+    }
+
+    /// Mean forward speed: a policy can keep its lane by standing still, and this tells.
+    pub fn mean_speed_mps(&self) -> f64 {
+        self.speed_sum / self.length.max(1) as f64
     }
 }

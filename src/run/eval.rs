@@ -43,10 +43,11 @@ impl EvalResult {
         self.episodes.iter().filter(|e| !e.terminated).count()
     }
 
-    pub fn row(&self) -> [String; 6] {
+    pub fn row(&self) -> [String; 7] {
         use super::csv_log::num;
         let (rm, rs) = mean_std(&self.returns());
         let (lm, ls) = mean_std(&self.lateral_errors());
+        let speeds: Vec<f64> = self.episodes.iter().map(|e| e.mean_speed_mps()).collect();
         [
             self.episodes.len().to_string(),
             num(rm),
@@ -54,6 +55,7 @@ impl EvalResult {
             num(lm),
             num(ls),
             self.completed().to_string(),
+            num(mean_std(&speeds).0),
         ]
     }
 }
@@ -129,6 +131,7 @@ mod tests {
             episode_return: 1.0,
             length: 10,
             abs_lateral_sum: 0.0,
+            speed_sum: 20.0 * if terminated { 1.0 } else { 4.0 },
             terminated,
         };
         let result = EvalResult {
@@ -137,5 +140,7 @@ mod tests {
         };
         assert_eq!(result.completed(), 2);
         assert_eq!(result.row()[5], "2");
+        // Mean speeds 8, 2, 8 m/s (speed sums 80, 20, 80 over 10 steps): mean 6.
+        assert_eq!(result.row()[6], "6");
     }
 }

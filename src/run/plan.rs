@@ -78,12 +78,15 @@ impl HarnessConfig {
                 log_every: 1_000,
                 ..Self::GUARDS
             },
+            // The honest small-scale paper experiment (results/reference/ring-cpu): 20k env
+            // steps, action repeat 2 (Dreamer's), an evaluation every 2.5k steps so that the
+            // last third of training holds three of them.
             Preset::Cpu => HarnessConfig {
-                steps: 100_000,
-                action_repeat: 1,
-                eval_every: 5_000,
+                steps: 20_000,
+                action_repeat: 2,
+                eval_every: 2_500,
                 eval_episodes: 20,
-                checkpoint_every: 5_000,
+                checkpoint_every: 2_500,
                 log_every: 1_000,
                 ..Self::GUARDS
             },
