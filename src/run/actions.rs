@@ -7,6 +7,12 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 
+/// Where a bound pair holds zero (accel [-4, 2] m/s², steer ±0.4 rad), the normalised 0 is
+/// the physical 0 and one unit is the larger bound's magnitude, clipped at the other bound:
+/// accel = clip(4·x, -4, 2). A plain linear map of [-1, 1] onto [-4, 2] put 0 at -1 m/s², so
+/// an untrained actor, the actor's pre-tanh penalty and the zero-mean prefill policy all
+/// braked: trained LVM seeds stopped in their lane (2.6 m/s) or, once the tanh saturated the
+/// other way, drove at 15 m/s against v0 = 10. Bounds without zero map linearly.
 #[derive(Clone, Debug)]
 pub struct ActionMap {
     low: [f64; 2],
@@ -21,11 +27,18 @@ impl ActionMap {
         }
     }
 
+    fn centred(&self, k: usize) -> Option<f64> {
+        (self.low[k] < 0.0 && self.high[k] > 0.0).then(|| self.low[k].abs().max(self.high[k]))
+    }
+
     /// [-1, 1]² -> physical `[accel, steer]`; out-of-range inputs are clipped first.
     pub fn to_physical(&self, a: &agents::Action) -> sim::Action {
         let c = |k: usize| {
             let x = a.0[k].clamp(-1.0, 1.0) as f64;
-            self.low[k] + (x + 1.0) * 0.5 * (self.high[k] - self.low[k])
+            match self.centred(k) {
+                Some(scale) => (x * scale).clamp(self.low[k], self.high[k]),
+                None => self.low[k] + (x + 1.0) * 0.5 * (self.high[k] - self.low[k]),
+            }
         };
         sim::Action {
             accel: c(0),
@@ -36,15 +49,18 @@ impl ActionMap {
     /// Physical -> [-1, 1]² (what the agent stores in its replay).
     pub fn to_normalised(&self, a: &sim::Action) -> agents::Action {
         let n = |k: usize, x: f64| {
-            ((x - self.low[k]) / (self.high[k] - self.low[k]) * 2.0 - 1.0) as f32
+            (match self.centred(k) {
+                Some(scale) => x / scale,
+                None => (x - self.low[k]) / (self.high[k] - self.low[k]) * 2.0 - 1.0,
+            }) as f32
         };
         agents::Action(vec![n(0, a.accel), n(1, a.steer)])
     }
 }
 
 /// The prefill policy of Algorithm 1: Gaussian actions in normalised units, N(0, 0.5²) per
-/// component clipped to [-1, 1] (σ = a quarter of each bound's span, as `sim`'s random
-/// policy). Seeded per episode, so its state at an episode boundary is the episode number.
+/// component clipped to [-1, 1] (half a unit: 2 m/s² and 0.2 rad on the ring). Seeded per
+/// episode, so its state at an episode boundary is the episode number.
 pub struct GaussianPolicy {
     rng: ChaCha8Rng,
     normal: Normal<f32>,
@@ -82,12 +98,25 @@ mod tests {
         let m = ActionMap::new(&spec);
         let p = m.to_physical(&agents::Action(vec![-1.0, 1.0]));
         assert_eq!((p.accel, p.steer), (-4.0, 0.4));
+        // The neutral action neither accelerates nor brakes nor steers.
         let p = m.to_physical(&agents::Action(vec![0.0, 0.0]));
-        assert_eq!((p.accel, p.steer), (-1.0, 0.0));
+        assert_eq!((p.accel, p.steer), (0.0, 0.0));
+        // One unit is 4 m/s² both ways, clipped at the +2 m/s² bound.
+        let p = m.to_physical(&agents::Action(vec![0.25, -0.5]));
+        assert_eq!((p.accel, p.steer), (1.0, -0.2));
+        let p = m.to_physical(&agents::Action(vec![0.9, 0.0]));
+        assert_eq!(p.accel, 2.0);
         let back = m.to_normalised(&sim::Action {
             accel: 2.0,
             steer: -0.4,
         });
-        assert_eq!(back.0, vec![1.0, -1.0]);
+        assert_eq!(back.0, vec![0.5, -1.0]);
+        // A range without zero maps linearly end to end.
+        let shifted = ActionMap {
+            low: [1.0, -0.4],
+            high: [3.0, 0.4],
+        };
+        assert_eq!(shifted.to_physical(&agents::Action(vec![0.0, 0.0])).accel, 2.0);
+        assert_eq!(shifted.to_normalised(&sim::Action { accel: 3.0, steer: 0.0 }).0[0], 1.0);
     }
 }
