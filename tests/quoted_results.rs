@@ -14,7 +14,10 @@ fn quoted_blocks(text: &str) -> Vec<(String, Vec<String>)> {
             let path = rest.trim_end_matches("-->").trim().to_string();
             open = Some((path, Vec::new()));
         } else if t == "<!-- /quote -->" {
-            blocks.push(open.take().expect("`<!-- /quote -->` without an opening marker"));
+            blocks.push(
+                open.take()
+                    .expect("`<!-- /quote -->` without an opening marker"),
+            );
         } else if let Some((_, lines)) = &mut open {
             if !t.is_empty() {
                 lines.push(t.to_string());
@@ -30,8 +33,12 @@ fn check(readme: &Path) -> usize {
     let text = std::fs::read_to_string(root.join(readme)).unwrap();
     let mut n = 0;
     for (path, lines) in quoted_blocks(&text) {
-        let source = std::fs::read_to_string(root.join(&path))
-            .unwrap_or_else(|e| panic!("{}: quotes {path}, which cannot be read: {e}", readme.display()));
+        let source = std::fs::read_to_string(root.join(&path)).unwrap_or_else(|e| {
+            panic!(
+                "{}: quotes {path}, which cannot be read: {e}",
+                readme.display()
+            )
+        });
         let source_lines: Vec<&str> = source.lines().map(str::trim).collect();
         for l in lines {
             assert!(
@@ -54,14 +61,21 @@ fn readme_figures_are_quoted_verbatim_from_committed_reports() {
         }
     }
     // Once a reference run is committed, the top-level README quotes it.
-    let reference = Path::new(env!("CARGO_MANIFEST_DIR")).join("results/reference/ring-cpu/summary.md");
+    let reference =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("results/reference/ring-cpu/summary.md");
     if reference.is_file() {
-        assert!(quoted > 0, "results/reference/ring-cpu/summary.md exists but no README quotes it");
+        assert!(
+            quoted > 0,
+            "results/reference/ring-cpu/summary.md exists but no README quotes it"
+        );
     }
 }
 
 #[test]
 fn quote_blocks_are_read_with_their_source_path() {
     let blocks = quoted_blocks("x\n<!-- quote: a.md -->\n| lvm | 0.2 |\n\n<!-- /quote -->\ny\n");
-    assert_eq!(blocks, vec![("a.md".to_string(), vec!["| lvm | 0.2 |".to_string()])]);
+    assert_eq!(
+        blocks,
+        vec![("a.md".to_string(), vec!["| lvm | 0.2 |".to_string()])]
+    );
 }

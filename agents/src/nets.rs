@@ -40,7 +40,9 @@ impl Mlp {
         output: i64,
         act: Activation,
     ) -> Mlp {
-        Self::build(p, input, units, layers, output, act, |_, _| Default::default())
+        Self::build(p, input, units, layers, output, act, |_, _| {
+            Default::default()
+        })
     }
 
     /// Xavier-uniform weights and zero biases, as slac.pytorch initialises every layer. Its

@@ -248,11 +248,9 @@ impl Replay {
                 let ep = &self.episodes[idx];
                 let n = left.min(ep.len - t);
                 let end = t + n;
-                out.images
-                    .extend_from_slice(&ep.images[t * img..end * img]);
+                out.images.extend_from_slice(&ep.images[t * img..end * img]);
                 out.states.extend_from_slice(&ep.states[t * sd..end * sd]);
-                out.actions
-                    .extend_from_slice(&ep.actions[t * ad..end * ad]);
+                out.actions.extend_from_slice(&ep.actions[t * ad..end * ad]);
                 out.rewards.extend_from_slice(&ep.rewards[t..end]);
                 out.terminals.extend_from_slice(&ep.terminals[t..end]);
                 out.is_first
@@ -469,12 +467,20 @@ mod tests {
                 assert_eq!(at(k), stream[first + k], "sequence {i} is not the stream");
                 assert_eq!(b.images[(i * 4 + k) * 4 + 1], at(k).1, "image out of step");
                 let want = if at(k).1 == 0 { 1.0 } else { 0.0 };
-                assert_eq!(b.is_first[i * 4 + k], want, "is_first of sequence {i} step {k}");
+                assert_eq!(
+                    b.is_first[i * 4 + k],
+                    want,
+                    "is_first of sequence {i} step {k}"
+                );
             }
             let (e, t) = at(0);
             assert_eq!(b.origins[i], (e as u64, t as usize));
         }
-        assert_eq!(starts.len(), 13, "every window drawn in 500 tries: {starts:?}");
+        assert_eq!(
+            starts.len(),
+            13,
+            "every window drawn in 500 tries: {starts:?}"
+        );
         // The short episode (3 steps, shorter than L) is sampled, which `sample` never does.
         assert!(b.rewards.contains(&101.0));
         assert!(r.sample_stream(1, 17).is_err());

@@ -399,7 +399,12 @@ impl WorldModel {
         for i in 0..t {
             if i > 0 {
                 // A new episode inside the sequence starts from the zero state, as at t = 0.
-                let keep = batch.is_first.select(1, i).neg().g_add_scalar(1.0).unsqueeze(-1);
+                let keep = batch
+                    .is_first
+                    .select(1, i)
+                    .neg()
+                    .g_add_scalar(1.0)
+                    .unsqueeze(-1);
                 state = LatentState {
                     deter: &state.deter * &keep,
                     stoch: &state.stoch * &keep,

@@ -351,7 +351,8 @@ pub fn run(args: ReportArgs) -> Result<()> {
     for g in groups.values() {
         let late = g.late_return_std(p.steps);
         let t = &g.throughput;
-        let per = |f: fn(&load::Throughput) -> f64| stats::mean(&t.iter().map(f).collect::<Vec<_>>());
+        let per =
+            |f: fn(&load::Throughput) -> f64| stats::mean(&t.iter().map(f).collect::<Vec<_>>());
         let steps_s = per(|t| t.env_steps as f64 / t.wall_s);
         let updates_s = per(|t| t.updates as f64 / t.wall_s);
         let hours = per(|t| t.wall_s / 3600.0);
@@ -361,7 +362,10 @@ pub fn run(args: ReportArgs) -> Result<()> {
             g.scenario,
             g.algo,
             fmt(stats::mean(&late), 1),
-            late.iter().map(|v| fmt(*v, 1)).collect::<Vec<_>>().join(", "),
+            late.iter()
+                .map(|v| fmt(*v, 1))
+                .collect::<Vec<_>>()
+                .join(", "),
             fmt(steps_s, 1),
             fmt(updates_s, 2),
             fmt(hours, 2)
@@ -371,7 +375,13 @@ pub fn run(args: ReportArgs) -> Result<()> {
             ("env_steps_per_s", steps_s),
             ("updates_per_s", updates_s),
         ] {
-            writeln!(csv, "{},{},{metric},{},{v},,,,,,,,,", g.scenario, g.algo, late.len())?;
+            writeln!(
+                csv,
+                "{},{},{metric},{},{v},,,,,,,,,",
+                g.scenario,
+                g.algo,
+                late.len()
+            )?;
         }
     }
     writeln!(md)?;
@@ -473,7 +483,11 @@ mod tests {
         Group {
             scenario: "ring".into(),
             algo: Algo::Lvm,
-            curves: curves.into_iter().enumerate().map(|(s, c)| (s as u64, c)).collect(),
+            curves: curves
+                .into_iter()
+                .enumerate()
+                .map(|(s, c)| (s as u64, c))
+                .collect(),
             throughput: Vec::new(),
         }
     }
@@ -483,7 +497,11 @@ mod tests {
         // steps = 300: evaluations at 200 and later count. Seed 0: 10, 14 -> std √8;
         // the early 1000 is ignored. Seed 1: one late point -> 0.
         let g = group(vec![
-            vec![point(100, 1000.0, None), point(200, 10.0, None), point(300, 14.0, None)],
+            vec![
+                point(100, 1000.0, None),
+                point(200, 10.0, None),
+                point(300, 14.0, None),
+            ],
             vec![point(100, -50.0, None), point(300, 7.0, None)],
         ]);
         let late = g.late_return_std(300);

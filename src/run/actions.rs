@@ -116,7 +116,18 @@ mod tests {
             low: [1.0, -0.4],
             high: [3.0, 0.4],
         };
-        assert_eq!(shifted.to_physical(&agents::Action(vec![0.0, 0.0])).accel, 2.0);
-        assert_eq!(shifted.to_normalised(&sim::Action { accel: 3.0, steer: 0.0 }).0[0], 1.0);
+        assert_eq!(
+            shifted.to_physical(&agents::Action(vec![0.0, 0.0])).accel,
+            2.0
+        );
+        assert_eq!(
+            shifted
+                .to_normalised(&sim::Action {
+                    accel: 3.0,
+                    steer: 0.0
+                })
+                .0[0],
+            1.0
+        );
     }
 }

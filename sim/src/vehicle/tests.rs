@@ -128,7 +128,11 @@ fn braking_stops_without_reversing() {
         );
         // At rest the slip angle is that of the settling noise over 1 m/s, not anywhere in ±π.
         for s in &states[states.len() - 20..] {
-            assert!(s.slip().abs() < 0.05, "{model:?}: slip {} at rest", s.slip());
+            assert!(
+                s.slip().abs() < 0.05,
+                "{model:?}: slip {} at rest",
+                s.slip()
+            );
         }
         // v²/(2a) = 12.5 m; allow for the suspension settling and the friction budget.
         assert!(
