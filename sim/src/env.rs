@@ -77,6 +77,8 @@ pub struct Info {
     pub reward_terms: RewardTerms,
     pub off_road: bool,
     pub collision: bool,
+    /// Slower than `task.stall_speed_mps` for `task.stall_after_s` (ends the episode).
+    pub stalled: bool,
     pub hour: f64,
 }
 
@@ -220,6 +222,8 @@ pub struct Car {
     lighting: LightingDraw,
     seed: u64,
     steps: u32,
+    /// Consecutive steps below the stall speed.
+    slow_steps: u32,
     applied: Action,
     info: Info,
     done: bool,
@@ -239,6 +243,7 @@ impl Car {
             },
             seed: 0,
             steps: 0,
+            slow_steps: 0,
             applied: Action::default(),
             info: Info::default(),
             done: false,
@@ -266,6 +271,7 @@ impl Car {
             .reset(p, road_heading + start.heading_error, start.speed);
         self.seed = seed;
         self.steps = 0;
+        self.slow_steps = 0;
         self.applied = Action::default();
         self.done = false;
         self.started = true;
@@ -305,7 +311,15 @@ impl Car {
             .step(self.applied.accel, self.applied.steer, dt);
         self.steps += 1;
         self.info = self.measure(self.applied, accel_clipped, steer_clipped);
-        let terminated = self.info.off_road || self.info.collision;
+        if let (Some(speed), Some(after)) = (t.stall_speed_mps, t.stall_after_s) {
+            self.slow_steps = if self.info.speed_mps < speed {
+                self.slow_steps + 1
+            } else {
+                0
+            };
+            self.info.stalled = f64::from(self.slow_steps) * dt >= after - 1e-9;
+        }
+        let terminated = self.info.off_road || self.info.collision || self.info.stalled;
         let truncated = !terminated && self.steps >= t.max_steps;
         self.done = terminated || truncated;
         Ok((self.info.reward_terms.total(), terminated, truncated))
@@ -343,6 +357,7 @@ impl Car {
             reward_terms: RewardTerms::compute(&sc.reward, sc.task.v0_mps, &inputs),
             off_road: f.edge_distance < 0.0,
             collision: self.dynamics.collided(),
+            stalled: false,
             hour: self.hour(),
         }
     }

@@ -170,6 +170,57 @@ fn steering_off_the_road_terminates() {
 }
 
 #[test]
+fn standing_still_for_the_stall_time_terminates() {
+    let sc = Scenario::ring();
+    let (speed, after) = (
+        sc.task.stall_speed_mps.unwrap(),
+        sc.task.stall_after_s.unwrap(),
+    );
+    let mut car = Car::new(World::new(&sc));
+    car.reset(5);
+    let mut first_slow = None;
+    let mut ended = None;
+    for i in 0..400u32 {
+        // Full brake, wheels straight: the car stops in its lane without leaving the road.
+        let (_, terminated, truncated) = car
+            .advance(&Action {
+                accel: -4.0,
+                steer: 0.0,
+            })
+            .unwrap();
+        if first_slow.is_none() && car.info().speed_mps < speed {
+            first_slow = Some(i);
+        }
+        if terminated || truncated {
+            ended = Some((i, terminated));
+            break;
+        }
+    }
+    let (end, terminated) = ended.expect("a parked car never stalled");
+    assert!(terminated && car.info().stalled && !car.info().off_road);
+    // Exactly stall_after_s / dt slow steps, counting the first one.
+    let slow_steps = end - first_slow.unwrap() + 1;
+    assert_eq!(slow_steps, (after / sc.task.dt_s).round() as u32);
+
+    // Without the setting the same car stands until the time limit.
+    let mut sc = Scenario::ring();
+    sc.task.stall_speed_mps = None;
+    sc.task.stall_after_s = None;
+    sc.task.max_steps = 300;
+    let mut car = Car::new(World::new(&sc));
+    car.reset(5);
+    for _ in 0..299 {
+        let (_, terminated, truncated) = car
+            .advance(&Action {
+                accel: -4.0,
+                steer: 0.0,
+            })
+            .unwrap();
+        assert!(!terminated && !truncated && !car.info().stalled);
+    }
+}
+
+#[test]
 fn max_steps_truncates() {
     let mut sc = Scenario::ring();
     sc.task.max_steps = 30;

@@ -235,6 +235,14 @@ pub struct TaskConfig {
     /// Actuator rate limits.
     pub accel_rate_mps3: f64,
     pub steer_rate_radps: f64,
+    /// The episode ends (`terminated`, like leaving the road) once the car has been slower
+    /// than `stall_speed_mps` for `stall_after_s` seconds; both or neither. Without it a
+    /// parked car is a safe haven: LVM seeds learned to stop in their lane (0.3 m/s) and
+    /// "complete" every episode. Unset: a car may stand still until the time limit.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stall_speed_mps: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stall_after_s: Option<f64>,
 }
 
 /// `r = alive − (lateral y² + heading φ² + yaw_rate ω² + slip β² + speed (v−v0)² + steer δ² + accel a²)`.

@@ -78,6 +78,24 @@ fn invalid_values_name_field_and_reason() {
             "buildings.setback_m",
             "clear of the road",
         ),
+        (
+            "stall_speed_mps = 1.0 ",
+            "stall_speed_mps = 9.0 ",
+            "task.stall_speed_mps",
+            "below `task.start_speed_mps`",
+        ),
+        (
+            "stall_after_s = 2.0",
+            "stall_after_s = -2.0",
+            "task.stall_after_s",
+            "positive",
+        ),
+        (
+            "floor = 0.0 ",
+            "floor = 5.0 ",
+            "reward.floor",
+            "no greater than `reward.alive`",
+        ),
     ];
     for (from, to, field, reason) in cases {
         let text = ring_text().replace(from, to);

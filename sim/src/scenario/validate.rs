@@ -104,6 +104,28 @@ impl Scenario {
         );
         v.positive("task.accel_rate_mps3", t.accel_rate_mps3);
         v.positive("task.steer_rate_radps", t.steer_rate_radps);
+        match (t.stall_speed_mps, t.stall_after_s) {
+            (None, None) => {}
+            (Some(speed), Some(after)) => {
+                v.positive("task.stall_speed_mps", speed);
+                v.positive("task.stall_after_s", after);
+                v.check(
+                    "task.stall_speed_mps",
+                    speed < t.start_speed_mps.min,
+                    "must be below `task.start_speed_mps`, or every episode would stall at once",
+                );
+            }
+            (Some(_), None) => v.check(
+                "task.stall_after_s",
+                false,
+                "is needed with `task.stall_speed_mps`",
+            ),
+            (None, Some(_)) => v.check(
+                "task.stall_speed_mps",
+                false,
+                "is needed with `task.stall_after_s`",
+            ),
+        }
         let lane_half = r.lane_width_m / 2.0;
         v.check(
             "task.start_lateral_m",
