@@ -175,9 +175,11 @@ impl AgentConfig {
             imag.actor.units = 128;
             imag.critic_units = 128;
             // LVM's deterministic actor otherwise saturated at full throttle (19 m/s against
-            // v0 = 10) within 20k steps and could not come back.
+            // v0 = 10) within 20k steps and could not come back; at 0.01 seeds still drifted
+            // to 17 m/s or braked to a stall. The pull is towards the neutral action: coast,
+            // wheels straight.
             if imag.actor.kind == crate::actor::ActorKind::Deterministic {
-                imag.actor.preact_penalty = 0.01;
+                imag.actor.preact_penalty = 0.1;
             }
             // K = 2 keeps LVM's several-trajectories idea at half the imagination cost of 4.
             imag.traj_num = imag.traj_num.min(2);

@@ -88,7 +88,7 @@ mod tests {
 
     #[test]
     fn each_term_against_a_hand_computed_state() {
-        let c = Scenario::ring().reward; // alive 1, lateral .2, heading 2, yaw .1, slip 2, speed .005, steer .5, accel .02
+        let c = Scenario::ring().reward; // alive 1, lateral .2, heading 2, yaw .1, slip 2, speed .01, steer .5, accel .02
         let x = RewardInputs {
             lateral: 0.5,
             heading: -0.1,
@@ -105,11 +105,11 @@ mod tests {
         assert!(close(t.heading, 2.0 * 0.01)); // 0.02
         assert!(close(t.yaw_rate, 0.1 * 0.04)); // 0.004
         assert!(close(t.slip, 2.0 * 0.0025)); // 0.005
-        assert!(close(t.speed, 0.005 * 4.0)); // 0.02
+        assert!(close(t.speed, 0.01 * 4.0)); // 0.04
         assert!(close(t.steer, 0.5 * 0.04)); // 0.02
         assert!(close(t.accel, 0.02 * 2.25)); // 0.045
-                                              // 1 − (0.05 + 0.02 + 0.004 + 0.005 + 0.02 + 0.02 + 0.045) = 0.836
-        assert!(close(t.total(), 0.836), "{}", t.total());
+                                              // 1 − (0.05 + 0.02 + 0.004 + 0.005 + 0.04 + 0.02 + 0.045) = 0.816
+        assert!(close(t.total(), 0.816), "{}", t.total());
     }
 
     #[test]
@@ -122,8 +122,8 @@ mod tests {
             ..Default::default()
         };
         c.floor = None;
-        // 1 − (2 (π/2)² + 0.005·100) = −4.43
-        let raw = 1.0 - (2.0 * std::f64::consts::FRAC_PI_2.powi(2) + 0.5);
+        // 1 − (2 (π/2)² + 0.01·100) = −4.93
+        let raw = 1.0 - (2.0 * std::f64::consts::FRAC_PI_2.powi(2) + 1.0);
         assert!((RewardTerms::compute(&c, 10.0, &x).total() - raw).abs() < 1e-12);
         c.floor = Some(0.0);
         assert_eq!(RewardTerms::compute(&c, 10.0, &x).total(), 0.0);
