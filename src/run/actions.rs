@@ -8,11 +8,12 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 
 /// Where a bound pair holds zero (accel [-4, 2] m/s², steer ±0.4 rad), the normalised 0 is
-/// the physical 0 and one unit is the larger bound's magnitude, clipped at the other bound:
-/// accel = clip(4·x, -4, 2). A plain linear map of [-1, 1] onto [-4, 2] put 0 at -1 m/s², so
-/// an untrained actor, the actor's pre-tanh penalty and the zero-mean prefill policy all
-/// braked: trained LVM seeds stopped in their lane (2.6 m/s) or, once the tanh saturated the
-/// other way, drove at 15 m/s against v0 = 10. Bounds without zero map linearly.
+/// the physical 0 and each half of [-1, 1] spans its own side: accel = 4x for x < 0, 2x for
+/// x ≥ 0. A plain linear map of [-1, 1] onto [-4, 2] put 0 at -1 m/s², so an untrained actor,
+/// the actor's pre-tanh penalty and the zero-mean prefill policy all braked (trained LVM
+/// seeds stopped in their lane); a map scaled by 4 both ways and clipped at +2 left actions
+/// above 0.5 that the replay never holds, and the world model's guesses there sent seeds to
+/// full throttle. Bounds without zero map linearly.
 #[derive(Clone, Debug)]
 pub struct ActionMap {
     low: [f64; 2],
@@ -27,17 +28,20 @@ impl ActionMap {
         }
     }
 
-    fn centred(&self, k: usize) -> Option<f64> {
-        (self.low[k] < 0.0 && self.high[k] > 0.0).then(|| self.low[k].abs().max(self.high[k]))
+    fn straddles_zero(&self, k: usize) -> bool {
+        self.low[k] < 0.0 && self.high[k] > 0.0
     }
 
     /// [-1, 1]² -> physical `[accel, steer]`; out-of-range inputs are clipped first.
     pub fn to_physical(&self, a: &agents::Action) -> sim::Action {
         let c = |k: usize| {
             let x = a.0[k].clamp(-1.0, 1.0) as f64;
-            match self.centred(k) {
-                Some(scale) => (x * scale).clamp(self.low[k], self.high[k]),
-                None => self.low[k] + (x + 1.0) * 0.5 * (self.high[k] - self.low[k]),
+            if !self.straddles_zero(k) {
+                self.low[k] + (x + 1.0) * 0.5 * (self.high[k] - self.low[k])
+            } else if x < 0.0 {
+                -x * self.low[k]
+            } else {
+                x * self.high[k]
             }
         };
         sim::Action {
@@ -49,9 +53,12 @@ impl ActionMap {
     /// Physical -> [-1, 1]² (what the agent stores in its replay).
     pub fn to_normalised(&self, a: &sim::Action) -> agents::Action {
         let n = |k: usize, x: f64| {
-            (match self.centred(k) {
-                Some(scale) => x / scale,
-                None => (x - self.low[k]) / (self.high[k] - self.low[k]) * 2.0 - 1.0,
+            (if !self.straddles_zero(k) {
+                (x - self.low[k]) / (self.high[k] - self.low[k]) * 2.0 - 1.0
+            } else if x < 0.0 {
+                -x / self.low[k]
+            } else {
+                x / self.high[k]
             }) as f32
         };
         agents::Action(vec![n(0, a.accel), n(1, a.steer)])
@@ -59,7 +66,7 @@ impl ActionMap {
 }
 
 /// The prefill policy of Algorithm 1: Gaussian actions in normalised units, N(0, 0.5²) per
-/// component clipped to [-1, 1] (half a unit: 2 m/s² and 0.2 rad on the ring). Seeded per
+/// component clipped to [-1, 1] (half a unit: 1 m/s² up, 2 m/s² down, 0.2 rad on the ring). Seeded per
 /// episode, so its state at an episode boundary is the episode number.
 pub struct GaussianPolicy {
     rng: ChaCha8Rng,
@@ -101,16 +108,23 @@ mod tests {
         // The neutral action neither accelerates nor brakes nor steers.
         let p = m.to_physical(&agents::Action(vec![0.0, 0.0]));
         assert_eq!((p.accel, p.steer), (0.0, 0.0));
-        // One unit is 4 m/s² both ways, clipped at the +2 m/s² bound.
+        // Each half spans its own side: braking to -4, accelerating to +2.
         let p = m.to_physical(&agents::Action(vec![0.25, -0.5]));
-        assert_eq!((p.accel, p.steer), (1.0, -0.2));
-        let p = m.to_physical(&agents::Action(vec![0.9, 0.0]));
+        assert_eq!((p.accel, p.steer), (0.5, -0.2));
+        let p = m.to_physical(&agents::Action(vec![-0.25, 0.0]));
+        assert_eq!(p.accel, -1.0);
+        let p = m.to_physical(&agents::Action(vec![1.0, 0.0]));
         assert_eq!(p.accel, 2.0);
         let back = m.to_normalised(&sim::Action {
             accel: 2.0,
             steer: -0.4,
         });
-        assert_eq!(back.0, vec![0.5, -1.0]);
+        assert_eq!(back.0, vec![1.0, -1.0]);
+        let back = m.to_normalised(&sim::Action {
+            accel: -1.0,
+            steer: 0.1,
+        });
+        assert_eq!(back.0, vec![-0.25, 0.25]);
         // A range without zero maps linearly end to end.
         let shifted = ActionMap {
             low: [1.0, -0.4],
