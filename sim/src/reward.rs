@@ -41,7 +41,11 @@ pub struct RewardTerms {
 impl RewardTerms {
     pub fn compute(c: &RewardConfig, v0: f64, x: &RewardInputs) -> RewardTerms {
         RewardTerms {
-            alive: c.alive,
+            alive: if c.alive_for_progress {
+                c.alive * (x.speed * x.heading.cos() / v0).clamp(0.0, 1.0)
+            } else {
+                c.alive
+            },
             lateral: c.lateral * x.lateral.powi(2),
             heading: c.heading * x.heading.powi(2),
             yaw_rate: c.yaw_rate * x.yaw_rate.powi(2),
@@ -100,7 +104,10 @@ mod tests {
         };
         let t = RewardTerms::compute(&c, 10.0, &x);
         let close = |a: f64, b: f64| (a - b).abs() < 1e-12;
-        assert!(close(t.alive, 1.0));
+        // Alive bonus for progress: 8 cos(0.1) / 10 = 0.79600…
+        assert!(c.alive_for_progress);
+        let alive = 0.8 * 0.1f64.cos();
+        assert!(close(t.alive, alive));
         assert!(close(t.lateral, 0.2 * 0.25)); // 0.05
         assert!(close(t.heading, 2.0 * 0.01)); // 0.02
         assert!(close(t.yaw_rate, 0.1 * 0.04)); // 0.004
@@ -108,8 +115,23 @@ mod tests {
         assert!(close(t.speed, 0.01 * 4.0)); // 0.04
         assert!(close(t.steer, 0.5 * 0.04)); // 0.02
         assert!(close(t.accel, 0.02 * 2.25)); // 0.045
-                                              // 1 − (0.05 + 0.02 + 0.004 + 0.005 + 0.04 + 0.02 + 0.045) = 0.816
-        assert!(close(t.total(), 0.816), "{}", t.total());
+                                              // 0.796 − (0.05 + 0.02 + 0.004 + 0.005 + 0.04 + 0.02 + 0.045) = 0.796 − 0.184
+        assert!(close(t.total(), alive - 0.184), "{}", t.total());
+        // A flat bonus pays c0 whatever the speed.
+        let flat = RewardConfig {
+            alive_for_progress: false,
+            ..c
+        };
+        assert!(close(RewardTerms::compute(&flat, 10.0, &x).total(), 0.816));
+        // Faster than v0 earns no more; backwards or stopped earns nothing.
+        let fast = RewardInputs {
+            speed: 15.0,
+            heading: 0.0,
+            ..x
+        };
+        assert!(close(RewardTerms::compute(&c, 10.0, &fast).alive, 1.0));
+        let parked = RewardInputs { speed: 0.0, ..x };
+        assert_eq!(RewardTerms::compute(&c, 10.0, &parked).alive, 0.0);
     }
 
     #[test]
@@ -122,8 +144,8 @@ mod tests {
             ..Default::default()
         };
         c.floor = None;
-        // 1 − (2 (π/2)² + 0.01·100) = −4.93
-        let raw = 1.0 - (2.0 * std::f64::consts::FRAC_PI_2.powi(2) + 1.0);
+        // Stopped, so no alive bonus for progress: 0 − (2 (π/2)² + 0.01·100) = −5.93
+        let raw = -(2.0 * std::f64::consts::FRAC_PI_2.powi(2) + 1.0);
         assert!((RewardTerms::compute(&c, 10.0, &x).total() - raw).abs() < 1e-12);
         c.floor = Some(0.0);
         assert_eq!(RewardTerms::compute(&c, 10.0, &x).total(), 0.0);

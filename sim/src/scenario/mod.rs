@@ -251,6 +251,11 @@ pub struct TaskConfig {
 pub struct RewardConfig {
     /// c0, the alive bonus: without it, ending an episode early would pay.
     pub alive: f64,
+    /// Pay the alive bonus in proportion to progress along the road, c0 · clamp(v cos φ / v0,
+    /// 0, 1), instead of per step. With a flat bonus, slowing down cost only the small
+    /// (v − v0)² term and lowered the crash risk, and trained seeds crept to 4 m/s and stalled.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub alive_for_progress: bool,
     /// c1, per m² of lateral error.
     pub lateral: f64,
     /// c2, per rad² of heading error.
