@@ -112,13 +112,25 @@ fn assert_same_csvs(a: &Path, b: &Path) {
     for csv in CSVS {
         let (pa, pb) = (a.join(JOB).join(csv), b.join(JOB).join(csv));
         assert_whole_rows(&pb);
-        assert_eq!(
+        let (ta, tb) = (
             without_wall_clock(&read(&pa)),
             without_wall_clock(&read(&pb)),
-            "{csv} differs between {} and {}",
-            a.display(),
-            b.display()
         );
+        if ta != tb {
+            let first = ta
+                .lines()
+                .zip(tb.lines())
+                .position(|(x, y)| x != y)
+                .unwrap_or(ta.lines().count().min(tb.lines().count()));
+            panic!(
+                "{csv} differs between {} and {} from line {}:\n  {}\n  {}",
+                a.display(),
+                b.display(),
+                first + 1,
+                ta.lines().nth(first).unwrap_or("<end>"),
+                tb.lines().nth(first).unwrap_or("<end>"),
+            );
+        }
     }
 }
 

@@ -66,8 +66,8 @@ impl ActionMap {
 }
 
 /// The prefill policy of Algorithm 1: Gaussian actions in normalised units, N(0, 0.5²) per
-/// component clipped to [-1, 1] (half a unit: 1 m/s² up, 2 m/s² down, 0.2 rad on the ring). Seeded per
-/// episode, so its state at an episode boundary is the episode number.
+/// component clipped to [-1, 1] (half a unit: 1 m/s² up, 2 m/s² down, 0.2 rad on the ring).
+/// Seeded per episode, so its state at an episode boundary is the episode number.
 pub struct GaussianPolicy {
     rng: ChaCha8Rng,
     normal: Normal<f32>,
