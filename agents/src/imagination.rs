@@ -106,7 +106,7 @@ pub struct Rollout {
     pub feats: Tensor,
     /// Mean policy entropy over the rollout, for stochastic actors.
     pub entropy: Option<f64>,
-    /// Mean squared pre-tanh output over the rollout, for the deterministic actor.
+    /// Mean squared pre-tanh output over the rollout, when the actor's penalty is on.
     pub preact_sq: Option<Tensor>,
 }
 
@@ -182,7 +182,7 @@ impl ImaginationLearner {
             if let Some(e) = policy.entropy {
                 entropies.push(e.mean(Kind::Float).double_value(&[]));
             }
-            if let Some(p) = &policy.preact {
+            if let (Some(p), true) = (&policy.preact, self.cfg.actor.preact_penalty > 0.0) {
                 preacts.push(p.square().mean(Kind::Float));
             }
             state = wm.imagine_step(&state, &policy.action, rng);
@@ -225,9 +225,7 @@ impl ImaginationLearner {
             .detach();
         let mut loss = -(&weights * &target).mean(Kind::Float);
         if let Some(sq) = &rollout.preact_sq {
-            if self.cfg.actor.preact_penalty > 0.0 {
-                loss += sq * self.cfg.actor.preact_penalty;
-            }
+            loss += sq * self.cfg.actor.preact_penalty;
         }
         (loss, target.detach(), weights)
     }

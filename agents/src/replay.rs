@@ -166,18 +166,7 @@ impl Replay {
                 self.episodes.len()
             )));
         }
-        let (img, sd, ad) = (self.obs.image.len(), self.obs.state_dim, self.action_dim);
-        let mut out = SequenceBatch {
-            batch,
-            seq_len,
-            images: Vec::with_capacity(batch * seq_len * img),
-            actions: Vec::with_capacity(batch * seq_len * ad),
-            rewards: Vec::with_capacity(batch * seq_len),
-            terminals: Vec::with_capacity(batch * seq_len),
-            states: Vec::with_capacity(batch * seq_len * sd),
-            is_first: Vec::with_capacity(batch * seq_len),
-            origins: Vec::with_capacity(batch),
-        };
+        let mut out = self.empty_batch(batch, seq_len);
         for _ in 0..batch {
             let mut k = self.rng.random_range(0..total);
             let mut idx = 0;
@@ -185,21 +174,42 @@ impl Replay {
                 k -= windows[idx];
                 idx += 1;
             }
-            let (ep, start) = (&self.episodes[idx], k);
-            let end = start + seq_len;
-            out.images
-                .extend_from_slice(&ep.images[start * img..end * img]);
-            out.states
-                .extend_from_slice(&ep.states[start * sd..end * sd]);
-            out.actions
-                .extend_from_slice(&ep.actions[start * ad..end * ad]);
-            out.rewards.extend_from_slice(&ep.rewards[start..end]);
-            out.terminals.extend_from_slice(&ep.terminals[start..end]);
-            out.is_first
-                .extend((start..end).map(|t| if t == 0 { 1.0 } else { 0.0 }));
+            let start = k;
+            self.append_steps(&mut out, idx, start, start + seq_len);
             out.origins.push((self.first_id + idx as u64, start));
         }
         Ok(out)
+    }
+
+    fn empty_batch(&self, batch: usize, seq_len: usize) -> SequenceBatch {
+        let steps = batch * seq_len;
+        SequenceBatch {
+            batch,
+            seq_len,
+            images: Vec::with_capacity(steps * self.obs.image.len()),
+            actions: Vec::with_capacity(steps * self.action_dim),
+            rewards: Vec::with_capacity(steps),
+            terminals: Vec::with_capacity(steps),
+            states: Vec::with_capacity(steps * self.obs.state_dim),
+            is_first: Vec::with_capacity(steps),
+            origins: Vec::with_capacity(batch),
+        }
+    }
+
+    /// Appends steps `start..end` of `episodes[idx]` to `out`, marking step 0 as a first step.
+    fn append_steps(&self, out: &mut SequenceBatch, idx: usize, start: usize, end: usize) {
+        let (img, sd, ad) = (self.obs.image.len(), self.obs.state_dim, self.action_dim);
+        let ep = &self.episodes[idx];
+        out.images
+            .extend_from_slice(&ep.images[start * img..end * img]);
+        out.states
+            .extend_from_slice(&ep.states[start * sd..end * sd]);
+        out.actions
+            .extend_from_slice(&ep.actions[start * ad..end * ad]);
+        out.rewards.extend_from_slice(&ep.rewards[start..end]);
+        out.terminals.extend_from_slice(&ep.terminals[start..end]);
+        out.is_first
+            .extend((start..end).map(|t| if t == 0 { 1.0 } else { 0.0 }));
     }
 
     /// Samples `batch` sequences of `seq_len` steps uniformly over every window of the stream
@@ -225,18 +235,7 @@ impl Replay {
                 Some(here)
             })
             .collect();
-        let (img, sd, ad) = (self.obs.image.len(), self.obs.state_dim, self.action_dim);
-        let mut out = SequenceBatch {
-            batch,
-            seq_len,
-            images: Vec::with_capacity(batch * seq_len * img),
-            actions: Vec::with_capacity(batch * seq_len * ad),
-            rewards: Vec::with_capacity(batch * seq_len),
-            terminals: Vec::with_capacity(batch * seq_len),
-            states: Vec::with_capacity(batch * seq_len * sd),
-            is_first: Vec::with_capacity(batch * seq_len),
-            origins: Vec::with_capacity(batch),
-        };
+        let mut out = self.empty_batch(batch, seq_len);
         for _ in 0..batch {
             let start = self.rng.random_range(0..=self.total_steps - seq_len);
             // The episode holding `start`: the last one whose offset is <= start.
@@ -245,16 +244,8 @@ impl Replay {
             out.origins.push((self.first_id + idx as u64, t));
             let mut left = seq_len;
             while left > 0 {
-                let ep = &self.episodes[idx];
-                let n = left.min(ep.len - t);
-                let end = t + n;
-                out.images.extend_from_slice(&ep.images[t * img..end * img]);
-                out.states.extend_from_slice(&ep.states[t * sd..end * sd]);
-                out.actions.extend_from_slice(&ep.actions[t * ad..end * ad]);
-                out.rewards.extend_from_slice(&ep.rewards[t..end]);
-                out.terminals.extend_from_slice(&ep.terminals[t..end]);
-                out.is_first
-                    .extend((t..end).map(|k| if k == 0 { 1.0 } else { 0.0 }));
+                let n = left.min(self.episodes[idx].len - t);
+                self.append_steps(&mut out, idx, t, t + n);
                 left -= n;
                 idx += 1;
                 t = 0;
