@@ -169,9 +169,9 @@ impl AgentConfig {
             };
         }
         for imag in [&mut self.lvm, &mut self.dreamer].into_iter().flatten() {
-            // 10 decisions at action repeat 2: one second ahead, about the time to leave the
-            // lane from a bad heading.
-            imag.horizon = 10;
+            // The paper's horizon, 15 decisions (1.5 s at action repeat 2), is kept: at 10,
+            // seeds still braked to stalls late in training (try 8 against try 9 in
+            // docs/learning-on-cpu.md), and 1 s of imagination barely sees a speed change.
             imag.actor.units = 128;
             imag.critic_units = 128;
             // LVM's deterministic actor otherwise saturated at full throttle (19 m/s against
