@@ -281,6 +281,12 @@ fn report_statistics_match_hand_computed_values() {
         .map(str::to_string)
         .collect();
     assert_eq!(lat[col("iqm")], "0.5");
+    // Each seed's final evaluation gets its own row; columns this old eval.csv lacks read "–".
+    let md = read(&out.join("summary.md"));
+    assert!(
+        md.contains("| lvm | 1 | 200 | 100.0 | 0.500 | – | – |"),
+        "{md}"
+    );
 }
 
 #[test]

@@ -123,6 +123,37 @@ impl Group {
     }
 }
 
+/// One row per seed: its final evaluation, so that a target every seed must meet can be read
+/// off without opening the CSVs.
+fn write_per_seed_finals<'a>(
+    md: &mut String,
+    groups: impl Iterator<Item = &'a Group>,
+) -> std::fmt::Result {
+    writeln!(md, "\nEach seed's final evaluation:\n")?;
+    writeln!(
+        md,
+        "| algorithm | seed | env step | return | lateral error (m) | episodes completed | speed (m/s) |"
+    )?;
+    writeln!(md, "|---|---|---|---|---|---|---|")?;
+    for g in groups {
+        for (seed, curve) in &g.curves {
+            let Some(p) = curve.last() else { continue };
+            writeln!(
+                md,
+                "| {} | {seed} | {} | {} | {} | {} | {} |",
+                g.algo,
+                p.env_step,
+                fmt(p.return_mean, 1),
+                fmt(p.lateral_error_mean_m, 3),
+                p.completed
+                    .map_or("–".into(), |c| format!("{c}/{}", p.episodes)),
+                p.speed_mean_mps.map_or("–".into(), |v| fmt(v, 2)),
+            )?;
+        }
+    }
+    Ok(())
+}
+
 fn fmt(x: f64, digits: usize) -> String {
     if x.is_finite() {
         format!("{x:.digits$}")
@@ -300,6 +331,7 @@ pub fn run(args: ReportArgs) -> Result<()> {
                 points: g.curve(|p| p.lateral_error_mean_m, seed + 7),
             });
         }
+        write_per_seed_finals(&mut md, groups.values().filter(|g| &g.scenario == name))?;
         writeln!(
             md,
             "\nReference policies on ground truth, same seeds and episodes:\n"
