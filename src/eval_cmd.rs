@@ -1,9 +1,12 @@
 //! `bench eval --run DIR`: re-evaluates every job's saved checkpoint under the evaluation
 //! protocol (design §7) and writes `ALGO/seed-K/reeval.csv` (the `eval.csv` columns, one
-//! row: the checkpoint's env step), printing a table.
+//! row: the checkpoint's env step) and `ALGO/seed-K/reeval-episodes.csv` (one row per
+//! episode: how it ended and under which light, to tell a policy that fails on some
+//! conditions from one that fails at random), printing a table.
 
 use crate::run::actions::ActionMap;
 use crate::run::csv_log::EVAL_COLUMNS;
+use crate::run::episode::EpisodeStats;
 use crate::run::eval::evaluate;
 use crate::run::plan::RunFile;
 use crate::run::state::{self, TimeSplit};
@@ -68,6 +71,12 @@ pub fn run(args: EvalArgs) -> Result<()> {
         crate::io::write_atomically(&path, |tmp| {
             std::fs::write(tmp, &text).with_context(|| format!("writing {}", tmp.display()))
         })?;
+        let episodes_text = episode_rows(&result.episodes);
+        let path = dir.join("reeval-episodes.csv");
+        crate::io::write_atomically(&path, |tmp| {
+            std::fs::write(tmp, &episodes_text)
+                .with_context(|| format!("writing {}", tmp.display()))
+        })?;
         println!(
             "{:<28} {:>9} {:>9} {:>12.3} {:>10.3} {:>14.4}",
             job.dir,
@@ -86,4 +95,28 @@ pub fn run(args: EvalArgs) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// `reeval-episodes.csv`: one row per evaluation episode, in evaluation-seed order.
+fn episode_rows(episodes: &[EpisodeStats]) -> String {
+    use crate::run::csv_log::num;
+    let mut text = String::from(
+        "episode,length,return,lateral_error_mean_m,speed_mean_mps,start_hour,ended_by\n",
+    );
+    for (i, e) in episodes.iter().enumerate() {
+        let ended_by = match (e.terminated, e.stalled) {
+            (false, _) => "time_limit",
+            (true, true) => "stall",
+            (true, false) => "road_edge_or_collision",
+        };
+        text.push_str(&format!(
+            "{i},{},{},{},{},{},{ended_by}\n",
+            e.length,
+            num(e.episode_return),
+            num(e.mean_abs_lateral_m()),
+            num(e.mean_speed_mps()),
+            num(e.start_hour),
+        ));
+    }
+    text
 }

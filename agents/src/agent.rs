@@ -125,7 +125,8 @@ pub struct Reconstruction {
     pub open_loop: Vec<u8>,
 }
 
-/// Decoder output in [-0.5, 0.5], [T, C, H, W] float -> T×H×W×C u8.
+/// Decoder output, [T, C, H, W] float -> T×H×W×C u8, read as `fixed` pixels (a `per_frame`
+/// model's frames come out contrast-stretched, as the model sees them).
 pub fn decoded_to_u8(images: &tch::Tensor) -> Result<Vec<u8>> {
     let u8s = ((images + 0.5).clamp(0.0, 1.0) * 255.0)
         .round()

@@ -7,6 +7,7 @@
 use crate::device::DeviceChoice;
 use crate::error::{AgentError, Result};
 use crate::imagination::ImaginationConfig;
+use crate::pixels::PixelScaling;
 use crate::rssm::RssmConfig;
 use crate::slac::SlacConfig;
 use serde::{Deserialize, Serialize};
@@ -83,6 +84,10 @@ pub struct AgentConfig {
     pub device: DeviceChoice,
     /// libtorch intra-op threads; 0 leaves libtorch's default.
     pub threads: i32,
+    /// Camera bytes to network inputs and reconstruction targets (`pixels.rs`); older
+    /// configurations, written before the choice existed, mean `fixed`.
+    #[serde(default)]
+    pub pixels: PixelScaling,
     pub train: TrainConfig,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub model: Option<RssmConfig>,
@@ -112,6 +117,7 @@ impl AgentConfig {
             seed: 0,
             device: DeviceChoice::Cpu,
             threads: 0,
+            pixels: PixelScaling::Fixed,
             train: paper_train,
             model: None,
             lvm: None,
@@ -155,6 +161,9 @@ impl AgentConfig {
     /// in `results/reference/ring-cpu/README.md`; the numbers below are the ones measured there.
     fn shrink_cpu(&mut self) {
         self.threads = 1;
+        // Every frame standardised on its own: under the paper's fixed scaling, trained seeds
+        // failed their evaluation episodes at dawn and dusk and nowhere else (`pixels.rs`).
+        self.pixels = PixelScaling::PerFrame;
         self.train.replay_capacity = 200_000;
         if let Some(m) = &mut self.model {
             // Half the paper's state and a quarter of its CNN width: the world-model update is
@@ -220,6 +229,8 @@ impl AgentConfig {
     /// Tiny networks and batches: an update in milliseconds, for tests.
     fn shrink_smoke(&mut self) {
         self.threads = 1;
+        // As the cpu preset, so that the tests run its input path.
+        self.pixels = PixelScaling::PerFrame;
         self.train = TrainConfig {
             batch: 4,
             seq_len: 8,

@@ -15,6 +15,7 @@ pub mod imagination;
 pub mod nets;
 pub mod optim;
 pub mod perf;
+pub mod pixels;
 pub mod replay;
 pub mod returns;
 pub mod rng;

@@ -125,7 +125,7 @@ impl LatentState {
 /// A training batch as tensors on the model's device.
 #[derive(Debug)]
 pub struct WmBatch {
-    /// [B, T, 3, 64, 64] float in [-0.5, 0.5].
+    /// [B, T, 3, 64, 64] float, scaled by the agent's `PixelScaling`.
     pub images: Tensor,
     /// [B, T, A]: the action that led to each observation (zeros at episode starts).
     pub actions: Tensor,
@@ -142,6 +142,7 @@ impl WmBatch {
     pub fn from_replay(
         b: &crate::replay::SequenceBatch,
         image: crate::spec::ImageSpec,
+        pixels: crate::pixels::PixelScaling,
         action_dim: i64,
         device: Device,
     ) -> WmBatch {
@@ -156,7 +157,7 @@ impl WmBatch {
             .view([bs, t, h, w, c])
             .permute([0, 1, 4, 2, 3]);
         WmBatch {
-            images: preprocess_image(&images),
+            images: pixels.apply(&images),
             actions: Tensor::from_slice(&b.actions)
                 .to_device(device)
                 .view([bs, t, action_dim]),
@@ -178,6 +179,7 @@ impl WmBatch {
 pub fn recorded_steps(
     images: &[u8],
     actions: &[f32],
+    pixels: crate::pixels::PixelScaling,
     obs: &crate::spec::ObsSpec,
     action: &crate::spec::ActionSpec,
     device: tch::Device,
@@ -192,7 +194,7 @@ pub fn recorded_steps(
             actions.len()
         )));
     }
-    let frames = preprocess_image(
+    let frames = pixels.apply(
         &Tensor::from_slice(images)
             .to_device(device)
             .view([t, img.height as i64, img.width as i64, img.channels as i64])
@@ -200,11 +202,6 @@ pub fn recorded_steps(
     );
     let acts = Tensor::from_slice(actions).to_device(device).view([t, a]);
     Ok((frames, acts))
-}
-
-/// u8 -> float in [-0.5, 0.5], any shape.
-pub fn preprocess_image(u8_images: &Tensor) -> Tensor {
-    u8_images.to_kind(Kind::Float) / 255.0 - 0.5
 }
 
 /// Everything a world-model update produces.

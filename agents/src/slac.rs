@@ -17,7 +17,7 @@ use crate::nets::{Activation, ConvDecoder, ConvEncoder, Mlp};
 use crate::optim::Adam;
 use crate::replay::{Replay, ReplayRngState};
 use crate::rng::{mix, TorchRng};
-use crate::rssm::{preprocess_image, WmBatch};
+use crate::rssm::WmBatch;
 use crate::spec::{Action, ActionSpec, Mode, ObsSpec, Observation, Transition};
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
@@ -368,6 +368,7 @@ impl SlacAgent {
         Ok(WmBatch::from_replay(
             &b,
             self.obs_spec.image,
+            self.cfg.pixels,
             self.action_spec.dim as i64,
             self.device,
         ))
@@ -539,7 +540,7 @@ impl Agent for SlacAgent {
             .permute([0, 3, 1, 2]);
         let feat = self
             .model
-            .features(&preprocess_image(&image))
+            .features(&self.cfg.pixels.apply(&image))
             .squeeze_dim(0);
         let a = self.action_spec.dim as i64;
         let window = self.slac.seq_len - 1;
@@ -708,6 +709,7 @@ impl Agent for SlacAgent {
         let (frames, acts) = crate::rssm::recorded_steps(
             images,
             actions,
+            self.cfg.pixels,
             &self.obs_spec,
             &self.action_spec,
             self.device,

@@ -10,7 +10,7 @@ use crate::imagination::{ImagMetrics, ImaginationLearner};
 use crate::optim::Adam;
 use crate::replay::{Replay, ReplayRngState};
 use crate::rng::TorchRng;
-use crate::rssm::{preprocess_image, LatentState, WmBatch, WmOutput, WorldModel};
+use crate::rssm::{LatentState, WmBatch, WmOutput, WorldModel};
 use crate::spec::{Action, ActionSpec, Mode, ObsSpec, Observation, Transition};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -114,6 +114,7 @@ impl WorldModelAgent {
         Ok(WmBatch::from_replay(
             &b,
             self.obs_spec.image,
+            self.cfg.pixels,
             self.action_spec.dim as i64,
             self.device,
         ))
@@ -168,7 +169,7 @@ impl Agent for WorldModelAgent {
             .to_device(self.device)
             .view([1, img.height as i64, img.width as i64, img.channels as i64])
             .permute([0, 3, 1, 2]);
-        let embed = self.wm.embed(&preprocess_image(&image));
+        let embed = self.wm.embed(&self.cfg.pixels.apply(&image));
         let (prev, prev_action) = match self.act_state.take() {
             Some(s) if !obs.is_first => s,
             _ => (
@@ -294,6 +295,7 @@ impl Agent for WorldModelAgent {
         let (frames, acts) = crate::rssm::recorded_steps(
             images,
             actions,
+            self.cfg.pixels,
             &self.obs_spec,
             &self.action_spec,
             self.device,

@@ -206,6 +206,7 @@ fn world_model_learns_road_frames() {
             "train.batch=8",
             "model.depth=8",
             "model.stoch=16",
+            "pixels=fixed",
         ],
     );
     let mut agent = wm_agent(&cfg);
@@ -227,7 +228,7 @@ fn world_model_learns_road_frames() {
     let imgs = Tensor::from_slice(&frames.concat())
         .view([8, 64, 64, 3])
         .permute([0, 3, 1, 2]);
-    let x = agents::rssm::preprocess_image(&imgs);
+    let x = cfg.pixels.apply(&imgs);
     let embed = agent.wm.embed(&x);
     let mut rng = TorchRng::new(9);
     let mut state = agents::rssm::LatentState::zeros(&agent.wm.cfg, 1, tch::Device::Cpu);
@@ -245,12 +246,14 @@ fn world_model_learns_road_frames() {
         .square()
         .mean(Kind::Float)
         .double_value(&[]);
-    let mean_frame = agents::rssm::preprocess_image(
-        &Tensor::from_slice(&batch_images(&mut agent))
-            .view([-1, 64, 64, 3])
-            .permute([0, 3, 1, 2]),
-    )
-    .mean_dim(0, true, Kind::Float);
+    let mean_frame = cfg
+        .pixels
+        .apply(
+            &Tensor::from_slice(&batch_images(&mut agent))
+                .view([-1, 64, 64, 3])
+                .permute([0, 3, 1, 2]),
+        )
+        .mean_dim(0, true, Kind::Float);
     let mean_err = (mean_frame - &target)
         .square()
         .mean(Kind::Float)

@@ -19,8 +19,10 @@ pub const CURVE_COLUMNS: [&str; 7] = [
 ];
 /// `completed`: evaluation episodes that reached the time limit without leaving the road or
 /// hitting anything (the "drives whole episodes" count); `speed_mean_mps`: the mean
-/// over episodes of each one's mean forward speed (a car parked in its lane completes too).
-pub const EVAL_COLUMNS: [&str; 8] = [
+/// over episodes of each one's mean forward speed (a car parked in its lane completes too);
+/// `stalled`: the unfinished episodes that the stall rule ended (the rest left the road or
+/// hit something), so a slow policy's failures read apart from a careless one's.
+pub const EVAL_COLUMNS: [&str; 9] = [
     "env_step",
     "episodes",
     "return_mean",
@@ -29,6 +31,7 @@ pub const EVAL_COLUMNS: [&str; 8] = [
     "lateral_error_std_m",
     "completed",
     "speed_mean_mps",
+    "stalled",
 ];
 /// `update,env_step` then `agents::Metrics::COLUMNS`.
 pub fn train_columns() -> Vec<&'static str> {

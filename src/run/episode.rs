@@ -23,6 +23,10 @@ pub struct Repeated {
     pub reward: f64,
     pub terminated: bool,
     pub truncated: bool,
+    /// Ended by the stall rule (too slow for too long), not by leaving the road.
+    pub stalled: bool,
+    /// The hour of day at the first of those steps (the light the camera saw).
+    pub hour: f64,
     /// Env steps taken.
     pub steps: u64,
     /// Σ |lateral error| over those steps (m).
@@ -47,6 +51,8 @@ pub fn step_repeated(
         reward: 0.0,
         terminated: false,
         truncated: false,
+        stalled: false,
+        hour: f64::NAN,
         steps: 0,
         abs_lateral_sum: 0.0,
         speed_sum: 0.0,
@@ -59,6 +65,10 @@ pub fn step_repeated(
         out.speed_sum += step.info.speed_mps;
         out.terminated = step.terminated;
         out.truncated = step.truncated;
+        out.stalled = step.info.stalled;
+        if out.steps == 1 {
+            out.hour = step.info.hour;
+        }
         out.obs = step.obs;
         if step.terminated || step.truncated {
             break;
@@ -77,15 +87,23 @@ pub struct EpisodeStats {
     pub abs_lateral_sum: f64,
     pub speed_sum: f64,
     pub terminated: bool,
+    /// Terminated by the stall rule rather than by leaving the road or a collision.
+    pub stalled: bool,
+    /// Hour of day at the episode's first step.
+    pub start_hour: f64,
 }
 
 impl EpisodeStats {
     pub fn add(&mut self, r: &Repeated) {
+        if self.length == 0 {
+            self.start_hour = r.hour;
+        }
         self.episode_return += r.reward;
         self.length += r.steps;
         self.abs_lateral_sum += r.abs_lateral_sum;
         self.speed_sum += r.speed_sum;
         self.terminated = r.terminated;
+        self.stalled = r.stalled;
     }
 
     pub fn mean_abs_lateral_m(&self) -> f64 {

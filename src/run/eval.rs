@@ -43,7 +43,12 @@ impl EvalResult {
         self.episodes.iter().filter(|e| !e.terminated).count()
     }
 
-    pub fn row(&self) -> [String; 7] {
+    /// Unfinished episodes that the stall rule ended.
+    pub fn stalled(&self) -> usize {
+        self.episodes.iter().filter(|e| e.stalled).count()
+    }
+
+    pub fn row(&self) -> [String; 8] {
         use super::csv_log::num;
         let (rm, rs) = mean_std(&self.returns());
         let (lm, ls) = mean_std(&self.lateral_errors());
@@ -56,6 +61,7 @@ impl EvalResult {
             num(ls),
             self.completed().to_string(),
             num(mean_std(&speeds).0),
+            self.stalled().to_string(),
         ]
     }
 }
@@ -127,20 +133,29 @@ mod tests {
 
     #[test]
     fn completed_counts_episodes_that_ended_at_the_time_limit() {
-        let ep = |terminated| EpisodeStats {
+        let ep = |terminated, stalled| EpisodeStats {
             episode_return: 1.0,
             length: 10,
             abs_lateral_sum: 0.0,
             speed_sum: 20.0 * if terminated { 1.0 } else { 4.0 },
             terminated,
+            stalled,
+            start_hour: 12.0,
         };
         let result = EvalResult {
-            episodes: vec![ep(false), ep(true), ep(false)],
+            episodes: vec![
+                ep(false, false),
+                ep(true, true),
+                ep(false, false),
+                ep(true, false),
+            ],
             recording: Recording::default(),
         };
         assert_eq!(result.completed(), 2);
         assert_eq!(result.row()[5], "2");
-        // Mean speeds 8, 2, 8 m/s (speed sums 80, 20, 80 over 10 steps): mean 6.
-        assert_eq!(result.row()[6], "6");
+        assert_eq!(result.stalled(), 1);
+        assert_eq!(result.row()[7], "1");
+        // Mean speeds 8, 2, 8, 2 m/s (speed sums 80, 20, 80, 20 over 10 steps): mean 5.
+        assert_eq!(result.row()[6], "5");
     }
 }
