@@ -148,7 +148,7 @@ fn three_algorithms_two_seeds_write_every_file_and_column_then_eval_and_report()
             assert_eq!(
                 eval.lines().next().unwrap(),
                 "env_step,episodes,return_mean,return_std,lateral_error_mean_m,lateral_error_std_m,\
-                 completed,speed_mean_mps"
+                 completed,speed_mean_mps,stalled"
             );
             let eval_rows = rows(&eval);
             // One evaluation after 100 steps, one at the end (200).
@@ -157,6 +157,8 @@ fn three_algorithms_two_seeds_write_every_file_and_column_then_eval_and_report()
             assert_eq!(eval_rows[1][1], "2", "smoke evaluates 2 episodes");
             let completed: u32 = eval_rows[1][6].parse().unwrap();
             assert!(completed <= 2, "completed {completed} of 2 episodes");
+            let stalled: u32 = eval_rows[1][8].parse().unwrap();
+            assert!(completed + stalled <= 2, "{stalled} stalled of 2 episodes");
             let train = read(&dir.join("train.csv"));
             assert_eq!(
                 train.lines().next().unwrap(),
@@ -192,6 +194,17 @@ fn three_algorithms_two_seeds_write_every_file_and_column_then_eval_and_report()
     assert_eq!(rows(&reeval).len(), 1);
     assert_eq!(rows(&reeval)[0][0], "200");
     assert_eq!(rows(&reeval)[0][1], "1");
+    // One row per episode, saying how it ended; its return is the one reeval.csv averages.
+    let episodes = read(&out.join("lvm/seed-0/reeval-episodes.csv"));
+    let ep = rows(&episodes);
+    assert_eq!(ep.len(), 1, "{episodes}");
+    assert_eq!(ep[0][2], rows(&reeval)[0][2]);
+    assert!(
+        ["time_limit", "stall", "road_edge_or_collision"].contains(&ep[0][6].as_str()),
+        "{episodes}"
+    );
+    let hour: f64 = ep[0][5].parse().unwrap();
+    assert!((0.0..24.0).contains(&hour), "start hour {hour}");
 
     run_ok(bench().arg("report").arg(&out));
     let summary = read(&out.join("summary.csv"));
@@ -284,7 +297,7 @@ fn report_statistics_match_hand_computed_values() {
     // Each seed's final evaluation gets its own row; columns this old eval.csv lacks read "–".
     let md = read(&out.join("summary.md"));
     assert!(
-        md.contains("| lvm | 1 | 200 | 100.0 | 0.500 | – | – |"),
+        md.contains("| lvm | 1 | 200 | 100.0 | 0.500 | – | – | – |"),
         "{md}"
     );
 }

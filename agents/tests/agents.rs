@@ -197,6 +197,24 @@ fn k_rollouts_per_start_are_distinct() {
 }
 
 #[test]
+fn world_model_loss_falls_on_per_frame_pixels() {
+    setup();
+    let cfg = smoke(
+        Algo::Lvm,
+        &["model.lr=0.002", "train.batch=8", "model.depth=8"],
+    );
+    assert_eq!(cfg.pixels, agents::pixels::PixelScaling::PerFrame);
+    let mut agent = wm_agent(&cfg);
+    let batch = agent.sample_batch().unwrap();
+    let first = agent.model_step(&batch).unwrap().loss.double_value(&[]);
+    let mut last = first;
+    for _ in 0..100 {
+        last = agent.model_step(&batch).unwrap().loss.double_value(&[]);
+    }
+    assert!(last < first / 3.0, "loss {first} -> {last}: not a 3× drop");
+}
+
+#[test]
 fn world_model_learns_road_frames() {
     setup();
     let cfg = smoke(
@@ -206,6 +224,8 @@ fn world_model_learns_road_frames() {
             "train.batch=8",
             "model.depth=8",
             "model.stoch=16",
+            // The held-out margin below was measured on the fixed scaling; the per-frame one
+            // (the smoke and cpu presets') has its own test after this one.
             "pixels=fixed",
         ],
     );

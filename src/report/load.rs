@@ -14,6 +14,8 @@ pub struct EvalPoint {
     pub episodes: u64,
     pub completed: Option<u64>,
     pub speed_mean_mps: Option<f64>,
+    /// Of the unfinished episodes, those the stall rule ended (`None` before the column).
+    pub stalled: Option<u64>,
 }
 
 /// A job's training throughput: env steps and updates over the job's wall time (evaluations
@@ -82,6 +84,7 @@ pub fn eval_points(path: &Path) -> Result<Vec<EvalPoint>> {
     );
     let done = column(&header, "completed", path).ok();
     let speed = column(&header, "speed_mean_mps", path).ok();
+    let stalled = column(&header, "stalled", path).ok();
     rows.iter()
         .enumerate()
         .map(|(i, row)| {
@@ -102,6 +105,7 @@ pub fn eval_points(path: &Path) -> Result<Vec<EvalPoint>> {
                 episodes: field(n)? as u64,
                 completed: done.map(field).transpose()?.map(|c| c as u64),
                 speed_mean_mps: speed.map(field).transpose()?,
+                stalled: stalled.map(field).transpose()?.map(|c| c as u64),
             })
         })
         .collect()

@@ -132,21 +132,22 @@ fn write_per_seed_finals<'a>(
     writeln!(md, "\nEach seed's final evaluation:\n")?;
     writeln!(
         md,
-        "| algorithm | seed | env step | return | lateral error (m) | episodes completed | speed (m/s) |"
+        "| algorithm | seed | env step | return | lateral error (m) | episodes completed | of the rest, stalled | speed (m/s) |"
     )?;
-    writeln!(md, "|---|---|---|---|---|---|---|")?;
+    writeln!(md, "|---|---|---|---|---|---|---|---|")?;
     for g in groups {
         for (seed, curve) in &g.curves {
             let Some(p) = curve.last() else { continue };
             writeln!(
                 md,
-                "| {} | {seed} | {} | {} | {} | {} | {} |",
+                "| {} | {seed} | {} | {} | {} | {} | {} | {} |",
                 g.algo,
                 p.env_step,
                 fmt(p.return_mean, 1),
                 fmt(p.lateral_error_mean_m, 3),
                 p.completed
                     .map_or("–".into(), |c| format!("{c}/{}", p.episodes)),
+                p.stalled.map_or("–".into(), |c| c.to_string()),
                 p.speed_mean_mps.map_or("–".into(), |v| fmt(v, 2)),
             )?;
         }
@@ -508,6 +509,7 @@ mod tests {
             episodes: 20,
             completed,
             speed_mean_mps: None,
+            stalled: None,
         }
     }
 
