@@ -67,16 +67,11 @@ pub fn run(args: EvalArgs) -> Result<()> {
         let mut row = vec![st.counters.env_step.to_string()];
         row.extend(result.row());
         let text = format!("{}\n{}\n", EVAL_COLUMNS.join(","), row.join(","));
-        let path = dir.join("reeval.csv");
-        crate::io::write_atomically(&path, |tmp| {
-            std::fs::write(tmp, &text).with_context(|| format!("writing {}", tmp.display()))
-        })?;
-        let episodes_text = episode_rows(&result.episodes);
-        let path = dir.join("reeval-episodes.csv");
-        crate::io::write_atomically(&path, |tmp| {
-            std::fs::write(tmp, &episodes_text)
-                .with_context(|| format!("writing {}", tmp.display()))
-        })?;
+        write_text(&dir.join("reeval.csv"), &text)?;
+        write_text(
+            &dir.join("reeval-episodes.csv"),
+            &episode_rows(&result.episodes),
+        )?;
         println!(
             "{:<28} {:>9} {:>9} {:>12.3} {:>10.3} {:>14.4}",
             job.dir,
@@ -95,6 +90,12 @@ pub fn run(args: EvalArgs) -> Result<()> {
         );
     }
     Ok(())
+}
+
+fn write_text(path: &std::path::Path, text: &str) -> Result<()> {
+    crate::io::write_atomically(path, |tmp| {
+        std::fs::write(tmp, text).with_context(|| format!("writing {}", tmp.display()))
+    })
 }
 
 /// `reeval-episodes.csv`: one row per evaluation episode, in evaluation-seed order.
