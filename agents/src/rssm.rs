@@ -174,8 +174,8 @@ impl WmBatch {
     }
 }
 
-/// One recorded stretch of steps as tensors for `Agent::reconstruct`: frames [T, C, H, W] in
-/// [-0.5, 0.5] and actions [T, A]; an error unless the bytes and values make whole steps.
+/// One recorded stretch of steps as tensors for `Agent::reconstruct`: frames [T, C, H, W]
+/// scaled by `pixels`, and actions [T, A]; an error unless the bytes and values make whole steps.
 pub fn recorded_steps(
     images: &[u8],
     actions: &[f32],

@@ -196,6 +196,19 @@ fn k_rollouts_per_start_are_distinct() {
     }
 }
 
+/// Stated factor: the world-model loss on one fixed batch falls at least 3× within 100 updates.
+/// Returns the first and last loss.
+fn assert_fixed_batch_loss_falls_3x(agent: &mut WorldModelAgent) -> (f64, f64) {
+    let batch = agent.sample_batch().unwrap();
+    let first = agent.model_step(&batch).unwrap().loss.double_value(&[]);
+    let mut last = first;
+    for _ in 0..100 {
+        last = agent.model_step(&batch).unwrap().loss.double_value(&[]);
+    }
+    assert!(last < first / 3.0, "loss {first} -> {last}: not a 3× drop");
+    (first, last)
+}
+
 #[test]
 fn world_model_loss_falls_on_per_frame_pixels() {
     setup();
@@ -205,13 +218,7 @@ fn world_model_loss_falls_on_per_frame_pixels() {
     );
     assert_eq!(cfg.pixels, agents::pixels::PixelScaling::PerFrame);
     let mut agent = wm_agent(&cfg);
-    let batch = agent.sample_batch().unwrap();
-    let first = agent.model_step(&batch).unwrap().loss.double_value(&[]);
-    let mut last = first;
-    for _ in 0..100 {
-        last = agent.model_step(&batch).unwrap().loss.double_value(&[]);
-    }
-    assert!(last < first / 3.0, "loss {first} -> {last}: not a 3× drop");
+    assert_fixed_batch_loss_falls_3x(&mut agent);
 }
 
 #[test]
@@ -225,19 +232,12 @@ fn world_model_learns_road_frames() {
             "model.depth=8",
             "model.stoch=16",
             // The held-out margin below was measured on the fixed scaling; the per-frame one
-            // (the smoke and cpu presets') has its own test after this one.
+            // (the smoke and cpu presets') has its own test above.
             "pixels=fixed",
         ],
     );
     let mut agent = wm_agent(&cfg);
-    let batch = agent.sample_batch().unwrap();
-    let first = agent.model_step(&batch).unwrap().loss.double_value(&[]);
-    let mut last = first;
-    for _ in 0..100 {
-        last = agent.model_step(&batch).unwrap().loss.double_value(&[]);
-    }
-    // Stated factor: the loss on a fixed batch falls at least 3× within 100 updates.
-    assert!(last < first / 3.0, "loss {first} -> {last}: not a 3× drop");
+    let (first, last) = assert_fixed_batch_loss_falls_3x(&mut agent);
 
     // Then fresh batches, so that the model generalises rather than memorises one batch.
     agent.train_model(150).unwrap();
