@@ -219,8 +219,11 @@ impl AgentConfig {
                 self.train.batch = 16;
                 self.train.seq_len = 32;
                 self.train.prefill_steps = 2000;
-                // 40 updates per 1000 env steps: replay ratio 16·32·40/1000 ≈ 20 (paper: 250).
-                self.train.updates_per_train = 40;
+                // 80 updates per 1000 env steps: replay ratio 16·32·80/1000 ≈ 41 (paper: 250).
+                // At 40 the critics' target was still climbing linearly at 20k and evaluations
+                // swung between stalls and over-speed (docs/learning-on-cpu.md, try 12); 80
+                // costs about 35 min per job on one core, inside the hour per seed.
+                self.train.updates_per_train = 80;
                 self.train.pretrain_updates = 50;
             }
         }
