@@ -198,8 +198,9 @@ impl AgentConfig {
                 self.train.prefill_steps = 2000;
                 self.train.pretrain_updates = 1000;
                 // One update per six env steps (three decisions at action repeat 2): a SLAC
-                // update costs about a quarter of an LVM one, so both spend about the same
-                // compute on the same env steps.
+                // update costs about a quarter of an LVM one, so SLAC spends about half the
+                // compute of LVM and Dreamer (80 updates per 1000 env steps) on the same env
+                // steps. Issue 5 fixes the env-step budget; this was parity at 40 updates.
                 self.train.train_every = 6;
                 self.train.updates_per_train = 1;
                 if let Some(s) = &mut self.slac {
