@@ -67,8 +67,8 @@ pub fn run(args: EvalArgs) -> Result<()> {
         let mut row = vec![st.counters.env_step.to_string()];
         row.extend(result.row());
         let text = format!("{}\n{}\n", EVAL_COLUMNS.join(","), row.join(","));
-        write_text(&dir.join("reeval.csv"), &text)?;
-        write_text(
+        crate::io::write_text_atomically(&dir.join("reeval.csv"), &text)?;
+        crate::io::write_text_atomically(
             &dir.join("reeval-episodes.csv"),
             &episode_rows(&result.episodes),
         )?;
@@ -90,12 +90,6 @@ pub fn run(args: EvalArgs) -> Result<()> {
         );
     }
     Ok(())
-}
-
-fn write_text(path: &std::path::Path, text: &str) -> Result<()> {
-    crate::io::write_atomically(path, |tmp| {
-        std::fs::write(tmp, text).with_context(|| format!("writing {}", tmp.display()))
-    })
 }
 
 /// `reeval-episodes.csv`: one row per evaluation episode, in evaluation-seed order.

@@ -14,7 +14,7 @@ use anyhow::{bail, Context, Result};
 use load::EvalPoint;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 #[derive(clap::Args, Debug)]
 pub struct ReportArgs {
@@ -452,8 +452,8 @@ pub fn run(args: ReportArgs) -> Result<()> {
         "\nCurves: `curves.png`, `curves.svg` (mean over seeds, 95 % bootstrap CI band)."
     )?;
 
-    write_text(&dir.join("summary.csv"), &csv)?;
-    write_text(&dir.join("summary.md"), &md)?;
+    crate::io::write_text_atomically(&dir.join("summary.csv"), &csv)?;
+    crate::io::write_text_atomically(&dir.join("summary.md"), &md)?;
 
     let mut panels = Vec::new();
     for (name, (ret, lat)) in panels_by_scenario {
@@ -489,12 +489,6 @@ pub fn run(args: ReportArgs) -> Result<()> {
         dir.display()
     );
     Ok(())
-}
-
-fn write_text(path: &Path, text: &str) -> Result<()> {
-    crate::io::write_atomically(path, |tmp| {
-        std::fs::write(tmp, text).with_context(|| format!("writing {}", tmp.display()))
-    })
 }
 
 #[cfg(test)]

@@ -228,10 +228,7 @@ impl RunFile {
 
     pub fn write(&self, run_dir: &Path) -> Result<()> {
         let text = toml::to_string(self).context("serialising run.toml")?;
-        crate::io::write_atomically(&run_dir.join(RUN_FILE), |tmp| {
-            std::fs::write(tmp, text.as_bytes())
-                .with_context(|| format!("writing {}", tmp.display()))
-        })
+        crate::io::write_text_atomically(&run_dir.join(RUN_FILE), &text)
     }
 }
 
