@@ -49,11 +49,11 @@ pub fn run(args: PerfTrainArgs) -> anyhow::Result<()> {
                 .to_string(),
         ),
         Some(algo) => {
-            let mut cfg = crate::config_cmd::resolve(algo, &args.preset, None, &[])?;
-            let imag = cfg.lvm.take().or(cfg.dreamer.take()).ok_or_else(|| {
+            let cfg = crate::config_cmd::resolve(algo, &args.preset, None, &[])?;
+            let (model, imag) = cfg.algorithm.world_model().ok_or_else(|| {
                 anyhow::anyhow!("perf train times world-model agents: --algo lvm or dreamer")
             })?;
-            let model = cfg.model.take().expect("lvm and dreamer have a model");
+            let (model, imag) = (model.clone(), imag.clone());
             let label = format!(
                 "{algo} {} networks (deter {}, stoch {}, K={}, {} critic(s))",
                 args.preset, model.deter, model.stoch, imag.traj_num, imag.n_critics

@@ -89,6 +89,11 @@ impl Actor {
         }
     }
 
+    /// Action components.
+    pub fn action_dim(&self) -> i64 {
+        self.action_dim
+    }
+
     /// The action to send to the environment: in evaluation the mode (tanh of the mean, or
     /// the deterministic output); exploring, a policy sample (tanh-normal) plus N(0, σ²) noise,
     /// clipped to [-1, 1]. [N, feat] -> [N, A].

@@ -1,9 +1,9 @@
-//! The interface the harness drives (design §4), and the factory that builds an agent from a
-//! resolved config.
+//! The interface the harness drives. It depends on no algorithm: the implementations are
+//! built by `factory`, and most of their code is the shared `shell`.
 
-use crate::config::{AgentConfig, Algo};
+use crate::config::AgentConfig;
 use crate::error::Result;
-use crate::spec::{Action, ActionSpec, Mode, ObsSpec, Observation, Transition};
+use crate::spec::{Action, Mode, Observation, Transition};
 use std::path::Path;
 
 /// Losses and statistics of a `train` call, averaged over its updates. Names match the
@@ -89,7 +89,8 @@ pub trait Agent {
     fn replay_len(&self) -> usize;
 
     /// Writes weights, optimiser state, RNG states, the replay and the config into `dir`.
-    fn save(&self, dir: &Path) -> Result<()>;
+    /// (`&mut`: the same named parts serve saving and loading; saving changes nothing.)
+    fn save(&mut self, dir: &Path) -> Result<()>;
 
     /// Restores what `save` wrote; the agent must have been built from the same config.
     fn load(&mut self, dir: &Path) -> Result<()>;
@@ -123,31 +124,4 @@ pub struct Reconstruction {
     pub posterior: Vec<u8>,
     /// Posterior images for the context frames, then the prior's open-loop predictions.
     pub open_loop: Vec<u8>,
-}
-
-/// Decoder output, [T, C, H, W] float -> T×H×W×C u8, read as `fixed` pixels (a `per_frame`
-/// model's frames come out contrast-stretched, as the model sees them).
-pub fn decoded_to_u8(images: &tch::Tensor) -> Result<Vec<u8>> {
-    let u8s = ((images + 0.5).clamp(0.0, 1.0) * 255.0)
-        .round()
-        .to_kind(tch::Kind::Uint8)
-        .permute([0, 2, 3, 1])
-        .contiguous()
-        .to_device(tch::Device::Cpu)
-        .view([-1]);
-    Ok(Vec::<u8>::try_from(&u8s)?)
-}
-
-/// Builds the agent `cfg.algo` names.
-pub fn build(cfg: &AgentConfig, obs: &ObsSpec, action: &ActionSpec) -> Result<Box<dyn Agent>> {
-    cfg.validate()?;
-    if cfg.threads > 0 {
-        tch::set_num_threads(cfg.threads);
-    }
-    Ok(match cfg.algo {
-        Algo::Lvm | Algo::Dreamer => Box::new(crate::world_model_agent::WorldModelAgent::new(
-            cfg, obs, action,
-        )?),
-        Algo::Slac => Box::new(crate::slac::SlacAgent::new(cfg, obs, action)?),
-    })
 }

@@ -73,12 +73,82 @@ pub struct TrainConfig {
     pub updates_per_train: usize,
 }
 
-/// Everything needed to build an agent. Exactly one of `lvm`, `dreamer`, `slac` is present,
-/// matching `algo`; `model` is the RSSM of LVM and Dreamer.
+/// One algorithm's own sections, tagged by `algo`. In `run.toml` and a checkpoint's
+/// `config.toml` the tag and the sections sit at the top level beside the shared settings
+/// (`algo = "lvm"`, `[model]`, `[lvm]`), as they always have; serde refuses a section that
+/// does not belong to the algorithm.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(tag = "algo", rename_all = "lowercase", deny_unknown_fields)]
+pub enum AlgoConfig {
+    /// LVM: the RSSM (`model`) and the imagination learner's LVM configuration.
+    Lvm {
+        model: RssmConfig,
+        lvm: ImaginationConfig,
+    },
+    /// Dreamer v1: the RSSM and the imagination learner's Dreamer configuration.
+    Dreamer {
+        model: RssmConfig,
+        dreamer: ImaginationConfig,
+    },
+    Slac {
+        slac: SlacConfig,
+    },
+}
+
+impl AlgoConfig {
+    pub fn algo(&self) -> Algo {
+        match self {
+            AlgoConfig::Lvm { .. } => Algo::Lvm,
+            AlgoConfig::Dreamer { .. } => Algo::Dreamer,
+            AlgoConfig::Slac { .. } => Algo::Slac,
+        }
+    }
+
+    /// The paper-size sections of `algo` (LVM's table; Dreamer v1's and SLAC's own defaults).
+    pub fn paper(algo: Algo) -> AlgoConfig {
+        match algo {
+            Algo::Lvm => AlgoConfig::Lvm {
+                model: RssmConfig::lvm_paper(),
+                lvm: ImaginationConfig::lvm_paper(),
+            },
+            Algo::Dreamer => AlgoConfig::Dreamer {
+                model: RssmConfig::dreamer_v1(),
+                dreamer: ImaginationConfig::dreamer_v1(),
+            },
+            Algo::Slac => AlgoConfig::Slac {
+                slac: SlacConfig::paper(),
+            },
+        }
+    }
+
+    /// The RSSM and imagination settings of a world-model algorithm (LVM, Dreamer).
+    pub fn world_model(&self) -> Option<(&RssmConfig, &ImaginationConfig)> {
+        match self {
+            AlgoConfig::Lvm { model, lvm: imag }
+            | AlgoConfig::Dreamer {
+                model,
+                dreamer: imag,
+            } => Some((model, imag)),
+            AlgoConfig::Slac { .. } => None,
+        }
+    }
+
+    /// The name of the imagination section (`lvm` or `dreamer`), for error messages.
+    fn section(&self) -> &'static str {
+        match self {
+            AlgoConfig::Lvm { .. } => "lvm",
+            AlgoConfig::Dreamer { .. } => "dreamer",
+            AlgoConfig::Slac { .. } => "slac",
+        }
+    }
+}
+
+/// Everything needed to build an agent: the settings every algorithm shares, and its own
+/// sections ([`AlgoConfig`]).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct AgentConfig {
-    pub algo: Algo,
+    #[serde(flatten)]
+    pub algorithm: AlgoConfig,
     pub preset: Preset,
     pub seed: u64,
     pub device: DeviceChoice,
@@ -89,53 +159,15 @@ pub struct AgentConfig {
     #[serde(default)]
     pub pixels: PixelScaling,
     pub train: TrainConfig,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub model: Option<RssmConfig>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub lvm: Option<ImaginationConfig>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub dreamer: Option<ImaginationConfig>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub slac: Option<SlacConfig>,
 }
 
 impl AgentConfig {
     /// The preset's configuration for `algo`.
     pub fn preset(algo: Algo, preset: Preset) -> AgentConfig {
-        let paper_train = TrainConfig {
-            batch: 50,
-            seq_len: 50,
-            replay_capacity: 1_000_000,
-            prefill_steps: 5000,
-            pretrain_updates: 100,
-            train_every: 1000,
-            updates_per_train: 100,
-        };
-        let mut cfg = AgentConfig {
-            algo,
-            preset,
-            seed: 0,
-            device: DeviceChoice::Cpu,
-            threads: 0,
-            pixels: PixelScaling::Fixed,
-            train: paper_train,
-            model: None,
-            lvm: None,
-            dreamer: None,
-            slac: None,
-        };
-        match algo {
-            Algo::Lvm => {
-                cfg.model = Some(RssmConfig::lvm_paper());
-                cfg.lvm = Some(ImaginationConfig::lvm_paper());
-            }
-            Algo::Dreamer => {
-                cfg.model = Some(RssmConfig::dreamer_v1());
-                cfg.dreamer = Some(ImaginationConfig::dreamer_v1());
-            }
+        let train = match algo {
             Algo::Slac => {
                 let slac = SlacConfig::paper();
-                cfg.train = TrainConfig {
+                TrainConfig {
                     batch: slac.model_batch,
                     seq_len: slac.seq_len,
                     replay_capacity: 100_000,
@@ -143,10 +175,27 @@ impl AgentConfig {
                     pretrain_updates: 100_000,
                     train_every: 1,
                     updates_per_train: 1,
-                };
-                cfg.slac = Some(slac);
+                }
             }
-        }
+            Algo::Lvm | Algo::Dreamer => TrainConfig {
+                batch: 50,
+                seq_len: 50,
+                replay_capacity: 1_000_000,
+                prefill_steps: 5000,
+                pretrain_updates: 100,
+                train_every: 1000,
+                updates_per_train: 100,
+            },
+        };
+        let mut cfg = AgentConfig {
+            algorithm: AlgoConfig::paper(algo),
+            preset,
+            seed: 0,
+            device: DeviceChoice::Cpu,
+            threads: 0,
+            pixels: PixelScaling::Fixed,
+            train,
+        };
         match preset {
             Preset::Paper => {}
             Preset::Cpu => cfg.shrink_cpu(),
@@ -155,79 +204,81 @@ impl AgentConfig {
         cfg
     }
 
+    pub fn algo(&self) -> Algo {
+        self.algorithm.algo()
+    }
+
     /// Fits a 2-core CPU: one libtorch thread per job, so that `bench run` trains two jobs
     /// side by side (two one-thread jobs do more work than one two-thread job), and about a
     /// second per update on one core. Every change from the paper's values, and why, is listed
-    /// in `results/reference/ring-cpu/README.md`; the numbers below are the ones measured there.
+    /// in `results/reference/ring-cpu/README.md`; the tries behind each value are in
+    /// `docs/learning-on-cpu.md`.
     fn shrink_cpu(&mut self) {
         self.threads = 1;
-        // Every frame standardised on its own: under the paper's fixed scaling, trained seeds
-        // failed their evaluation episodes at dawn and dusk and nowhere else (`pixels.rs`).
+        // Every frame standardised on its own, so that dawn and dusk look like noon to the
+        // encoder (`pixels.rs`).
         self.pixels = PixelScaling::PerFrame;
         self.train.replay_capacity = 200_000;
-        if let Some(m) = &mut self.model {
-            // Half the paper's state and a quarter of its CNN width: the world-model update is
-            // the cost of training, and lane keeping on one road needs no more.
-            *m = RssmConfig {
-                deter: 128,
-                stoch: 32,
-                hidden: 128,
-                depth: 16,
-                dense_units: 128,
-                ..m.clone()
-            };
-        }
-        for imag in [&mut self.lvm, &mut self.dreamer].into_iter().flatten() {
-            // The paper's horizon, 15 decisions (1.5 s at action repeat 2), is kept: at 10,
-            // seeds still braked to stalls late in training (try 8 against try 9 in
-            // docs/learning-on-cpu.md), and 1 s of imagination barely sees a speed change.
-            imag.actor.units = 128;
-            imag.critic_units = 128;
-            // LVM's deterministic actor otherwise saturated at full throttle (19 m/s against
-            // v0 = 10) within 20k steps and could not come back; at 0.01 seeds still drifted
-            // to 17 m/s or braked to a stall. The pull is towards the neutral action: coast,
-            // wheels straight.
-            if imag.actor.kind == crate::actor::ActorKind::Deterministic {
-                imag.actor.preact_penalty = 0.1;
-            }
-            // K = 2 keeps LVM's several-trajectories idea at half the imagination cost of 4.
-            imag.traj_num = imag.traj_num.min(2);
-        }
-        match self.algo {
-            Algo::Slac => {
-                self.train.prefill_steps = 2000;
-                self.train.pretrain_updates = 1000;
-                // One update per six env steps (three decisions at action repeat 2): a SLAC
-                // update costs about a quarter of an LVM one, so SLAC spends about half the
-                // compute of LVM and Dreamer (80 updates per 1000 env steps) on the same env
-                // steps. Issue 5 fixes the env-step budget; this was parity at 40 updates.
-                self.train.train_every = 6;
-                self.train.updates_per_train = 1;
-                if let Some(s) = &mut self.slac {
-                    s.depth = 16;
-                    s.hidden = 128;
-                    s.feature_dim = 128;
-                    s.z2 = 128;
-                    s.sac_units = 128;
-                    s.sac_batch = 64;
-                    s.model_batch = 16;
-                    s.min_std = 0.1;
-                    self.train.batch = 16;
-                }
-            }
-            _ => {
+        match &mut self.algorithm {
+            AlgoConfig::Lvm { model, lvm: imag }
+            | AlgoConfig::Dreamer {
+                model,
+                dreamer: imag,
+            } => {
+                Self::shrink_world_model_cpu(model, imag);
                 // 16 × 32 instead of 50 × 50: a fifth of the pixels per update.
                 self.train.batch = 16;
                 self.train.seq_len = 32;
                 self.train.prefill_steps = 2000;
-                // 80 updates per 1000 env steps: replay ratio 16·32·80/1000 ≈ 41 (paper: 250).
-                // At 40 the critics' target was still climbing linearly at 20k and evaluations
-                // swung between stalls and over-speed (docs/learning-on-cpu.md, try 12); 80
-                // costs about 35 min per job on one core, inside the issue's hour per seed.
+                // 80 updates per 1000 env steps: replay ratio 16·32·80/1000 ≈ 41 (paper: 250),
+                // enough for the critics' target to settle within 20k env steps.
                 self.train.updates_per_train = 80;
                 self.train.pretrain_updates = 50;
             }
+            AlgoConfig::Slac { slac: s } => {
+                self.train.prefill_steps = 2000;
+                self.train.pretrain_updates = 1000;
+                // One update per six env steps (three decisions at action repeat 2): a SLAC
+                // update costs about a quarter of an LVM one, so SLAC spends about half the
+                // compute of LVM and Dreamer on the same env steps.
+                self.train.train_every = 6;
+                self.train.updates_per_train = 1;
+                s.depth = 16;
+                s.hidden = 128;
+                s.feature_dim = 128;
+                s.z2 = 128;
+                s.sac_units = 128;
+                s.sac_batch = 64;
+                s.model_batch = 16;
+                s.min_std = 0.1;
+                self.train.batch = 16;
+            }
         }
+    }
+
+    /// The `cpu` preset's networks for LVM and Dreamer alike.
+    fn shrink_world_model_cpu(model: &mut RssmConfig, imag: &mut ImaginationConfig) {
+        // Half the paper's state and a quarter of its CNN width: the world-model update is the
+        // cost of training, and lane keeping on one road needs no more.
+        *model = RssmConfig {
+            deter: 128,
+            stoch: 32,
+            hidden: 128,
+            depth: 16,
+            dense_units: 128,
+            ..model.clone()
+        };
+        // The paper's horizon, 15 decisions (1.5 s at action repeat 2), is kept: a shorter one
+        // barely sees a speed change.
+        imag.actor.units = 128;
+        imag.critic_units = 128;
+        // Pulls the deterministic actor's pre-tanh output towards the neutral action (coast,
+        // wheels straight), so that it cannot saturate at full throttle.
+        if imag.actor.kind == crate::actor::ActorKind::Deterministic {
+            imag.actor.preact_penalty = 0.1;
+        }
+        // K = 2 keeps LVM's several-trajectories idea at half the imagination cost of 4.
+        imag.traj_num = imag.traj_num.min(2);
     }
 
     /// Tiny networks and batches: an update in milliseconds, for tests.
@@ -244,51 +295,62 @@ impl AgentConfig {
             train_every: 16,
             updates_per_train: 2,
         };
-        if let Some(m) = &mut self.model {
-            *m = RssmConfig {
-                deter: 32,
-                stoch: 8,
-                hidden: 32,
-                depth: 4,
-                dense_units: 32,
-                free_nats: 0.0,
-                ..m.clone()
-            };
+        match &mut self.algorithm {
+            AlgoConfig::Lvm { model, lvm: imag }
+            | AlgoConfig::Dreamer {
+                model,
+                dreamer: imag,
+            } => {
+                *model = RssmConfig {
+                    deter: 32,
+                    stoch: 8,
+                    hidden: 32,
+                    depth: 4,
+                    dense_units: 32,
+                    free_nats: 0.0,
+                    ..model.clone()
+                };
+                imag.horizon = 5;
+                imag.actor.units = 32;
+                imag.actor.layers = imag.actor.layers.min(2);
+                imag.critic_units = 32;
+                imag.critic_layers = 2;
+            }
+            AlgoConfig::Slac { slac: s } => {
+                *s = SlacConfig {
+                    z1: 8,
+                    z2: 16,
+                    depth: 4,
+                    hidden: 32,
+                    feature_dim: 32,
+                    sac_batch: 8,
+                    model_batch: 4,
+                    seq_len: 4,
+                    ..s.clone()
+                };
+                self.train.batch = 4;
+                self.train.seq_len = 4;
+            }
         }
-        for imag in [&mut self.lvm, &mut self.dreamer].into_iter().flatten() {
-            imag.horizon = 5;
-            imag.actor.units = 32;
-            imag.actor.layers = imag.actor.layers.min(2);
-            imag.critic_units = 32;
-            imag.critic_layers = 2;
-        }
-        if let Some(s) = &mut self.slac {
-            *s = SlacConfig {
-                z1: 8,
-                z2: 16,
-                depth: 4,
-                hidden: 32,
-                feature_dim: 32,
-                sac_batch: 8,
-                model_batch: 4,
-                seq_len: 4,
-                ..s.clone()
-            };
-            self.train.batch = 4;
-            self.train.seq_len = 4;
-        }
+    }
+
+    /// The keys `--set` may name: the config's own TOML tree.
+    pub fn schema(&self) -> Result<toml::Value> {
+        crate::overrides::to_tree(self)
     }
 
     /// Applies `key=value` overrides in order, then validates.
     pub fn with_overrides<S: AsRef<str>>(self, overrides: &[S]) -> Result<AgentConfig> {
-        let mut value =
-            toml::Value::try_from(&self).map_err(|e| AgentError::Config(e.to_string()))?;
         for o in overrides {
-            set_dotted(&mut value, o.as_ref())?;
+            let (key, _) = crate::overrides::split_assignment(o.as_ref())?;
+            if matches!(key, "algo" | "preset") {
+                return Err(AgentError::Config(format!(
+                    "`{key}` is chosen by --algo/--preset, not --set"
+                )));
+            }
         }
-        let cfg: AgentConfig = value
-            .try_into()
-            .map_err(|e: toml::de::Error| AgentError::Config(e.message().to_string()))?;
+        let schema = self.schema()?;
+        let cfg: AgentConfig = crate::overrides::apply(&self, &schema, overrides)?;
         cfg.validate()?;
         Ok(cfg)
     }
@@ -304,24 +366,11 @@ impl AgentConfig {
         Ok(cfg)
     }
 
-    /// Checks ranges and that the sections match the algorithm; errors name the field.
+    /// Checks ranges; errors name the field.
     pub fn validate(&self) -> Result<()> {
         let bad = |field: &str, why: &str| Err(AgentError::Config(format!("`{field}` {why}")));
-        let present = [
-            ("lvm", self.lvm.is_some()),
-            ("dreamer", self.dreamer.is_some()),
-            ("slac", self.slac.is_some()),
-        ];
-        for (name, is) in present {
-            if is != (name == self.algo.to_string()) {
-                return bad(
-                    name,
-                    &format!("section must be present exactly when algo = {name}"),
-                );
-            }
-        }
-        if self.model.is_some() == (self.algo == Algo::Slac) {
-            return bad("model", "section is the RSSM of lvm and dreamer only");
+        if let Some(key) = crate::overrides::first_non_finite(&self.schema()?) {
+            return bad(&key, "must be a finite number");
         }
         if self.train.batch == 0 || self.train.seq_len < 2 {
             return bad("train", "needs batch >= 1 and seq_len >= 2");
@@ -329,106 +378,144 @@ impl AgentConfig {
         if self.threads < 0 {
             return bad("threads", "must be >= 0");
         }
-        if let Some(m) = &self.model {
-            if m.deter < 1 || m.stoch < 1 || m.hidden < 1 || m.depth < 1 || m.dense_units < 1 {
-                return bad("model", "sizes must be >= 1");
+        // The replay must hold at least one batch of distinct steps, or sampling can never
+        // fill a batch (and fails mid-run, far from the setting that caused it).
+        let largest_batch = match &self.algorithm {
+            AlgoConfig::Slac { slac } => self.train.batch.max(slac.sac_batch),
+            _ => self.train.batch,
+        };
+        let needed = largest_batch * self.train.seq_len;
+        if self.train.replay_capacity < needed {
+            return bad(
+                "train.replay_capacity",
+                &format!(
+                    "must be >= batch × seq_len = {largest_batch} × {} = {needed} steps, got {}",
+                    self.train.seq_len, self.train.replay_capacity
+                ),
+            );
+        }
+        match &self.algorithm {
+            AlgoConfig::Lvm { model, lvm: imag }
+            | AlgoConfig::Dreamer {
+                model,
+                dreamer: imag,
+            } => {
+                validate_model(model)?;
+                validate_imagination(self.algorithm.section(), imag)
             }
-            if m.image_std <= 0.0 || m.min_std < 0.0 || m.free_nats < 0.0 || m.lr <= 0.0 {
-                return bad(
-                    "model",
-                    "image_std and lr must be > 0, min_std and free_nats >= 0",
-                );
+            AlgoConfig::Slac { slac } => {
+                slac.validate()?;
+                if slac.seq_len != self.train.seq_len || slac.model_batch != self.train.batch {
+                    return bad("slac.seq_len/model_batch", "must equal train.seq_len/batch");
+                }
+                Ok(())
             }
         }
-        for (name, imag) in [("lvm", &self.lvm), ("dreamer", &self.dreamer)] {
-            let Some(c) = imag else { continue };
-            if c.traj_num < 1 {
-                return bad(&format!("{name}.traj_num"), "must be >= 1");
-            }
-            if c.horizon < 1 {
-                return bad(&format!("{name}.horizon"), "must be >= 1");
-            }
-            if !(1..=2).contains(&c.n_critics) {
-                return bad(&format!("{name}.n_critics"), "must be 1 or 2");
-            }
-            if !(0.0..=1.0).contains(&c.gamma) || !(0.0..=1.0).contains(&c.lambda) {
-                return bad(&format!("{name}.gamma/lambda"), "must lie in [0, 1]");
-            }
-            if c.max_rollouts < 1 {
-                return bad(&format!("{name}.max_rollouts"), "must be >= 1");
-            }
-            if c.expl_noise < 0.0 {
-                return bad(&format!("{name}.expl_noise"), "must be >= 0");
-            }
-        }
-        if let Some(s) = &self.slac {
-            s.validate()?;
-            if s.seq_len != self.train.seq_len || s.model_batch != self.train.batch {
-                return bad("slac.seq_len/model_batch", "must equal train.seq_len/batch");
-            }
-        }
-        Ok(())
     }
 }
 
-/// Sets `a.b.c` in a TOML tree to the parsed `value`, refusing unknown keys and type changes.
-fn set_dotted(root: &mut toml::Value, assignment: &str) -> Result<()> {
-    let err = |m: String| Err(AgentError::Config(m));
-    let Some((key, raw)) = assignment.split_once('=') else {
-        return err(format!("override `{assignment}` is not key=value"));
-    };
-    let (key, raw) = (key.trim(), raw.trim());
-    if matches!(key, "algo" | "preset") {
-        return err(format!("`{key}` is chosen by --algo/--preset, not --set"));
+fn validate_model(m: &RssmConfig) -> Result<()> {
+    let bad = |why: &str| Err(AgentError::Config(format!("`model` {why}")));
+    if m.deter < 1 || m.stoch < 1 || m.hidden < 1 || m.depth < 1 || m.dense_units < 1 {
+        return bad("sizes must be >= 1");
     }
-    let mut node = root;
-    let mut walked = Vec::new();
-    for part in key.split('.') {
-        let table = match node {
-            toml::Value::Table(t) => t,
-            _ => {
-                return err(format!(
-                    "`{}` is a value, not a section: `{key}` has no such key",
-                    walked.join(".")
-                ))
-            }
-        };
-        if !table.contains_key(part) {
-            let mut known: Vec<&str> = table.keys().map(String::as_str).collect();
-            known.sort_unstable();
-            let place = if walked.is_empty() {
-                "the top level".to_string()
-            } else {
-                format!("`{}`", walked.join("."))
-            };
-            return err(format!(
-                "unknown key `{key}`: {place} has {}",
-                known.join(", ")
-            ));
-        }
-        walked.push(part);
-        node = table.get_mut(part).expect("checked");
+    if m.image_std <= 0.0 || m.min_std < 0.0 || m.free_nats < 0.0 || m.lr <= 0.0 {
+        return bad("image_std and lr must be > 0, min_std and free_nats >= 0");
     }
-    if node.is_table() {
-        return err(format!("`{key}` is a section; set one of its keys"));
-    }
-    // Parse as a TOML value; a bare word (an enum name like `relu`) is taken as a string.
-    let parsed = toml::from_str::<toml::Table>(&format!("v = {raw}"))
-        .ok()
-        .and_then(|mut t| t.remove("v"))
-        .unwrap_or_else(|| toml::Value::String(raw.to_string()));
-    let new = match (&*node, parsed) {
-        (toml::Value::Float(_), toml::Value::Integer(i)) => toml::Value::Float(i as f64),
-        (old, new) if std::mem::discriminant(old) == std::mem::discriminant(&new) => new,
-        (old, _) => return err(format!("`{key}` expects {}, got `{raw}`", old.type_str())),
-    };
-    *node = new;
     Ok(())
+}
+
+fn validate_imagination(name: &str, c: &ImaginationConfig) -> Result<()> {
+    let bad = |f: &str, why: &str| Err(AgentError::Config(format!("`{name}.{f}` {why}")));
+    if c.traj_num < 1 {
+        return bad("traj_num", "must be >= 1");
+    }
+    if c.horizon < 1 {
+        return bad("horizon", "must be >= 1");
+    }
+    if !(1..=2).contains(&c.n_critics) {
+        return bad("n_critics", "must be 1 or 2");
+    }
+    if !(0.0..=1.0).contains(&c.gamma) || !(0.0..=1.0).contains(&c.lambda) {
+        return bad("gamma/lambda", "must lie in [0, 1]");
+    }
+    if c.max_rollouts < 1 {
+        return bad("max_rollouts", "must be >= 1");
+    }
+    if c.expl_noise < 0.0 {
+        return bad("expl_noise", "must be >= 0");
+    }
+    Ok(())
+}
+
+/// Applies `--set` overrides to the configs of several algorithms at once (one comparison):
+/// a key is applied to every config that has its section (`model.deter` to LVM and Dreamer,
+/// `lvm.traj_num` to LVM alone, `train.batch` to all); a key whose section no config has is
+/// an error that lists which algorithm has which sections; a key missing inside a section
+/// that exists is an error naming the algorithm.
+pub fn apply_to_each<S: AsRef<str>>(
+    configs: Vec<AgentConfig>,
+    overrides: &[S],
+) -> Result<Vec<AgentConfig>> {
+    let schemas = configs
+        .iter()
+        .map(AgentConfig::schema)
+        .collect::<Result<Vec<_>>>()?;
+    let mut per_config: Vec<Vec<&str>> = vec![Vec::new(); configs.len()];
+    for o in overrides {
+        let o = o.as_ref();
+        let (key, _) = crate::overrides::split_assignment(o)?;
+        let section = key.split('.').next().unwrap_or(key);
+        let holders: Vec<usize> = (0..configs.len())
+            .filter(|&i| schemas[i].get(section).is_some())
+            .collect();
+        if holders.is_empty() {
+            let listing: Vec<String> = configs
+                .iter()
+                .zip(&schemas)
+                .map(|(c, s)| {
+                    let mut keys: Vec<&str> = s
+                        .as_table()
+                        .map(|t| t.keys().map(String::as_str).collect())
+                        .unwrap_or_default();
+                    keys.retain(|k| *k != "algo");
+                    keys.sort_unstable();
+                    format!("{} has {}", c.algo(), keys.join(", "))
+                })
+                .collect();
+            return Err(AgentError::Config(format!(
+                "unknown key `{key}`: no chosen algorithm has `{section}` ({})",
+                listing.join("; ")
+            )));
+        }
+        for i in holders {
+            per_config[i].push(o);
+        }
+    }
+    configs
+        .into_iter()
+        .zip(per_config)
+        .map(|(c, sets)| {
+            let algo = c.algo();
+            c.with_overrides(&sets).map_err(|e| {
+                AgentError::Config(format!(
+                    "{algo}: {}",
+                    crate::overrides::strip_config_prefix(&e)
+                ))
+            })
+        })
+        .collect()
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn world_model(cfg: &AgentConfig) -> (&RssmConfig, &ImaginationConfig) {
+        cfg.algorithm
+            .world_model()
+            .expect("a world-model algorithm")
+    }
 
     #[test]
     fn presets_validate_and_round_trip_through_toml() {
@@ -439,10 +526,11 @@ mod tests {
                     .unwrap_or_else(|e| panic!("{algo} {preset}: {e}"));
                 let text = cfg.to_toml().unwrap();
                 assert_eq!(AgentConfig::from_toml(&text).unwrap(), cfg, "{text}");
+                assert_eq!(cfg.algo(), algo);
             }
         }
         let lvm = AgentConfig::preset(Algo::Lvm, Preset::Paper);
-        let (m, l) = (lvm.model.unwrap(), lvm.lvm.unwrap());
+        let (m, l) = world_model(&lvm);
         assert_eq!((m.deter, m.stoch, m.lr), (256, 60, 1e-3));
         assert_eq!(
             (
@@ -455,13 +543,41 @@ mod tests {
             (2, 1e-4, 1e-4, 256, 2)
         );
         assert!(l.traj_num > 1);
-        let d = AgentConfig::preset(Algo::Dreamer, Preset::Paper)
-            .dreamer
-            .unwrap();
+        let dreamer = AgentConfig::preset(Algo::Dreamer, Preset::Paper);
+        let d = world_model(&dreamer).1;
         assert_eq!(
             (d.traj_num, d.n_critics, d.actor.kind),
             (1, 1, crate::actor::ActorKind::TanhNormal)
         );
+    }
+
+    /// Checkpoints and run.toml files written before the typed sections existed must read.
+    #[test]
+    fn the_toml_layout_is_the_flat_one_of_older_files_and_wrong_sections_are_refused() {
+        let cfg = AgentConfig::preset(Algo::Lvm, Preset::Smoke);
+        let text = cfg.to_toml().unwrap();
+        let tree: toml::Table = toml::from_str(&text).unwrap();
+        assert_eq!(tree["algo"].as_str(), Some("lvm"));
+        for section in ["model", "lvm", "train"] {
+            assert!(tree[section].is_table(), "{section} in {text}");
+        }
+        let slac_text = AgentConfig::preset(Algo::Slac, Preset::Smoke)
+            .to_toml()
+            .unwrap();
+        // A Dreamer section in an LVM config, a SLAC section in an LVM config, an unknown key.
+        let dreamer_section = text.replace("[lvm]", "[dreamer]");
+        let slac_tree: toml::Table = toml::from_str(&slac_text).unwrap();
+        let mut with_slac = tree.clone();
+        with_slac.insert("slac".into(), slac_tree["slac"].clone());
+        let mut unknown = tree.clone();
+        unknown.insert("colour".into(), toml::Value::String("red".into()));
+        for bad in [
+            dreamer_section,
+            toml::to_string(&with_slac).unwrap(),
+            toml::to_string(&unknown).unwrap(),
+        ] {
+            assert!(AgentConfig::from_toml(&bad).is_err(), "accepted:\n{bad}");
+        }
     }
 
     #[test]
@@ -476,57 +592,80 @@ mod tests {
                 "seed = 5",
             ])
             .unwrap();
-        let l = cfg.lvm.as_ref().unwrap();
+        let (m, l) = world_model(&cfg);
         assert_eq!(
-            (
-                l.traj_num,
-                cfg.model.as_ref().unwrap().lr,
-                l.actor.act,
-                cfg.seed
-            ),
+            (l.traj_num, m.lr, l.actor.act, cfg.seed),
             (8, 1.0, crate::nets::Activation::Relu, 5)
         );
 
+        for (o, want) in [
+            ("lvm.traj_nm=8", "unknown key `lvm.traj_nm`"),
+            ("dreamer.horizon=3", "unknown key `dreamer.horizon`"),
+            ("lvm.traj_num=many", "`lvm.traj_num` expects integer"),
+            ("lvm.traj_num=2.5", "expects integer"),
+            ("lvm.actor.act=sigmoid", "sigmoid"),
+            ("lvm.n_critics=3", "n_critics"),
+            ("model.lr=nan", "`model.lr` must be a finite number"),
+            ("model.lr=inf", "`model.lr` must be a finite number"),
+            (
+                "train.replay_capacity=1",
+                "`train.replay_capacity` must be >=",
+            ),
+            ("lvm", "not key=value"),
+            ("algo=slac", "chosen by --algo"),
+        ] {
+            let e = base.clone().with_overrides(&[o]).unwrap_err().to_string();
+            assert!(e.contains(want), "{o}: {e}");
+        }
         let e = base
             .clone()
             .with_overrides(&["lvm.traj_nm=8"])
             .unwrap_err()
             .to_string();
+        assert!(e.contains("traj_num"), "lists the known keys: {e}");
+    }
+
+    #[test]
+    fn overrides_aimed_at_one_algorithm_change_only_the_algorithms_that_have_the_section() {
+        let configs = || {
+            [Algo::Lvm, Algo::Dreamer, Algo::Slac]
+                .map(|a| AgentConfig::preset(a, Preset::Smoke))
+                .to_vec()
+        };
+        let out = apply_to_each(
+            configs(),
+            &["lvm.traj_num=8", "model.deter=64", "train.prefill_steps=99"],
+        )
+        .unwrap();
+        let (lvm, dreamer, slac) = (&out[0], &out[1], &out[2]);
+        assert_eq!(world_model(lvm).1.traj_num, 8);
+        assert_eq!(world_model(dreamer).1.traj_num, 1, "Dreamer's K unchanged");
+        assert_eq!(world_model(lvm).0.deter, 64);
+        assert_eq!(world_model(dreamer).0.deter, 64);
+        let slac_before = AgentConfig::preset(Algo::Slac, Preset::Smoke);
+        assert_eq!(
+            slac.algorithm, slac_before.algorithm,
+            "SLAC has no model section"
+        );
+        for c in &out {
+            assert_eq!(c.train.prefill_steps, 99, "{} shares train.*", c.algo());
+        }
+
+        let e = apply_to_each(configs()[1..].to_vec(), &["lvm.traj_num=8"])
+            .unwrap_err()
+            .to_string();
         assert!(
-            e.contains("unknown key `lvm.traj_nm`") && e.contains("traj_num"),
+            e.contains("no chosen algorithm has `lvm`")
+                && e.contains("dreamer has")
+                && e.contains("slac has"),
             "{e}"
         );
-        let e = base
-            .clone()
-            .with_overrides(&["dreamer.horizon=3"])
+        let e = apply_to_each(configs(), &["dreamer.traj_nm=2"])
             .unwrap_err()
             .to_string();
-        assert!(e.contains("unknown key `dreamer.horizon`"), "{e}");
-        let e = base
-            .clone()
-            .with_overrides(&["lvm.traj_num=many"])
-            .unwrap_err()
-            .to_string();
-        assert!(e.contains("`lvm.traj_num` expects integer"), "{e}");
-        let e = base
-            .clone()
-            .with_overrides(&["lvm.traj_num=2.5"])
-            .unwrap_err()
-            .to_string();
-        assert!(e.contains("expects integer"), "{e}");
-        let e = base
-            .clone()
-            .with_overrides(&["lvm.actor.act=sigmoid"])
-            .unwrap_err()
-            .to_string();
-        assert!(e.contains("sigmoid"), "{e}");
-        let e = base
-            .clone()
-            .with_overrides(&["lvm.n_critics=3"])
-            .unwrap_err()
-            .to_string();
-        assert!(e.contains("n_critics"), "{e}");
-        assert!(base.clone().with_overrides(&["lvm"]).is_err());
-        assert!(base.with_overrides(&["algo=slac"]).is_err());
+        assert!(
+            e.starts_with("config: dreamer:"),
+            "names the algorithm: {e}"
+        );
     }
 }

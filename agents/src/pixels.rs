@@ -42,6 +42,44 @@ impl PixelScaling {
     }
 }
 
+/// Camera bytes to network input: HWC u8 frames laid out behind the leading dims `lead`
+/// (`[N]` frames, or `[B, T]` sequences) -> float [lead.., C, H, W], scaled by `scaling`.
+/// Every agent's acting, training batches and reconstructions go through here.
+pub fn camera_input(
+    bytes: &[u8],
+    lead: &[i64],
+    image: crate::spec::ImageSpec,
+    scaling: PixelScaling,
+    device: tch::Device,
+) -> Tensor {
+    let (h, w, c) = (
+        image.height as i64,
+        image.width as i64,
+        image.channels as i64,
+    );
+    let n = lead.len() as i64;
+    let shape: Vec<i64> = lead.iter().copied().chain([h, w, c]).collect();
+    let channels_first: Vec<i64> = (0..n).chain([n + 2, n, n + 1]).collect();
+    let frames = Tensor::from_slice(bytes)
+        .to_device(device)
+        .view(shape.as_slice())
+        .permute(channels_first.as_slice());
+    scaling.apply(&frames)
+}
+
+/// Decoder output [T, C, H, W] float -> T×H×W×C u8, read as `fixed` pixels (a `per_frame`
+/// model's frames come out contrast-stretched, as the model sees them).
+pub fn decoded_to_u8(images: &Tensor) -> crate::error::Result<Vec<u8>> {
+    let u8s = ((images + 0.5).clamp(0.0, 1.0) * 255.0)
+        .round()
+        .to_kind(Kind::Uint8)
+        .permute([0, 2, 3, 1])
+        .contiguous()
+        .to_device(tch::Device::Cpu)
+        .view([-1]);
+    Ok(Vec::<u8>::try_from(&u8s)?)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

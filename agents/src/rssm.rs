@@ -147,17 +147,8 @@ impl WmBatch {
         device: Device,
     ) -> WmBatch {
         let (bs, t) = (b.batch as i64, b.seq_len as i64);
-        let (h, w, c) = (
-            image.height as i64,
-            image.width as i64,
-            image.channels as i64,
-        );
-        let images = Tensor::from_slice(&b.images)
-            .to_device(device)
-            .view([bs, t, h, w, c])
-            .permute([0, 1, 4, 2, 3]);
         WmBatch {
-            images: pixels.apply(&images),
+            images: crate::pixels::camera_input(&b.images, &[bs, t], image, pixels, device),
             actions: Tensor::from_slice(&b.actions)
                 .to_device(device)
                 .view([bs, t, action_dim]),
@@ -172,36 +163,6 @@ impl WmBatch {
                 .view([bs, t]),
         }
     }
-}
-
-/// One recorded stretch of steps as tensors for `Agent::reconstruct`: frames [T, C, H, W]
-/// scaled by `pixels`, and actions [T, A]; an error unless the bytes and values make whole steps.
-pub fn recorded_steps(
-    images: &[u8],
-    actions: &[f32],
-    pixels: crate::pixels::PixelScaling,
-    obs: &crate::spec::ObsSpec,
-    action: &crate::spec::ActionSpec,
-    device: tch::Device,
-) -> crate::error::Result<(Tensor, Tensor)> {
-    let img = &obs.image;
-    let a = action.dim as i64;
-    let t = (images.len() / img.len()) as i64;
-    if t == 0 || actions.len() as i64 != t * a {
-        return Err(crate::error::AgentError::Spec(format!(
-            "reconstruct: {} image bytes and {} action values do not make whole steps",
-            images.len(),
-            actions.len()
-        )));
-    }
-    let frames = pixels.apply(
-        &Tensor::from_slice(images)
-            .to_device(device)
-            .view([t, img.height as i64, img.width as i64, img.channels as i64])
-            .permute([0, 3, 1, 2]),
-    );
-    let acts = Tensor::from_slice(actions).to_device(device).view([t, a]);
-    Ok((frames, acts))
 }
 
 /// Everything a world-model update produces.

@@ -7,23 +7,19 @@
 //! was received on arriving at it. The SAC transition of a length-L sequence is its last one
 //! (L−2 → L−1); the actor sees the L−1 features up to the decision and the actions between them.
 
-use crate::agent::{Agent, Metrics};
-use crate::checkpoint::{check_config, load_json, load_vars, save_config, save_json};
+use crate::agent::Metrics;
 use crate::config::AgentConfig;
 use crate::dist::DiagGaussian;
 use crate::error::{AgentError, Result};
-use crate::guard::Poison;
 use crate::nets::{Activation, ConvDecoder, ConvEncoder, Mlp};
 use crate::optim::Adam;
-use crate::replay::{Replay, ReplayRngState};
-use crate::rng::{mix, TorchRng};
-use crate::rssm::WmBatch;
-use crate::spec::{Action, ActionSpec, Mode, ObsSpec, Observation, Transition};
+use crate::rng::TorchRng;
+use crate::shell::{AgentShell, Ctx, Inputs, Learner};
+use crate::spec::Mode;
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
-use std::path::Path;
 use tch::nn::{self, Module};
-use tch::{Device, Kind, Tensor};
+use tch::{Kind, Tensor};
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -99,7 +95,8 @@ impl SlacConfig {
     }
 }
 
-/// An MLP producing a diagonal Gaussian (std = softplus + 1e-5), as slac.pytorch's Gaussian.
+/// An MLP producing a diagonal Gaussian, std = softplus + `min_std` (slac.pytorch's Gaussian,
+/// whose floor is 1e-5; the `cpu` preset raises it to 0.1).
 struct GaussianNet(Mlp, f64);
 
 impl GaussianNet {
@@ -231,19 +228,11 @@ impl SacActor {
     }
 }
 
-#[derive(Serialize, Deserialize)]
-struct SlacRngStates {
-    train: TorchRng,
-    act: TorchRng,
-    replay: ReplayRngState,
-}
+/// SLAC: the shared shell around [`SlacLearner`].
+pub type SlacAgent = AgentShell<SlacLearner>;
 
-pub struct SlacAgent {
-    cfg: AgentConfig,
+pub struct SlacLearner {
     slac: SlacConfig,
-    obs_spec: ObsSpec,
-    action_spec: ActionSpec,
-    device: Device,
     model_vs: nn::VarStore,
     model: LatentModel,
     model_opt: Adam,
@@ -259,121 +248,36 @@ pub struct SlacAgent {
     log_alpha: Tensor,
     alpha_opt: Adam,
     target_entropy: f64,
-    pub replay: Replay,
-    train_rng: TorchRng,
-    act_rng: TorchRng,
+    action_dim: i64,
     /// Acting history: the last seq_len − 1 features [F] and the actions between them.
     history: VecDeque<(Tensor, Tensor)>,
-    /// Test-only NaN injection (see [`Agent::inject_nan`]).
-    poison: Poison,
 }
 
 /// The parts whose losses and gradients are guarded, as errors name them.
 const COMPONENTS: [&str; 5] = ["latent_model", "actor", "critic1", "critic2", "alpha"];
 
-impl SlacAgent {
-    pub fn new(cfg: &AgentConfig, obs: &ObsSpec, action: &ActionSpec) -> Result<SlacAgent> {
-        let slac = cfg
-            .slac
-            .clone()
-            .ok_or_else(|| AgentError::Config("`slac` section missing".into()))?;
-        if obs.image.height != 64 || obs.image.width != 64 {
-            return Err(AgentError::Spec(format!(
-                "the conv encoder needs 64×64 images, got {:?}",
-                obs.image
-            )));
+/// The latent model's losses of one update.
+struct ModelLosses {
+    total: f64,
+    recon: f64,
+    reward: f64,
+    kl: f64,
+}
+
+impl ModelLosses {
+    fn metrics(&self) -> Metrics {
+        Metrics {
+            updates: 1,
+            loss_model: Some(self.total),
+            loss_recon: Some(self.recon),
+            loss_reward: Some(self.reward),
+            loss_kl: Some(self.kl),
+            ..Default::default()
         }
-        let device = cfg.device.resolve()?;
-        let a = action.dim as i64;
-        let mut init = TorchRng::new(mix(cfg.seed ^ 0x51ac));
-        let model_vs = nn::VarStore::new(device);
-        let actor_vs = nn::VarStore::new(device);
-        let critic_vs = nn::VarStore::new(device);
-        let mut target_vs = nn::VarStore::new(device);
-        let alpha_vs = nn::VarStore::new(device);
-        let hist = slac.feature_dim * (slac.seq_len as i64 - 1) + a * (slac.seq_len as i64 - 2);
-        let z = slac.z1 + slac.z2;
-        let q = |p: nn::Path| {
-            Mlp::xavier(
-                &p,
-                z + a,
-                slac.sac_units,
-                slac.sac_layers,
-                1,
-                Activation::Relu,
-            )
-        };
-        let (model, actor, critics, targets) = init.with_seeded(|| {
-            (
-                LatentModel::new(
-                    &(model_vs.root() / "model"),
-                    &slac,
-                    obs.image.channels as i64,
-                    a,
-                ),
-                SacActor(Mlp::xavier(
-                    &(actor_vs.root() / "actor"),
-                    hist,
-                    slac.sac_units,
-                    slac.sac_layers,
-                    2 * a,
-                    Activation::Relu,
-                )),
-                [q(critic_vs.root() / "q0"), q(critic_vs.root() / "q1")],
-                [q(target_vs.root() / "q0"), q(target_vs.root() / "q1")],
-            )
-        });
-        target_vs.copy(&critic_vs)?;
-        target_vs.freeze();
-        let log_alpha =
-            alpha_vs
-                .root()
-                .var("log_alpha", &[1], nn::Init::Const(slac.init_alpha.ln()));
-        Ok(SlacAgent {
-            model_opt: Adam::new(&model_vs, slac.model_lr, 1e-8, None).named("latent_model"),
-            actor_opt: Adam::new(&actor_vs, slac.actor_lr, 1e-8, None).named("actor"),
-            critic_opt: Adam::new(&critic_vs, slac.critic_lr, 1e-8, None).named("critics"),
-            alpha_opt: Adam::new(&alpha_vs, slac.alpha_lr, 1e-8, None).named("alpha"),
-            poison: Poison::default(),
-            target_entropy: -(action.dim as f64),
-            replay: Replay::new(
-                obs.clone(),
-                action,
-                cfg.train.replay_capacity,
-                mix(cfg.seed ^ 0x5e9),
-            ),
-            train_rng: TorchRng::new(mix(cfg.seed ^ 0x7a1)),
-            act_rng: TorchRng::new(mix(cfg.seed ^ 0xac7)),
-            history: VecDeque::new(),
-            cfg: cfg.clone(),
-            slac,
-            obs_spec: obs.clone(),
-            action_spec: action.clone(),
-            device,
-            model_vs,
-            model,
-            actor_vs,
-            actor,
-            critic_vs,
-            critics,
-            target_vs,
-            targets,
-            alpha_vs,
-            log_alpha,
-        })
     }
+}
 
-    fn batch(&mut self, n: usize) -> Result<WmBatch> {
-        let b = self.replay.sample(n, self.slac.seq_len)?;
-        Ok(WmBatch::from_replay(
-            &b,
-            self.obs_spec.image,
-            self.cfg.pixels,
-            self.action_spec.dim as i64,
-            self.device,
-        ))
-    }
-
+impl SlacLearner {
     /// [B, L, 3, 64, 64] -> [B, L, F].
     fn seq_features(&self, images: &Tensor) -> Tensor {
         let s = images.size();
@@ -382,13 +286,11 @@ impl SlacAgent {
             .view([s[0], s[1], -1])
     }
 
-    /// One latent-model step. Returns (loss, recon, reward, kl).
-    fn model_update(&mut self) -> Result<(f64, f64, f64, f64)> {
-        let batch = self.batch(self.slac.model_batch)?;
+    /// One latent-model step.
+    fn model_step(&mut self, ctx: &mut Ctx) -> Result<ModelLosses> {
+        let batch = ctx.episode_batch(self.slac.model_batch, self.slac.seq_len)?;
         let feats = self.seq_features(&batch.images);
-        let (lat, kl) = self
-            .model
-            .posterior(&feats, &batch.actions, &mut self.train_rng);
+        let (lat, kl) = self.model.posterior(&feats, &batch.actions, ctx.rng);
         let s = batch.images.size();
         let (b, l) = (s[0], s[1]);
         let z = Tensor::cat(&[&lat.z1, &lat.z2], -1);
@@ -415,16 +317,16 @@ impl SlacAgent {
         let reward_nll =
             (((&r.mean - r_target) / &r.std).square() * 0.5 + r.std.log()).mean(Kind::Float);
         let kl_mean = kl.sum_dim_intlist(1, false, Kind::Float).mean(Kind::Float) / l as f64;
-        let loss = self
+        let loss = ctx
             .poison
             .apply("latent_model", &recon_loss + &reward_nll + &kl_mean);
         self.model_opt.backward_step(&loss)?;
-        Ok((
-            loss.double_value(&[]),
-            recon_loss.double_value(&[]),
-            reward_nll.double_value(&[]),
-            kl_mean.double_value(&[]),
-        ))
+        Ok(ModelLosses {
+            total: loss.double_value(&[]),
+            recon: recon_loss.double_value(&[]),
+            reward: reward_nll.double_value(&[]),
+            kl: kl_mean.double_value(&[]),
+        })
     }
 
     /// Actor inputs [B, hist] for the decisions at steps L−2 (current) and L−1 (next).
@@ -442,16 +344,14 @@ impl SlacAgent {
         Tensor::cat(&[z, a], -1)
     }
 
-    /// One SAC step (critics, actor, α, targets). Returns (critic losses, actor loss, α, entropy).
-    fn sac_update(&mut self) -> Result<([f64; 2], f64, f64, f64)> {
-        let batch = self.batch(self.slac.sac_batch)?;
+    /// One SAC step (critics, actor, α, targets). Returns (critic losses, actor loss, entropy).
+    fn sac_step(&mut self, ctx: &mut Ctx) -> Result<([f64; 2], f64, f64)> {
+        let batch = ctx.episode_batch(self.slac.sac_batch, self.slac.seq_len)?;
         let l = self.slac.seq_len as i64;
         // Latents and features are inputs to SAC: no gradient into the model.
         let (z, feats) = tch::no_grad(|| {
             let feats = self.seq_features(&batch.images);
-            let (lat, _) = self
-                .model
-                .posterior(&feats, &batch.actions, &mut self.train_rng);
+            let (lat, _) = self.model.posterior(&feats, &batch.actions, ctx.rng);
             (Tensor::cat(&[&lat.z1, &lat.z2], -1), feats)
         });
         let (h_now, h_next) = self.histories(&feats, &batch.actions);
@@ -462,7 +362,7 @@ impl SlacAgent {
         let alpha = self.log_alpha.exp().detach();
 
         let target = tch::no_grad(|| {
-            let (a_next, logp_next, _) = self.actor.sample(&h_next, &mut self.train_rng);
+            let (a_next, logp_next, _) = self.actor.sample(&h_next, ctx.rng);
             let qin = Self::q_input(&z_next, &a_next);
             let q_next = self.targets[0]
                 .forward(&qin)
@@ -481,7 +381,7 @@ impl SlacAgent {
                     * 0.5
             })
             .enumerate()
-            .map(|(i, l)| self.poison.apply(&format!("critic{}", i + 1), l))
+            .map(|(i, l)| ctx.poison.apply(&format!("critic{}", i + 1), l))
             .collect();
         for (i, l) in losses.iter().enumerate() {
             crate::guard::check_loss(&format!("critic{}", i + 1), l)?;
@@ -489,13 +389,13 @@ impl SlacAgent {
         self.critic_opt.backward_step(&(&losses[0] + &losses[1]))?;
 
         self.critic_vs.freeze();
-        let (a_new, logp, _) = self.actor.sample(&h_now, &mut self.train_rng);
+        let (a_new, logp, _) = self.actor.sample(&h_now, ctx.rng);
         let qin = Self::q_input(&z_now, &a_new);
         let q = self.critics[0]
             .forward(&qin)
             .minimum(&self.critics[1].forward(&qin))
             .squeeze_dim(-1);
-        let actor_loss = self
+        let actor_loss = ctx
             .poison
             .apply("actor", (&alpha * &logp - q).mean(Kind::Float));
         let stepped = self.actor_opt.backward_step(&actor_loss);
@@ -503,7 +403,7 @@ impl SlacAgent {
         stepped?;
 
         let entropy = -logp.detach().mean(Kind::Float).double_value(&[]);
-        let alpha_loss = self.poison.apply(
+        let alpha_loss = ctx.poison.apply(
             "alpha",
             -(&self.log_alpha * (-entropy + self.target_entropy)).mean(Kind::Float),
         );
@@ -518,7 +418,6 @@ impl SlacAgent {
         Ok((
             [losses[0].double_value(&[]), losses[1].double_value(&[])],
             actor_loss.double_value(&[]),
-            alpha.double_value(&[0]),
             entropy,
         ))
     }
@@ -527,37 +426,149 @@ impl SlacAgent {
     pub fn alpha(&self) -> f64 {
         self.log_alpha.exp().double_value(&[0])
     }
+
+    /// The critics' and the target critics' variables by name (tests of the τ update).
+    pub fn critic_and_target_variables(
+        &self,
+    ) -> (
+        std::collections::HashMap<String, Tensor>,
+        std::collections::HashMap<String, Tensor>,
+    ) {
+        (self.critic_vs.variables(), self.target_vs.variables())
+    }
+
+    /// τ of the target critics' update.
+    pub fn tau(&self) -> f64 {
+        self.slac.tau
+    }
 }
 
-impl Agent for SlacAgent {
-    fn act(&mut self, obs: &Observation, mode: Mode) -> Result<Action> {
-        obs.check(&self.obs_spec)?;
-        let _guard = tch::no_grad_guard();
-        let img = &self.obs_spec.image;
-        let image = Tensor::from_slice(&obs.image)
-            .to_device(self.device)
-            .view([1, img.height as i64, img.width as i64, img.channels as i64])
-            .permute([0, 3, 1, 2]);
-        let feat = self
-            .model
-            .features(&self.cfg.pixels.apply(&image))
-            .squeeze_dim(0);
-        let a = self.action_spec.dim as i64;
+impl Learner for SlacLearner {
+    type Config = SlacConfig;
+    const INIT_SALT: u64 = 0x51ac;
+
+    fn new(
+        slac: &SlacConfig,
+        _shared: &AgentConfig,
+        inputs: &Inputs,
+        init: &mut TorchRng,
+    ) -> Result<Self> {
+        let device = inputs.device;
+        let a = inputs.action_dim();
+        let model_vs = nn::VarStore::new(device);
+        let actor_vs = nn::VarStore::new(device);
+        let critic_vs = nn::VarStore::new(device);
+        let mut target_vs = nn::VarStore::new(device);
+        let alpha_vs = nn::VarStore::new(device);
+        let hist = slac.feature_dim * (slac.seq_len as i64 - 1) + a * (slac.seq_len as i64 - 2);
+        let z = slac.z1 + slac.z2;
+        let q = |p: nn::Path| {
+            Mlp::xavier(
+                &p,
+                z + a,
+                slac.sac_units,
+                slac.sac_layers,
+                1,
+                Activation::Relu,
+            )
+        };
+        let (model, actor, critics, targets) = init.with_seeded(|| {
+            (
+                LatentModel::new(
+                    &(model_vs.root() / "model"),
+                    slac,
+                    inputs.obs.image.channels as i64,
+                    a,
+                ),
+                SacActor(Mlp::xavier(
+                    &(actor_vs.root() / "actor"),
+                    hist,
+                    slac.sac_units,
+                    slac.sac_layers,
+                    2 * a,
+                    Activation::Relu,
+                )),
+                [q(critic_vs.root() / "q0"), q(critic_vs.root() / "q1")],
+                [q(target_vs.root() / "q0"), q(target_vs.root() / "q1")],
+            )
+        });
+        target_vs.copy(&critic_vs)?;
+        target_vs.freeze();
+        let log_alpha =
+            alpha_vs
+                .root()
+                .var("log_alpha", &[1], nn::Init::Const(slac.init_alpha.ln()));
+        // slac.pytorch's Adam ε.
+        let adam =
+            |vs: &nn::VarStore, lr: f64, name: &str| Adam::new(vs, lr, 1e-8, None).named(name);
+        Ok(SlacLearner {
+            model_opt: adam(&model_vs, slac.model_lr, "latent_model"),
+            actor_opt: adam(&actor_vs, slac.actor_lr, "actor"),
+            critic_opt: adam(&critic_vs, slac.critic_lr, "critics"),
+            alpha_opt: adam(&alpha_vs, slac.alpha_lr, "alpha"),
+            target_entropy: -(a as f64),
+            action_dim: a,
+            history: VecDeque::new(),
+            slac: slac.clone(),
+            model_vs,
+            model,
+            actor_vs,
+            actor,
+            critic_vs,
+            critics,
+            target_vs,
+            targets,
+            alpha_vs,
+            log_alpha,
+        })
+    }
+
+    fn components(&self) -> Vec<&'static str> {
+        COMPONENTS.to_vec()
+    }
+
+    fn stores(&mut self) -> Vec<(&'static str, &mut nn::VarStore)> {
+        vec![
+            ("model", &mut self.model_vs),
+            ("actor", &mut self.actor_vs),
+            ("critics", &mut self.critic_vs),
+            ("target_critics", &mut self.target_vs),
+            ("alpha", &mut self.alpha_vs),
+        ]
+    }
+
+    fn optimisers(&mut self) -> Vec<(&'static str, &mut Adam)> {
+        vec![
+            ("model", &mut self.model_opt),
+            ("actor", &mut self.actor_opt),
+            ("critics", &mut self.critic_opt),
+            ("alpha", &mut self.alpha_opt),
+        ]
+    }
+
+    fn act(
+        &mut self,
+        image: &Tensor,
+        is_first: bool,
+        mode: Mode,
+        rng: &mut TorchRng,
+    ) -> Result<Tensor> {
+        let feat = self.model.features(image).squeeze_dim(0);
+        let a = self.action_dim;
+        let device = image.device();
         let window = self.slac.seq_len - 1;
-        if obs.is_first {
+        if is_first {
             // Pad the history with zeros at an episode start, as slac.pytorch does.
             self.history.clear();
             for _ in 0..window {
-                self.history.push_back((
-                    feat.zeros_like(),
-                    Tensor::zeros([a], (Kind::Float, self.device)),
-                ));
+                self.history
+                    .push_back((feat.zeros_like(), Tensor::zeros([a], (Kind::Float, device))));
             }
         }
         // Entries are (feature of observation i, action taken at i); the action of the newest
         // entry is filled in below once chosen.
         self.history
-            .push_back((feat, Tensor::zeros([a], (Kind::Float, self.device))));
+            .push_back((feat, Tensor::zeros([a], (Kind::Float, device))));
         while self.history.len() > window {
             self.history.pop_front();
         }
@@ -574,7 +585,7 @@ impl Agent for SlacAgent {
             .map(|(_, a)| a.shallow_clone())
             .collect();
         let input = Tensor::cat(&[Tensor::cat(&feats, 0), Tensor::cat(&acts, 0)], 0).unsqueeze(0);
-        let (sample, _, mean) = self.actor.sample(&input, &mut self.act_rng);
+        let (sample, _, mean) = self.actor.sample(&input, rng);
         let action = match mode {
             Mode::Explore => sample,
             Mode::Eval => mean,
@@ -584,140 +595,40 @@ impl Agent for SlacAgent {
         if let Some(last) = self.history.back_mut() {
             last.1 = action.shallow_clone();
         }
-        let values: Vec<f32> = action.to_device(Device::Cpu).try_into()?;
-        Ok(self.action_spec.denormalise(&values))
+        Ok(action)
     }
 
-    fn observe(&mut self, t: &Transition) -> Result<()> {
-        let a = self.action_spec.normalise(&t.action);
-        self.replay.push(&Transition {
-            action: a,
-            ..t.clone()
+    fn reset_acting(&mut self) {
+        self.history.clear();
+    }
+
+    fn update(&mut self, ctx: &mut Ctx) -> Result<Metrics> {
+        let model = self.model_step(ctx)?;
+        let (critic, actor, entropy) = self.sac_step(ctx)?;
+        Ok(Metrics {
+            loss_actor: Some(actor),
+            loss_critic1: Some(critic[0]),
+            loss_critic2: Some(critic[1]),
+            value_mean: None,
+            entropy: Some(entropy),
+            ..model.metrics()
         })
     }
 
-    fn train(&mut self, n_updates: usize) -> Result<Metrics> {
-        let mut m = Metrics::default();
-        for _ in 0..n_updates {
-            let both = self
-                .model_update()
-                .and_then(|model| Ok((model, self.sac_update()?)));
-            self.poison.tick();
-            let ((loss, recon, reward, kl), (critic, actor, _alpha, entropy)) = both?;
-            m.accumulate(&Metrics {
-                updates: 1,
-                loss_model: Some(loss),
-                loss_recon: Some(recon),
-                loss_reward: Some(reward),
-                loss_kl: Some(kl),
-                loss_actor: Some(actor),
-                loss_critic1: Some(critic[0]),
-                loss_critic2: Some(critic[1]),
-                value_mean: None,
-                entropy: Some(entropy),
-            });
-        }
-        Ok(m)
-    }
-
-    fn train_model(&mut self, n_updates: usize) -> Result<Metrics> {
-        let mut m = Metrics::default();
-        for _ in 0..n_updates {
-            let model = self.model_update();
-            self.poison.tick();
-            let (loss, recon, reward, kl) = model?;
-            m.accumulate(&Metrics {
-                updates: 1,
-                loss_model: Some(loss),
-                loss_recon: Some(recon),
-                loss_reward: Some(reward),
-                loss_kl: Some(kl),
-                ..Default::default()
-            });
-        }
-        Ok(m)
-    }
-
-    fn replay_len(&self) -> usize {
-        self.replay.len()
-    }
-
-    fn save(&self, dir: &Path) -> Result<()> {
-        save_config(dir, &self.cfg)?;
-        for (vs, name) in [
-            (&self.model_vs, "model"),
-            (&self.actor_vs, "actor"),
-            (&self.critic_vs, "critics"),
-            (&self.target_vs, "target_critics"),
-            (&self.alpha_vs, "alpha"),
-        ] {
-            vs.save(dir.join(format!("{name}.safetensors")))?;
-        }
-        for (opt, name) in [
-            (&self.model_opt, "model"),
-            (&self.actor_opt, "actor"),
-            (&self.critic_opt, "critics"),
-            (&self.alpha_opt, "alpha"),
-        ] {
-            opt.save(&dir.join(format!("{name}.adam.safetensors")))?;
-        }
-        let rng = SlacRngStates {
-            train: self.train_rng.clone(),
-            act: self.act_rng.clone(),
-            replay: self.replay.rng_state(),
-        };
-        save_json(&dir.join("rng.json"), &rng)?;
-        self.replay.save(&dir.join("replay.bin"))
-    }
-
-    fn load(&mut self, dir: &Path) -> Result<()> {
-        check_config(dir, &self.cfg)?;
-        load_vars(&mut self.model_vs, &dir.join("model.safetensors"))?;
-        load_vars(&mut self.actor_vs, &dir.join("actor.safetensors"))?;
-        load_vars(&mut self.critic_vs, &dir.join("critics.safetensors"))?;
-        load_vars(&mut self.target_vs, &dir.join("target_critics.safetensors"))?;
-        load_vars(&mut self.alpha_vs, &dir.join("alpha.safetensors"))?;
-        self.model_opt.load(&dir.join("model.adam.safetensors"))?;
-        self.actor_opt.load(&dir.join("actor.adam.safetensors"))?;
-        self.critic_opt
-            .load(&dir.join("critics.adam.safetensors"))?;
-        self.alpha_opt.load(&dir.join("alpha.adam.safetensors"))?;
-        self.replay.load(&dir.join("replay.bin"))?;
-        let rng: SlacRngStates = load_json(&dir.join("rng.json"))?;
-        self.train_rng = rng.train;
-        self.act_rng = rng.act;
-        self.replay.set_rng_state(&rng.replay);
-        self.history.clear();
-        Ok(())
-    }
-
-    fn inject_nan(&mut self, after: usize, component: &str) -> Result<()> {
-        self.poison.arm(after, component, &COMPONENTS)
-    }
-
-    fn config(&self) -> &AgentConfig {
-        &self.cfg
+    fn model_update(&mut self, ctx: &mut Ctx) -> Result<Metrics> {
+        Ok(self.model_step(ctx)?.metrics())
     }
 
     fn reconstruct(
-        &mut self,
-        images: &[u8],
-        actions: &[f32],
+        &self,
+        frames: &Tensor,
+        actions: &Tensor,
         context: usize,
-    ) -> Result<Option<crate::agent::Reconstruction>> {
-        let _guard = tch::no_grad_guard();
-        let (frames, acts) = crate::rssm::recorded_steps(
-            images,
-            actions,
-            self.cfg.pixels,
-            &self.obs_spec,
-            &self.action_spec,
-            self.device,
-        )?;
+    ) -> Option<(Tensor, Tensor)> {
         let t = frames.size()[0];
         let m = &self.model;
-        let feats = m.features(&frames); // [T, F]
-                                         // Means instead of samples: no random draws.
+        let feats = m.features(frames); // [T, F]
+                                        // Means instead of samples: no random draws.
         let z1 = m.z1_post_init.forward(&feats.get(0).unsqueeze(0)).mean;
         let z2 = m.z2_init.forward(&z1).mean;
         let mut post = (z1, z2);
@@ -727,7 +638,7 @@ impl Agent for SlacAgent {
         post_z.push(Tensor::cat(&[&post.0, &post.1], -1));
         open_z.push(Tensor::cat(&[&open.0, &open.1], -1));
         for i in 1..t {
-            let act = acts.get(i).unsqueeze(0);
+            let act = actions.get(i).unsqueeze(0);
             let z1 = m
                 .z1_post
                 .forward(&Tensor::cat(
@@ -753,11 +664,7 @@ impl Agent for SlacAgent {
             post_z.push(Tensor::cat(&[&post.0, &post.1], -1));
             open_z.push(Tensor::cat(&[&open.0, &open.1], -1));
         }
-        let decode =
-            |zs: &[Tensor]| crate::agent::decoded_to_u8(&m.decoder.forward(&Tensor::cat(zs, 0)));
-        Ok(Some(crate::agent::Reconstruction {
-            posterior: decode(&post_z)?,
-            open_loop: decode(&open_z)?,
-        }))
+        let decode = |zs: &[Tensor]| m.decoder.forward(&Tensor::cat(zs, 0));
+        Some((decode(&post_z), decode(&open_z)))
     }
 }

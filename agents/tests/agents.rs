@@ -94,7 +94,9 @@ fn smoke(algo: Algo, overrides: &[&str]) -> AgentConfig {
 }
 
 fn wm_agent(cfg: &AgentConfig) -> WorldModelAgent {
-    let mut a = WorldModelAgent::new(cfg, &ObsSpec::default(), &ActionSpec::default()).unwrap();
+    let mut a =
+        agents::factory::world_model_agent(cfg, &ObsSpec::default(), &ActionSpec::default())
+            .unwrap();
     for t in road_episodes(3, 20, 1) {
         a.observe(&t).unwrap();
     }
@@ -123,8 +125,9 @@ fn actor_gradients_reach_the_actor_and_never_the_world_model() {
     let mut agent = wm_agent(&smoke(Algo::Lvm, &[]));
     let batch = agent.sample_batch().unwrap();
     let out = agent.model_step(&batch).unwrap();
-    agent.wm_opt.zero_grad();
+    agent.learner.wm_opt.zero_grad();
     let before: Vec<Tensor> = agent
+        .learner
         .wm
         .vs
         .trainable_variables()
@@ -133,13 +136,20 @@ fn actor_gradients_reach_the_actor_and_never_the_world_model() {
         .collect();
     agent.imagination_step(&out.posts).unwrap();
     let mut actor_grad = 0.0;
-    for p in agent.learner.actor_vs.trainable_variables() {
+    for p in agent.learner.learner.actor_vs.trainable_variables() {
         let g = p.grad();
         assert!(g.defined(), "actor parameter without gradient");
         actor_grad += g.abs().sum(Kind::Float).double_value(&[]);
     }
     assert!(actor_grad > 0.0, "actor gradients are all zero");
-    for (p, old) in agent.wm.vs.trainable_variables().iter().zip(&before) {
+    for (p, old) in agent
+        .learner
+        .wm
+        .vs
+        .trainable_variables()
+        .iter()
+        .zip(&before)
+    {
         let g = p.grad();
         assert!(
             !g.defined() || g.abs().sum(Kind::Float).double_value(&[]) == 0.0,
@@ -165,9 +175,12 @@ fn k_rollouts_per_start_are_distinct() {
     let out = agent.model_step(&batch).unwrap();
     let starts = out.posts.deter.size()[0];
     let mut rng = TorchRng::new(3);
-    let roll = agent.learner.imagine(&agent.wm, &out.posts, &mut rng);
+    let roll = agent
+        .learner
+        .learner
+        .imagine(&agent.learner.wm, &out.posts, &mut rng);
     let f = roll.feats.size()[2];
-    let h = cfg.lvm.as_ref().unwrap().horizon;
+    let h = cfg.algorithm.world_model().unwrap().1.horizon;
     let feats = roll.feats.view([h + 1, starts, 4, f]);
     // Step 0: the 4 copies of each start are the same posterior state.
     let s0 = feats.get(0);
@@ -249,18 +262,18 @@ fn world_model_learns_road_frames() {
         .view([8, 64, 64, 3])
         .permute([0, 3, 1, 2]);
     let x = cfg.pixels.apply(&imgs);
-    let embed = agent.wm.embed(&x);
+    let embed = agent.learner.wm.embed(&x);
     let mut rng = TorchRng::new(9);
-    let mut state = agents::rssm::LatentState::zeros(&agent.wm.cfg, 1, tch::Device::Cpu);
+    let mut state = agents::rssm::LatentState::zeros(&agent.learner.wm.cfg, 1, tch::Device::Cpu);
     for t in 0..8 {
-        state = agent.wm.observe_step(
+        state = agent.learner.wm.observe_step(
             &state,
             &Tensor::zeros([1, 2], (Kind::Float, tch::Device::Cpu)),
             &embed.narrow(0, t, 1),
             &mut rng,
         );
     }
-    let recon = agent.wm.decode(&state.feat());
+    let recon = agent.learner.wm.decode(&state.feat());
     let target = x.narrow(0, 7, 1);
     let model_err = (&recon - &target)
         .square()
@@ -419,13 +432,13 @@ fn slac_alpha_adapts_and_targets_track_critics() {
     setup();
     let cfg = smoke(Algo::Slac, &[]);
     let mut a =
-        agents::slac::SlacAgent::new(&cfg, &ObsSpec::default(), &ActionSpec::default()).unwrap();
+        agents::factory::slac_agent(&cfg, &ObsSpec::default(), &ActionSpec::default()).unwrap();
     for t in road_episodes(3, 20, 1) {
         a.observe(&t).unwrap();
     }
-    let alpha0 = a.alpha();
+    let alpha0 = a.learner.alpha();
     let m = a.train(5).unwrap();
-    assert_ne!(a.alpha(), alpha0, "α did not move");
+    assert_ne!(a.learner.alpha(), alpha0, "α did not move");
     assert!(
         m.loss_critic1.unwrap().is_finite()
             && m.loss_critic2.unwrap().is_finite()
@@ -452,9 +465,12 @@ fn spec_mismatch_is_an_error_not_a_panic() {
         },
         state_dim: 0,
     };
-    assert!(
-        WorldModelAgent::new(&smoke(Algo::Dreamer, &[]), &small, &ActionSpec::default()).is_err()
-    );
+    assert!(agents::factory::world_model_agent(
+        &smoke(Algo::Dreamer, &[]),
+        &small,
+        &ActionSpec::default()
+    )
+    .is_err());
 }
 
 /// A sequence that crosses into a new episode (`is_first` at step k) forgets what came before:
@@ -485,7 +501,7 @@ fn world_model_state_resets_where_an_episode_begins_inside_a_sequence() {
     };
     // Posterior deterministic states [B, T, deter] (flattened batch-major in the output).
     let deters = |batch: &agents::rssm::WmBatch| {
-        let out = agent.wm.loss(batch, &mut TorchRng::new(5));
+        let out = agent.learner.wm.loss(batch, &mut TorchRng::new(5));
         out.posts.deter.view([b, t, -1])
     };
     let tail = |x: &Tensor| x.narrow(1, k, t - k);

@@ -40,7 +40,7 @@ fn filled(algo: Algo) -> Box<dyn Agent> {
 }
 
 /// Everything the agent saves (weights, optimiser moments, RNGs), as bytes per file.
-fn snapshot(agent: &dyn Agent) -> Vec<(String, Vec<u8>)> {
+fn snapshot(agent: &mut dyn Agent) -> Vec<(String, Vec<u8>)> {
     static N: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
     let dir = std::env::temp_dir().join(format!(
         "agents-guards-{}-{}",
@@ -85,21 +85,21 @@ fn an_injected_nan_names_its_component_and_leaves_the_weights_as_they_were() {
         for component in components {
             // The poison hits the second update of this call: the first must go through.
             agent.inject_nan(1, component).unwrap();
-            let before_first = snapshot(agent.as_ref());
+            let before_first = snapshot(agent.as_mut());
             let err = agent.train(2).expect_err("the NaN must be caught");
             assert_eq!(nonfinite_component(err), *component, "{algo}");
             assert_ne!(
                 before_first,
-                snapshot(agent.as_ref()),
+                snapshot(agent.as_mut()),
                 "{algo}/{component}: the first, clean update was applied"
             );
             // Poisoned at the very next update: nothing of the update may be applied for
             // the model (it is first); later components may follow an applied model step.
             agent.inject_nan(0, component).unwrap();
-            let before = snapshot(agent.as_ref());
+            let before = snapshot(agent.as_mut());
             let err = agent.train(1).expect_err("the NaN must be caught");
             assert_eq!(nonfinite_component(err), *component, "{algo}");
-            let after = snapshot(agent.as_ref());
+            let after = snapshot(agent.as_mut());
             let model = ["world_model", "latent_model", "model"];
             let own: Vec<_> = before
                 .iter()

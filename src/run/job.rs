@@ -447,7 +447,7 @@ impl Runner {
         self.st.csv = self.logs.lengths();
         self.st.wall_time_s = self.wall_time_s();
         self.st.time.total_s = self.total_at_start + self.started.elapsed().as_secs_f64();
-        state::write(&self.dir, self.agent.as_ref(), &self.st)?;
+        state::write(&self.dir, self.agent.as_mut(), &self.st)?;
         let secs = t0.elapsed().as_secs_f64();
         self.st.time.checkpoint_s += secs;
         log::debug!(

@@ -14,7 +14,7 @@ pub mod recon;
 pub mod state;
 
 use crate::logging::LogLevel;
-use agents::config::{Algo, Preset};
+use agents::config::{AgentConfig, Algo, Preset};
 use anyhow::{bail, Context, Result};
 use plan::{HarnessConfig, Plan, Provenance, RunFile, ScenarioEntry};
 use std::collections::BTreeMap;
@@ -113,10 +113,9 @@ pub fn resolve_plan(args: &RunArgs) -> Result<Plan> {
         .parse()
         .map_err(|e| anyhow::anyhow!("--preset: {e}"))?;
     let (harness_sets, agent_sets) = plan::split_overrides(&args.overrides);
-    let mut harness = HarnessConfig::preset(preset);
-    for (k, v) in &harness_sets {
-        harness.set(k, v).context("--set")?;
-    }
+    let mut harness = HarnessConfig::preset(preset)
+        .with_overrides(&harness_sets)
+        .context("--set")?;
     if let Some(steps) = args.steps {
         harness.steps = steps;
     }
@@ -143,16 +142,11 @@ pub fn resolve_plan(args: &RunArgs) -> Result<Plan> {
     }
     let jobs = plan::jobs(&algos, &keys, args.seeds);
 
-    let mut agents_cfg = BTreeMap::new();
-    for algo in &algos {
-        let cfg = crate::config_cmd::resolve(
-            &algo.to_string(),
-            &args.preset,
-            args.device.as_deref(),
-            &agent_sets,
-        )?;
-        agents_cfg.insert(algo.to_string(), cfg);
-    }
+    let mut agents_cfg: BTreeMap<String, AgentConfig> =
+        crate::config_cmd::resolve_many(&algos, preset, args.device.as_deref(), &agent_sets)?
+            .into_iter()
+            .map(|c| (c.algo().to_string(), c))
+            .collect();
     // Threads per job are fixed by the config, never by --jobs, so that --jobs cannot change
     // the numbers (libtorch's reductions depend on the thread count). A preset with
     // `threads = 0` (paper) gets the cores shared among the jobs that can run at once.

@@ -126,40 +126,24 @@ impl HarnessConfig {
         Ok(())
     }
 
-    /// Applies one `run.KEY=VALUE` override (the part after `run.`).
-    pub fn set(&mut self, key: &str, raw: &str) -> Result<()> {
-        let parse = |what: &str| -> Result<u64> {
-            raw.trim().parse::<u64>().with_context(|| {
-                format!("`run.{what}` expects a non-negative integer, got `{raw}`")
-            })
-        };
-        let parse32 = |what: &str| -> Result<u32> {
-            u32::try_from(parse(what)?)
-                .map_err(|_| anyhow::anyhow!("`run.{what}` is too large: `{raw}`"))
-        };
-        match key {
-            "steps" => self.steps = parse(key)?,
-            "action_repeat" => self.action_repeat = parse32(key)?,
-            "eval_every" => self.eval_every = parse(key)?,
-            "eval_episodes" => self.eval_episodes = parse32(key)?,
-            "checkpoint_every" => self.checkpoint_every = parse(key)?,
-            "log_every" => self.log_every = parse(key)?,
-            "on_nonfinite" => {
-                self.on_nonfinite = match raw.trim() {
-                    "stop" => OnNonFinite::Stop,
-                    "skip" => OnNonFinite::Skip,
-                    _ => bail!("`run.on_nonfinite` is `stop` or `skip`, got `{raw}`"),
-                }
-            }
-            "inject_nan_at_update" => self.inject_nan_at_update = Some(parse(key)?),
-            "inject_nan_into" => self.inject_nan_into = Some(raw.trim().to_string()),
-            other => bail!(
-                "unknown key `run.{other}`: `run` has action_repeat, checkpoint_every, \
-                 eval_episodes, eval_every, inject_nan_at_update, inject_nan_into, log_every, \
-                 on_nonfinite, steps"
-            ),
+    /// Applies `run.KEY=VALUE` overrides (keys with their `run.` prefix), through the same
+    /// parser as the agents' `--set`: unknown keys, wrong types and non-finite numbers are
+    /// refused with the key named.
+    pub fn with_overrides(&self, sets: &[String]) -> Result<HarnessConfig> {
+        #[derive(Serialize, Deserialize)]
+        struct Section {
+            run: HarnessConfig,
         }
-        Ok(())
+        // The test hooks are unset `Option`s, absent from the TOML tree; the schema has them.
+        let schema = agents::overrides::to_tree(&Section {
+            run: HarnessConfig {
+                inject_nan_at_update: Some(1),
+                inject_nan_into: Some(String::new()),
+                ..self.clone()
+            },
+        })?;
+        let out: Section = agents::overrides::apply(&Section { run: self.clone() }, &schema, sets)?;
+        Ok(out.run)
     }
 }
 
@@ -302,18 +286,12 @@ pub fn jobs(algos: &[Algo], scenarios: &[String], seeds: u64) -> Vec<Job> {
 }
 
 /// Splits `--set` overrides into the harness's (`run.*`) and the agents' (everything else).
-pub fn split_overrides(overrides: &[String]) -> (Vec<(String, String)>, Vec<String>) {
-    let mut harness = Vec::new();
-    let mut agent = Vec::new();
-    for o in overrides {
-        match o.split_once('=') {
-            Some((k, v)) if k.trim().starts_with("run.") => {
-                harness.push((k.trim()["run.".len()..].to_string(), v.trim().to_string()))
-            }
-            _ => agent.push(o.clone()),
-        }
-    }
-    (harness, agent)
+pub fn split_overrides(overrides: &[String]) -> (Vec<String>, Vec<String>) {
+    overrides.iter().cloned().partition(|o| {
+        o.split('=')
+            .next()
+            .is_some_and(|k| k.trim().starts_with("run."))
+    })
 }
 
 #[cfg(test)]

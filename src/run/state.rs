@@ -314,7 +314,7 @@ pub fn read(checkpoint: &Path) -> Result<HarnessState> {
 
 /// Writes a complete checkpoint atomically (see the module comment): the agent, then
 /// `harness.json`, then the manifest, all in `checkpoint.tmp/`, then the swap.
-pub fn write(job_dir: &Path, agent: &dyn agents::Agent, state: &HarnessState) -> Result<()> {
+pub fn write(job_dir: &Path, agent: &mut dyn agents::Agent, state: &HarnessState) -> Result<()> {
     let tmp = job_dir.join("checkpoint.tmp");
     let live = job_dir.join(SLOTS[0]);
     let old = job_dir.join(SLOTS[1]);

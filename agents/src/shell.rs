@@ -1,0 +1,346 @@
+//! The code around every algorithm, written once: [`AgentShell`] implements [`Agent`] for any
+//! [`Learner`]. The shell owns what all agents share: the observation and action specs, the
+//! camera-to-tensor conversion, action normalisation, the replay, the random streams and their
+//! seed salts, the NaN hook, the train loops with their running means, checkpoint files and the
+//! set-up half of `reconstruct`. A learner owns its networks, optimisers and updates.
+//!
+//! Adding an algorithm with its own world model is one file: a config struct, a `Learner`
+//! implementation, and a variant in [`crate::config::AlgoConfig`] matched in
+//! [`crate::factory::build`].
+
+use crate::agent::{Agent, Metrics, Reconstruction};
+use crate::checkpoint::{check_config, load_json, load_vars, save_config, save_json};
+use crate::config::AgentConfig;
+use crate::error::{AgentError, Result};
+use crate::guard::Poison;
+use crate::optim::Adam;
+use crate::pixels::{camera_input, decoded_to_u8};
+use crate::replay::{Replay, ReplayRngState};
+use crate::rng::{mix, TorchRng};
+use crate::rssm::WmBatch;
+use crate::spec::{Action, ActionSpec, Mode, ObsSpec, Observation, Transition};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+use tch::{nn, Device, Tensor};
+
+/// Salts of the shell's random streams, mixed with the job seed. Changing one changes every
+/// run's numbers: they are part of the checkpoint format.
+const REPLAY_SALT: u64 = 0x5e9;
+const TRAIN_SALT: u64 = 0x7a1;
+const ACT_SALT: u64 = 0xac7;
+
+/// How observations and actions reach the networks: the same for every algorithm.
+#[derive(Clone, Debug)]
+pub struct Inputs {
+    pub obs: ObsSpec,
+    pub action: ActionSpec,
+    pub pixels: crate::pixels::PixelScaling,
+    pub device: Device,
+}
+
+impl Inputs {
+    fn new(cfg: &AgentConfig, obs: &ObsSpec, action: &ActionSpec) -> Result<Inputs> {
+        if obs.image.height != 64 || obs.image.width != 64 {
+            return Err(AgentError::Spec(format!(
+                "the conv encoder needs 64×64 images, got {:?}",
+                obs.image
+            )));
+        }
+        Ok(Inputs {
+            obs: obs.clone(),
+            action: action.clone(),
+            pixels: cfg.pixels,
+            device: cfg.device.resolve()?,
+        })
+    }
+
+    /// Action components.
+    pub fn action_dim(&self) -> i64 {
+        self.action.dim as i64
+    }
+
+    /// A replay batch as network inputs.
+    pub fn batch(&self, b: &crate::replay::SequenceBatch) -> WmBatch {
+        WmBatch::from_replay(
+            b,
+            self.obs.image,
+            self.pixels,
+            self.action_dim(),
+            self.device,
+        )
+    }
+
+    /// One recorded stretch of steps for `reconstruct`: frames [T, C, H, W] and actions
+    /// [T, A]; an error unless the bytes and values make whole steps.
+    fn recorded_steps(&self, images: &[u8], actions: &[f32]) -> Result<(Tensor, Tensor)> {
+        let a = self.action_dim();
+        let t = (images.len() / self.obs.image.len()) as i64;
+        if t == 0 || actions.len() as i64 != t * a {
+            return Err(AgentError::Spec(format!(
+                "reconstruct: {} image bytes and {} action values do not make whole steps",
+                images.len(),
+                actions.len()
+            )));
+        }
+        let frames = camera_input(images, &[t], self.obs.image, self.pixels, self.device);
+        let acts = Tensor::from_slice(actions)
+            .to_device(self.device)
+            .view([t, a]);
+        Ok((frames, acts))
+    }
+}
+
+/// What a learner may use during an update: the replay, the training stream, the NaN hook.
+pub struct Ctx<'a> {
+    pub inputs: &'a Inputs,
+    pub replay: &'a mut Replay,
+    pub rng: &'a mut TorchRng,
+    pub poison: &'a Poison,
+}
+
+impl Ctx<'_> {
+    /// `batch` sequences of `seq_len` steps that may cross episode boundaries (RSSM training:
+    /// the model resets its state at each `is_first`).
+    pub fn stream_batch(&mut self, batch: usize, seq_len: usize) -> Result<WmBatch> {
+        let b = self.replay.sample_stream(batch, seq_len)?;
+        Ok(self.inputs.batch(&b))
+    }
+
+    /// `batch` sequences of `seq_len` steps inside one episode each.
+    pub fn episode_batch(&mut self, batch: usize, seq_len: usize) -> Result<WmBatch> {
+        let b = self.replay.sample(batch, seq_len)?;
+        Ok(self.inputs.batch(&b))
+    }
+}
+
+/// One algorithm: its networks, optimisers and updates. The shell does the rest.
+pub trait Learner: Sized {
+    /// The algorithm's own settings (its sections of [`AgentConfig`]).
+    type Config;
+
+    /// Salt of the weight-initialisation stream (per algorithm, as runs were made with it).
+    const INIT_SALT: u64;
+
+    fn new(
+        cfg: &Self::Config,
+        shared: &AgentConfig,
+        inputs: &Inputs,
+        init_rng: &mut TorchRng,
+    ) -> Result<Self>;
+
+    /// The parts whose losses and gradients are guarded, as errors and `inject_nan` name them.
+    fn components(&self) -> Vec<&'static str>;
+
+    /// Weight stores by checkpoint file stem (`NAME.safetensors`), for saving and loading.
+    fn stores(&mut self) -> Vec<(&'static str, &mut nn::VarStore)>;
+
+    /// Optimisers by checkpoint file stem (`NAME.adam.safetensors`).
+    fn optimisers(&mut self) -> Vec<(&'static str, &mut Adam)>;
+
+    /// The normalised action [1, A] for one observation, `image` [1, C, H, W] as the networks
+    /// take it; the learner keeps its own filter state and resets it when `is_first`.
+    fn act(
+        &mut self,
+        image: &Tensor,
+        is_first: bool,
+        mode: Mode,
+        rng: &mut TorchRng,
+    ) -> Result<Tensor>;
+
+    /// Forgets the acting filter state (after a checkpoint is loaded).
+    fn reset_acting(&mut self);
+
+    /// One full update (model and behaviour).
+    fn update(&mut self, ctx: &mut Ctx) -> Result<Metrics>;
+
+    /// One update of the model alone (pretraining on the prefill data).
+    fn model_update(&mut self, ctx: &mut Ctx) -> Result<Metrics>;
+
+    /// Decoded images [T, C, H, W] of every frame's posterior state, and of the open-loop
+    /// prediction after `context` frames, for `frames` [T, C, H, W] and `actions` [T, A].
+    /// Means, not samples: draws nothing. `None` when the learner has no decoder.
+    fn reconstruct(
+        &self,
+        frames: &Tensor,
+        actions: &Tensor,
+        context: usize,
+    ) -> Option<(Tensor, Tensor)>;
+}
+
+/// The random streams of an agent, as `rng.json` holds them.
+#[derive(Serialize, Deserialize)]
+struct RngStates {
+    train: TorchRng,
+    act: TorchRng,
+    replay: ReplayRngState,
+}
+
+/// An [`Agent`] made of the shared parts and one [`Learner`].
+pub struct AgentShell<L: Learner> {
+    cfg: AgentConfig,
+    pub inputs: Inputs,
+    pub learner: L,
+    pub replay: Replay,
+    /// Draws for training (posterior and imagination noise).
+    train_rng: TorchRng,
+    /// Draws for acting (posterior sample, exploration noise), apart from training so that
+    /// acting does not shift the training stream.
+    act_rng: TorchRng,
+    /// Test-only NaN injection (see [`Agent::inject_nan`]).
+    poison: Poison,
+}
+
+impl<L: Learner> AgentShell<L> {
+    pub fn new(
+        learner_cfg: &L::Config,
+        cfg: &AgentConfig,
+        obs: &ObsSpec,
+        action: &ActionSpec,
+    ) -> Result<AgentShell<L>> {
+        let inputs = Inputs::new(cfg, obs, action)?;
+        let mut init_rng = TorchRng::new(mix(cfg.seed ^ L::INIT_SALT));
+        let learner = L::new(learner_cfg, cfg, &inputs, &mut init_rng)?;
+        Ok(AgentShell {
+            replay: Replay::new(
+                obs.clone(),
+                action,
+                cfg.train.replay_capacity,
+                mix(cfg.seed ^ REPLAY_SALT),
+            ),
+            train_rng: TorchRng::new(mix(cfg.seed ^ TRAIN_SALT)),
+            act_rng: TorchRng::new(mix(cfg.seed ^ ACT_SALT)),
+            poison: Poison::default(),
+            cfg: cfg.clone(),
+            inputs,
+            learner,
+        })
+    }
+
+    /// The learner and what it may use for an update, borrowed apart.
+    pub fn split(&mut self) -> (&mut L, Ctx<'_>) {
+        (
+            &mut self.learner,
+            Ctx {
+                inputs: &self.inputs,
+                replay: &mut self.replay,
+                rng: &mut self.train_rng,
+                poison: &self.poison,
+            },
+        )
+    }
+
+    /// `n` updates of `one`, their metrics averaged; the NaN hook counts every update.
+    fn train_loop(
+        &mut self,
+        n: usize,
+        one: impl Fn(&mut L, &mut Ctx) -> Result<Metrics>,
+    ) -> Result<Metrics> {
+        let mut m = Metrics::default();
+        for _ in 0..n {
+            let (learner, mut ctx) = self.split();
+            let result = one(learner, &mut ctx);
+            self.poison.tick();
+            m.accumulate(&result?);
+        }
+        Ok(m)
+    }
+}
+
+impl<L: Learner> Agent for AgentShell<L> {
+    fn act(&mut self, obs: &Observation, mode: Mode) -> Result<Action> {
+        obs.check(&self.inputs.obs)?;
+        let _guard = tch::no_grad_guard();
+        let image = camera_input(
+            &obs.image,
+            &[1],
+            self.inputs.obs.image,
+            self.inputs.pixels,
+            self.inputs.device,
+        );
+        let action = self
+            .learner
+            .act(&image, obs.is_first, mode, &mut self.act_rng)?;
+        let values: Vec<f32> = action.view([-1]).to_device(Device::Cpu).try_into()?;
+        Ok(self.inputs.action.denormalise(&values))
+    }
+
+    fn observe(&mut self, t: &Transition) -> Result<()> {
+        // Stored normalised to [-1, 1], the range the networks see.
+        self.replay.push(&Transition {
+            action: self.inputs.action.normalise(&t.action),
+            ..t.clone()
+        })
+    }
+
+    fn train(&mut self, n_updates: usize) -> Result<Metrics> {
+        self.train_loop(n_updates, |l, ctx| l.update(ctx))
+    }
+
+    fn train_model(&mut self, n_updates: usize) -> Result<Metrics> {
+        self.train_loop(n_updates, |l, ctx| l.model_update(ctx))
+    }
+
+    fn replay_len(&self) -> usize {
+        self.replay.len()
+    }
+
+    fn save(&mut self, dir: &Path) -> Result<()> {
+        save_config(dir, &self.cfg)?;
+        for (name, vs) in self.learner.stores() {
+            vs.save(dir.join(format!("{name}.safetensors")))?;
+        }
+        for (name, opt) in self.learner.optimisers() {
+            opt.save(&dir.join(format!("{name}.adam.safetensors")))?;
+        }
+        let rng = RngStates {
+            train: self.train_rng.clone(),
+            act: self.act_rng.clone(),
+            replay: self.replay.rng_state(),
+        };
+        save_json(&dir.join("rng.json"), &rng)?;
+        self.replay.save(&dir.join("replay.bin"))
+    }
+
+    fn load(&mut self, dir: &Path) -> Result<()> {
+        check_config(dir, &self.cfg)?;
+        for (name, vs) in self.learner.stores() {
+            load_vars(vs, &dir.join(format!("{name}.safetensors")))?;
+        }
+        for (name, opt) in self.learner.optimisers() {
+            opt.load(&dir.join(format!("{name}.adam.safetensors")))?;
+        }
+        self.replay.load(&dir.join("replay.bin"))?;
+        let rng: RngStates = load_json(&dir.join("rng.json"))?;
+        self.train_rng = rng.train;
+        self.act_rng = rng.act;
+        self.replay.set_rng_state(&rng.replay);
+        self.learner.reset_acting();
+        Ok(())
+    }
+
+    fn inject_nan(&mut self, after: usize, component: &str) -> Result<()> {
+        let components = self.learner.components();
+        self.poison.arm(after, component, &components)
+    }
+
+    fn config(&self) -> &AgentConfig {
+        &self.cfg
+    }
+
+    fn reconstruct(
+        &mut self,
+        images: &[u8],
+        actions: &[f32],
+        context: usize,
+    ) -> Result<Option<Reconstruction>> {
+        let _guard = tch::no_grad_guard();
+        let (frames, acts) = self.inputs.recorded_steps(images, actions)?;
+        let Some((posterior, open_loop)) = self.learner.reconstruct(&frames, &acts, context) else {
+            return Ok(None);
+        };
+        Ok(Some(Reconstruction {
+            posterior: decoded_to_u8(&posterior)?,
+            open_loop: decoded_to_u8(&open_loop)?,
+        }))
+    }
+}
