@@ -72,7 +72,7 @@ impl Inputs {
 
     /// One recorded stretch of steps for `reconstruct`: frames [T, C, H, W] and actions
     /// [T, A]; an error unless the bytes and values make whole steps.
-    fn recorded_steps(&self, images: &[u8], actions: &[f32]) -> Result<(Tensor, Tensor)> {
+    fn recorded_steps(&self, images: &[u8], actions: &[f32], context: usize) -> Result<Steps> {
         let a = self.action_dim();
         let t = (images.len() / self.obs.image.len()) as i64;
         if t == 0 || actions.len() as i64 != t * a {
@@ -86,7 +86,11 @@ impl Inputs {
         let acts = Tensor::from_slice(actions)
             .to_device(self.device)
             .view([t, a]);
-        Ok((frames, acts))
+        Ok(Steps {
+            frames,
+            actions: acts,
+            context,
+        })
     }
 }
 
@@ -113,6 +117,32 @@ impl Ctx<'_> {
     }
 }
 
+/// What a learner is built from besides its own config.
+pub struct Init<'a> {
+    pub shared: &'a AgentConfig,
+    pub inputs: &'a Inputs,
+    /// The weight-initialisation stream.
+    pub rng: &'a mut TorchRng,
+}
+
+/// One observation as the networks take it.
+pub struct ActInput<'a> {
+    /// [1, C, H, W], scaled.
+    pub image: &'a Tensor,
+    pub is_first: bool,
+    pub mode: Mode,
+}
+
+/// A recorded stretch of steps for `reconstruct`.
+pub struct Steps {
+    /// [T, C, H, W], scaled.
+    pub frames: Tensor,
+    /// [T, A], normalised; `actions[t]` led to `frames[t]`.
+    pub actions: Tensor,
+    /// Frames filtered before the open-loop prediction starts.
+    pub context: usize,
+}
+
 /// One algorithm: its networks, optimisers and updates. The shell does the rest.
 pub trait Learner: Sized {
     /// The algorithm's own settings (its sections of [`AgentConfig`]).
@@ -121,12 +151,7 @@ pub trait Learner: Sized {
     /// Salt of the weight-initialisation stream (per algorithm, as runs were made with it).
     const INIT_SALT: u64;
 
-    fn new(
-        cfg: &Self::Config,
-        shared: &AgentConfig,
-        inputs: &Inputs,
-        init_rng: &mut TorchRng,
-    ) -> Result<Self>;
+    fn new(cfg: &Self::Config, init: Init) -> Result<Self>;
 
     /// The parts whose losses and gradients are guarded, as errors and `inject_nan` name them.
     fn components(&self) -> Vec<&'static str>;
@@ -137,15 +162,9 @@ pub trait Learner: Sized {
     /// Optimisers by checkpoint file stem (`NAME.adam.safetensors`).
     fn optimisers(&mut self) -> Vec<(&'static str, &mut Adam)>;
 
-    /// The normalised action [1, A] for one observation, `image` [1, C, H, W] as the networks
-    /// take it; the learner keeps its own filter state and resets it when `is_first`.
-    fn act(
-        &mut self,
-        image: &Tensor,
-        is_first: bool,
-        mode: Mode,
-        rng: &mut TorchRng,
-    ) -> Result<Tensor>;
+    /// The normalised action [1, A] for one observation; the learner keeps its own filter
+    /// state and resets it when `obs.is_first`.
+    fn act(&mut self, obs: ActInput, rng: &mut TorchRng) -> Result<Tensor>;
 
     /// Forgets the acting filter state (after a checkpoint is loaded).
     fn reset_acting(&mut self);
@@ -157,14 +176,9 @@ pub trait Learner: Sized {
     fn model_update(&mut self, ctx: &mut Ctx) -> Result<Metrics>;
 
     /// Decoded images [T, C, H, W] of every frame's posterior state, and of the open-loop
-    /// prediction after `context` frames, for `frames` [T, C, H, W] and `actions` [T, A].
+    /// prediction after `steps.context` frames.
     /// Means, not samples: draws nothing. `None` when the learner has no decoder.
-    fn reconstruct(
-        &self,
-        frames: &Tensor,
-        actions: &Tensor,
-        context: usize,
-    ) -> Option<(Tensor, Tensor)>;
+    fn reconstruct(&self, steps: &Steps) -> Option<(Tensor, Tensor)>;
 }
 
 /// The random streams of an agent, as `rng.json` holds them.
@@ -199,7 +213,14 @@ impl<L: Learner> AgentShell<L> {
     ) -> Result<AgentShell<L>> {
         let inputs = Inputs::new(cfg, obs, action)?;
         let mut init_rng = TorchRng::new(mix(cfg.seed ^ L::INIT_SALT));
-        let learner = L::new(learner_cfg, cfg, &inputs, &mut init_rng)?;
+        let learner = L::new(
+            learner_cfg,
+            Init {
+                shared: cfg,
+                inputs: &inputs,
+                rng: &mut init_rng,
+            },
+        )?;
         Ok(AgentShell {
             replay: Replay::new(
                 obs.clone(),
@@ -257,9 +278,12 @@ impl<L: Learner> Agent for AgentShell<L> {
             self.inputs.pixels,
             self.inputs.device,
         );
-        let action = self
-            .learner
-            .act(&image, obs.is_first, mode, &mut self.act_rng)?;
+        let input = ActInput {
+            image: &image,
+            is_first: obs.is_first,
+            mode,
+        };
+        let action = self.learner.act(input, &mut self.act_rng)?;
         let values: Vec<f32> = action.view([-1]).to_device(Device::Cpu).try_into()?;
         Ok(self.inputs.action.denormalise(&values))
     }
@@ -334,8 +358,8 @@ impl<L: Learner> Agent for AgentShell<L> {
         context: usize,
     ) -> Result<Option<Reconstruction>> {
         let _guard = tch::no_grad_guard();
-        let (frames, acts) = self.inputs.recorded_steps(images, actions)?;
-        let Some((posterior, open_loop)) = self.learner.reconstruct(&frames, &acts, context) else {
+        let steps = self.inputs.recorded_steps(images, actions, context)?;
+        let Some((posterior, open_loop)) = self.learner.reconstruct(&steps) else {
             return Ok(None);
         };
         Ok(Some(Reconstruction {

@@ -8,13 +8,12 @@
 //! (L−2 → L−1); the actor sees the L−1 features up to the decision and the actions between them.
 
 use crate::agent::Metrics;
-use crate::config::AgentConfig;
 use crate::dist::DiagGaussian;
 use crate::error::{AgentError, Result};
 use crate::nets::{Activation, ConvDecoder, ConvEncoder, Mlp};
 use crate::optim::Adam;
 use crate::rng::TorchRng;
-use crate::shell::{AgentShell, Ctx, Inputs, Learner};
+use crate::shell::{ActInput, AgentShell, Ctx, Init, Learner, Steps};
 use crate::spec::Mode;
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
@@ -447,12 +446,8 @@ impl Learner for SlacLearner {
     type Config = SlacConfig;
     const INIT_SALT: u64 = 0x51ac;
 
-    fn new(
-        slac: &SlacConfig,
-        _shared: &AgentConfig,
-        inputs: &Inputs,
-        init: &mut TorchRng,
-    ) -> Result<Self> {
+    fn new(slac: &SlacConfig, init: Init) -> Result<Self> {
+        let inputs = init.inputs;
         let device = inputs.device;
         let a = inputs.action_dim();
         let model_vs = nn::VarStore::new(device);
@@ -472,7 +467,7 @@ impl Learner for SlacLearner {
                 Activation::Relu,
             )
         };
-        let (model, actor, critics, targets) = init.with_seeded(|| {
+        let (model, actor, critics, targets) = init.rng.with_seeded(|| {
             (
                 LatentModel::new(
                     &(model_vs.root() / "model"),
@@ -546,18 +541,13 @@ impl Learner for SlacLearner {
         ]
     }
 
-    fn act(
-        &mut self,
-        image: &Tensor,
-        is_first: bool,
-        mode: Mode,
-        rng: &mut TorchRng,
-    ) -> Result<Tensor> {
+    fn act(&mut self, obs: ActInput, rng: &mut TorchRng) -> Result<Tensor> {
+        let image = obs.image;
         let feat = self.model.features(image).squeeze_dim(0);
         let a = self.action_dim;
         let device = image.device();
         let window = self.slac.seq_len - 1;
-        if is_first {
+        if obs.is_first {
             // Pad the history with zeros at an episode start, as slac.pytorch does.
             self.history.clear();
             for _ in 0..window {
@@ -586,7 +576,7 @@ impl Learner for SlacLearner {
             .collect();
         let input = Tensor::cat(&[Tensor::cat(&feats, 0), Tensor::cat(&acts, 0)], 0).unsqueeze(0);
         let (sample, _, mean) = self.actor.sample(&input, rng);
-        let action = match mode {
+        let action = match obs.mode {
             Mode::Explore => sample,
             Mode::Eval => mean,
         }
@@ -619,12 +609,8 @@ impl Learner for SlacLearner {
         Ok(self.model_step(ctx)?.metrics())
     }
 
-    fn reconstruct(
-        &self,
-        frames: &Tensor,
-        actions: &Tensor,
-        context: usize,
-    ) -> Option<(Tensor, Tensor)> {
+    fn reconstruct(&self, steps: &Steps) -> Option<(Tensor, Tensor)> {
+        let (frames, actions, context) = (&steps.frames, &steps.actions, steps.context);
         let t = frames.size()[0];
         let m = &self.model;
         let feats = m.features(frames); // [T, F]

@@ -2,13 +2,12 @@
 //! configured by the `lvm` or `dreamer` section. The shell around it is [`AgentShell`].
 
 use crate::agent::Metrics;
-use crate::config::AgentConfig;
 use crate::error::Result;
 use crate::imagination::{ImagMetrics, ImaginationConfig, ImaginationLearner};
 use crate::optim::Adam;
 use crate::rng::TorchRng;
 use crate::rssm::{LatentState, RssmConfig, WmBatch, WmOutput, WorldModel};
-use crate::shell::{AgentShell, Ctx, Inputs, Learner};
+use crate::shell::{ActInput, AgentShell, Ctx, Init, Learner, Steps};
 use crate::spec::Mode;
 use tch::{nn, Kind, Tensor};
 
@@ -71,12 +70,8 @@ impl Learner for WorldModelLearner {
     type Config = WorldModelConfig;
     const INIT_SALT: u64 = 0x1417;
 
-    fn new(
-        cfg: &WorldModelConfig,
-        shared: &AgentConfig,
-        inputs: &Inputs,
-        init_rng: &mut TorchRng,
-    ) -> Result<Self> {
+    fn new(cfg: &WorldModelConfig, init: Init) -> Result<Self> {
+        let (inputs, init_rng) = (init.inputs, init.rng);
         let a = inputs.action_dim();
         let wm = WorldModel::new(
             &cfg.model,
@@ -103,7 +98,7 @@ impl Learner for WorldModelLearner {
             wm,
             wm_opt,
             learner,
-            batch: (shared.train.batch, shared.train.seq_len),
+            batch: (init.shared.train.batch, init.shared.train.seq_len),
             act_state: None,
         })
     }
@@ -128,16 +123,11 @@ impl Learner for WorldModelLearner {
         ]
     }
 
-    fn act(
-        &mut self,
-        image: &Tensor,
-        is_first: bool,
-        mode: Mode,
-        rng: &mut TorchRng,
-    ) -> Result<Tensor> {
+    fn act(&mut self, obs: ActInput, rng: &mut TorchRng) -> Result<Tensor> {
+        let image = obs.image;
         let embed = self.wm.embed(image);
         let (prev, prev_action) = match self.act_state.take() {
-            Some(s) if !is_first => s,
+            Some(s) if !obs.is_first => s,
             _ => (
                 LatentState::zeros(&self.wm.cfg, 1, image.device()),
                 Tensor::zeros(
@@ -147,7 +137,7 @@ impl Learner for WorldModelLearner {
             ),
         };
         let state = self.wm.observe_step(&prev, &prev_action, &embed, rng);
-        let noise = match mode {
+        let noise = match obs.mode {
             Mode::Explore => Some(self.learner.cfg.expl_noise),
             Mode::Eval => None,
         };
@@ -179,12 +169,8 @@ impl Learner for WorldModelLearner {
         Ok(Self::model_metrics(&out))
     }
 
-    fn reconstruct(
-        &self,
-        frames: &Tensor,
-        actions: &Tensor,
-        context: usize,
-    ) -> Option<(Tensor, Tensor)> {
+    fn reconstruct(&self, steps: &Steps) -> Option<(Tensor, Tensor)> {
+        let (frames, actions, context) = (&steps.frames, &steps.actions, steps.context);
         let t = frames.size()[0];
         let device = frames.device();
         let embed = self.wm.embed(frames);

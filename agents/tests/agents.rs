@@ -445,6 +445,27 @@ fn slac_alpha_adapts_and_targets_track_critics() {
             && m.entropy.is_some()
     );
     assert_eq!(m.value_mean, None, "SLAC has no λ-return value to report");
+
+    // One more update: every target weight moves towards its critic by τ (Polyak averaging),
+    // target' = target + τ (critic' − target), and no further.
+    let (_, targets) = a.learner.critic_and_target_variables();
+    let before: Vec<(String, Tensor)> = targets.into_iter().map(|(k, v)| (k, v.copy())).collect();
+    a.train(1).unwrap();
+    let (critics, targets) = a.learner.critic_and_target_variables();
+    let tau = a.learner.tau();
+    assert!(tau > 0.0 && tau < 1.0);
+    for (name, old) in &before {
+        let want = old + (&critics[name] - old) * tau;
+        assert!(
+            targets[name].allclose(&want, 1e-5, 1e-7, false),
+            "{name}: target did not move by τ towards its critic"
+        );
+        assert!(!targets[name].equal(old), "{name}: target did not move");
+        assert!(
+            !targets[name].allclose(&critics[name], 1e-6, 1e-8, false),
+            "{name}: target copied"
+        );
+    }
 }
 
 #[test]
@@ -513,4 +534,187 @@ fn world_model_state_resets_where_an_episode_begins_inside_a_sequence() {
     // Without the mark the same two sequences differ after k: the test can tell.
     let (a, c) = (deters(&batch(1, false)), deters(&batch(2, false)));
     assert!(!tail(&a).allclose(&tail(&c), 1e-6, 1e-6, false));
+}
+
+/// A trained-a-little LVM agent (two critics), its imagined rollout from a batch's posterior
+/// states, and the config.
+fn lvm_rollout(
+    overrides: &[&str],
+) -> (
+    WorldModelAgent,
+    agents::imagination::Rollout,
+    agents::rssm::LatentState,
+) {
+    let cfg = smoke(Algo::Lvm, overrides);
+    let mut agent = wm_agent(&cfg);
+    let batch = agent.sample_batch().unwrap();
+    let posts = agent.model_step(&batch).unwrap().posts;
+    let roll = agent
+        .learner
+        .learner
+        .imagine(&agent.learner.wm, &posts, &mut TorchRng::new(11));
+    (agent, roll, posts)
+}
+
+/// The λ-return of critic `i` with reward, discount and value all read at the states
+/// `feats[from..from + H]`: `from = 1` is the convention (step t's reward, discount and value
+/// belong to s_{t+1}); `from = 0` is the off-by-one the test must tell apart.
+fn return_read_at(
+    agent: &WorldModelAgent,
+    roll: &agents::imagination::Rollout,
+    i: usize,
+    from: i64,
+) -> Tensor {
+    let l = &agent.learner.learner;
+    let (h, n, f) = (l.cfg.horizon, roll.feats.size()[1], roll.feats.size()[2]);
+    let states = roll.feats.narrow(0, from, h).reshape([h * n, f]);
+    let wm = &agent.learner.wm;
+    let reward = wm.reward(&states).view([h, n]);
+    let discount = wm.discount(&states, l.cfg.gamma).view([h, n]);
+    let v = l.value(i, &states).view([h, n]);
+    agents::returns::lambda_return(&reward, &v, &discount, &v.get(h - 1), l.cfg.lambda)
+}
+
+#[test]
+fn actor_loss_reads_reward_discount_and_value_of_step_t_at_the_next_state() {
+    setup();
+    let (agent, roll, _) = lvm_rollout(&[]);
+    let _guard = tch::no_grad_guard();
+    let (_, target, weights) = agent.learner.learner.actor_loss(&agent.learner.wm, &roll);
+    let aligned = return_read_at(&agent, &roll, 0, 1).minimum(&return_read_at(&agent, &roll, 1, 1));
+    let shifted_back =
+        return_read_at(&agent, &roll, 0, 0).minimum(&return_read_at(&agent, &roll, 1, 0));
+    assert!(
+        target.allclose(&aligned, 1e-5, 1e-5, false),
+        "target != λ-return at s_t+1"
+    );
+    assert!(
+        !target.allclose(&shifted_back, 1e-3, 1e-3, false),
+        "the test cannot tell s_t from s_t+1"
+    );
+    // Weights: Π_{k<t} d_k with d_k the discount predicted at s_{k+1}; 1 at t = 0.
+    let l = &agent.learner.learner;
+    let (h, n, f) = (l.cfg.horizon, roll.feats.size()[1], roll.feats.size()[2]);
+    let d = agent
+        .learner
+        .wm
+        .discount(&roll.feats.narrow(0, 1, h).reshape([h * n, f]), l.cfg.gamma)
+        .view([h, n]);
+    for t in 0..h {
+        let want = if t == 0 {
+            Tensor::ones([n], (Kind::Float, tch::Device::Cpu))
+        } else {
+            d.narrow(0, 0, t).prod_dim_int(0, false, Kind::Float)
+        };
+        assert!(
+            weights.get(t).allclose(&want, 1e-5, 1e-6, false),
+            "weight of step {t}"
+        );
+    }
+}
+
+#[test]
+fn the_actor_maximises_the_min_of_the_two_critics_returns() {
+    setup();
+    let (agent, roll, _) = lvm_rollout(&[]);
+    let _guard = tch::no_grad_guard();
+    let l = &agent.learner.learner;
+    assert_eq!(
+        l.cfg.actor.preact_penalty, 0.0,
+        "smoke LVM has no extra actor term"
+    );
+    let (loss, _, weights) = l.actor_loss(&agent.learner.wm, &roll);
+    let (r1, r2) = (
+        return_read_at(&agent, &roll, 0, 1),
+        return_read_at(&agent, &roll, 1, 1),
+    );
+    let of = |target: &Tensor| -(&weights * target).mean(Kind::Float).double_value(&[]);
+    let got = loss.double_value(&[]);
+    assert!(
+        (got - of(&r1.minimum(&r2))).abs() < 1e-5,
+        "loss is not −E[w · min(R1, R2)]"
+    );
+    // Not a coincidence: the critics disagree, so each single return gives another loss.
+    for (name, r) in [
+        ("critic 1", &r1),
+        ("critic 2", &r2),
+        ("max", &r1.maximum(&r2)),
+    ] {
+        assert!((got - of(r)).abs() > 1e-6, "the loss also equals {name}'s");
+    }
+}
+
+#[test]
+fn both_critics_get_gradients_and_both_change() {
+    setup();
+    let (mut agent, _, posts) = lvm_rollout(&[]);
+    let before: Vec<(String, Tensor)> = agent
+        .learner
+        .learner
+        .critic_vs
+        .variables()
+        .into_iter()
+        .map(|(k, v)| (k, v.copy()))
+        .collect();
+    agent.imagination_step(&posts).unwrap();
+    let after = agent.learner.learner.critic_vs.variables();
+    for critic in ["critic0", "critic1"] {
+        let mut n = 0;
+        for (name, old) in before.iter().filter(|(k, _)| k.starts_with(critic)) {
+            let g = after[name].grad();
+            assert!(
+                g.defined() && g.abs().sum(Kind::Float).double_value(&[]) > 0.0,
+                "{name}: no gradient"
+            );
+            assert!(!after[name].equal(old), "{name} did not change");
+            n += 1;
+        }
+        assert!(n > 0, "no variables named {critic}*");
+    }
+}
+
+#[test]
+fn the_continuation_head_sets_the_discount_and_cuts_the_return() {
+    setup();
+    // Without the head the discount is γ everywhere.
+    let (agent, roll, _) = lvm_rollout(&["model.use_cont=false"]);
+    let l = &agent.learner.learner;
+    let (h, n, f) = (l.cfg.horizon, roll.feats.size()[1], roll.feats.size()[2]);
+    let next = roll.feats.narrow(0, 1, h).reshape([h * n, f]).detach();
+    let d = agent.learner.wm.discount(&next, l.cfg.gamma);
+    assert!(d.allclose(&d.full_like(l.cfg.gamma), 0.0, 1e-7, false));
+
+    // With it, the discount is γ·σ(head) and follows the head: a head that says "ended"
+    // everywhere (output −20) makes the target the one-step reward.
+    let (agent, roll, _) = lvm_rollout(&["model.use_cont=true"]);
+    let l = &agent.learner.learner;
+    let next = roll.feats.narrow(0, 1, h).reshape([h * n, f]).detach();
+    let gamma = l.cfg.gamma;
+    let d = agent.learner.wm.discount(&next, gamma);
+    let (lo, hi) = (d.min().double_value(&[]), d.max().double_value(&[]));
+    assert!(
+        lo > 0.0 && hi < gamma && hi > lo,
+        "discount {lo}..{hi} is not γ·σ(head)"
+    );
+    tch::no_grad(|| {
+        for (name, mut v) in agent.learner.wm.vs.variables() {
+            if name.starts_with("cont") {
+                let fill = if name.ends_with("bias") { -20.0 } else { 0.0 };
+                let _ = v.fill_(fill);
+            }
+        }
+    });
+    let d = agent.learner.wm.discount(&next, gamma);
+    assert!(
+        d.max().double_value(&[]) < 1e-6,
+        "a head saying 'ended' still discounts by γ"
+    );
+    let _guard = tch::no_grad_guard();
+    let (_, target, weights) = l.actor_loss(&agent.learner.wm, &roll);
+    let reward = agent.learner.wm.reward(&next).view([h, n]);
+    assert!(
+        target.allclose(&reward, 1e-4, 1e-4, false),
+        "ended ⇒ R_t = r_t"
+    );
+    assert!(weights.narrow(0, 1, h - 1).abs().max().double_value(&[]) < 1e-6);
 }
