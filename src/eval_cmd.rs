@@ -63,6 +63,7 @@ pub fn run(args: EvalArgs) -> Result<()> {
             args.episodes,
             0,
             &mut TimeSplit::default(),
+            st.counters.env_step,
         )?;
         let mut row = vec![st.counters.env_step.to_string()];
         row.extend(result.row());

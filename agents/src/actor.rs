@@ -27,9 +27,11 @@ pub struct ActorConfig {
     pub init_std: f64,
     pub mean_scale: f64,
     pub min_std: f64,
-    /// Deterministic actor only: weight of the mean squared pre-tanh output in the actor loss.
-    /// Without it the tanh saturates within a few hundred updates (full throttle, say) where
-    /// its gradient vanishes, and the actor cannot come back once the model learns better.
+    /// Weight of the mean squared pre-tanh output in the actor loss: the deterministic actor's
+    /// raw output, the tanh-normal actor's mean. Without it a tanh can saturate (full
+    /// throttle, say) where its gradient vanishes, and the actor cannot come back once the
+    /// model learns better. A stabiliser of this project's, not of either paper: the `cpu`
+    /// preset gives LVM and Dreamer the same value.
     #[serde(default)]
     pub preact_penalty: f64,
 }
@@ -47,8 +49,8 @@ pub struct PolicyOutput {
     pub action: Tensor,
     /// [N] or None for the deterministic actor.
     pub entropy: Option<Tensor>,
-    /// [N, A]: the deterministic actor's pre-tanh output, for its penalty.
-    pub preact: Option<Tensor>,
+    /// [N, A]: the pre-tanh output (deterministic) or mean (tanh-normal), for its penalty.
+    pub preact: Tensor,
 }
 
 impl Actor {
@@ -73,7 +75,7 @@ impl Actor {
             ActorKind::Deterministic => PolicyOutput {
                 action: raw.tanh(),
                 entropy: None,
-                preact: Some(raw),
+                preact: raw,
             },
             ActorKind::TanhNormal => {
                 let (mean, std) = self.mean_std(&raw);
@@ -81,9 +83,9 @@ impl Actor {
                 let entropy = (std.log() + 0.5 * (1.0 + (2.0 * std::f64::consts::PI).ln()))
                     .sum_dim_intlist(-1, false, tch::Kind::Float);
                 PolicyOutput {
-                    action: (mean + std * noise).tanh(),
+                    action: (&mean + std * noise).tanh(),
                     entropy: Some(entropy),
-                    preact: None,
+                    preact: mean,
                 }
             }
         }

@@ -76,6 +76,12 @@ pub trait Agent {
     /// it when `obs.is_first`. Explore adds the configured noise; Eval does not.
     fn act(&mut self, obs: &Observation, mode: Mode) -> Result<Action>;
 
+    /// Starts an evaluation: the evaluation episodes that follow draw from a generator of
+    /// their own, seeded from the agent's seed and `point` (the env step the evaluation is
+    /// made at), never from the acting one. So evaluating does not change training, and
+    /// re-evaluating a checkpoint made at `point` reproduces the run's own evaluation.
+    fn begin_evaluation(&mut self, point: u64);
+
     /// Records one environment step in the agent's replay.
     fn observe(&mut self, transition: &Transition) -> Result<()>;
 

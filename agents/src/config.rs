@@ -187,8 +187,16 @@ impl AgentConfig {
                 updates_per_train: 100,
             },
         };
+        let mut algorithm = AlgoConfig::paper(algo);
+        if let AlgoConfig::Lvm { model, .. } | AlgoConfig::Dreamer { model, .. } = &mut algorithm {
+            // Driving episodes terminate (road edge, stall) and the reward is floored at 0, so
+            // the continuation head is what tells imagination that leaving the road ends all
+            // reward. It is Dreamer v1's `pcont` option for such tasks; LVM's paper does not
+            // mention it. On for both, in every preset (results/reference/ring-cpu/README.md).
+            model.use_cont = true;
+        }
         let mut cfg = AgentConfig {
-            algorithm: AlgoConfig::paper(algo),
+            algorithm,
             preset,
             seed: 0,
             device: DeviceChoice::Cpu,
@@ -272,11 +280,10 @@ impl AgentConfig {
         // barely sees a speed change.
         imag.actor.units = 128;
         imag.critic_units = 128;
-        // Pulls the deterministic actor's pre-tanh output towards the neutral action (coast,
-        // wheels straight), so that it cannot saturate at full throttle.
-        if imag.actor.kind == crate::actor::ActorKind::Deterministic {
-            imag.actor.preact_penalty = 0.1;
-        }
+        // Pulls the actor's pre-tanh output (LVM) or mean (Dreamer) towards the neutral action
+        // (coast, wheels straight), so that its tanh cannot saturate at full throttle. Not part
+        // of either algorithm: both get it.
+        imag.actor.preact_penalty = 0.1;
         // K = 2 keeps LVM's several-trajectories idea at half the imagination cost of 4.
         imag.traj_num = imag.traj_num.min(2);
     }

@@ -1,9 +1,10 @@
-//! The imagination learner shared by Dreamer and LVM (design §4): one implementation, two
-//! configurations. From every posterior state of the batch it rolls the prior forward `horizon`
-//! steps under the actor, `traj_num` (K) independent times; computes λ-returns with each of
-//! `n_critics` value nets; takes their minimum as the target; regresses every critic to it and
-//! has the actor maximise it by back-propagating through the (frozen) world model.
-//! Dreamer v1: K = 1, one critic, tanh-normal actor. LVM: K > 1, two critics, deterministic actor.
+//! The imagination learner shared by Dreamer and LVM: one implementation, two
+//! configurations (ARCHITECTURE.md, "agents"). From every posterior state of the batch it
+//! rolls the prior forward `horizon` steps under the actor, `traj_num` (K) independent times;
+//! computes λ-returns with each of `n_critics` value nets; takes their minimum as the target;
+//! regresses every critic to it and has the actor maximise it by back-propagating through the
+//! (frozen) world model. Dreamer v1: K = 1, one critic, tanh-normal actor. LVM: K > 1, two
+//! critics, deterministic actor.
 
 use crate::actor::{Actor, ActorConfig, ActorKind};
 use crate::error::Result;
@@ -45,7 +46,9 @@ pub struct ImaginationConfig {
 impl ImaginationConfig {
     /// danijar/dreamer defaults: K = 1, one value net (3 × 400 ELU), tanh-normal actor
     /// (4 × 400 ELU, init_std 5, mean_scale 5, min_std 1e-4), H 15, γ 0.99, λ 0.95,
-    /// lr 8e-5 both, Adam eps 1e-4, clip 100, exploration N(0, 0.3).
+    /// lr 8e-5 both, clip 100, exploration N(0, 0.3). Adam ε 1e-4 is this project's value for
+    /// every world-model optimiser, not v1's: danijar/dreamer's `tools.Adam` builds
+    /// `tf.optimizers.Adam(lr)`, Keras's default ε = 1e-7 (DreamerV2 uses 1e-5).
     pub fn dreamer_v1() -> ImaginationConfig {
         ImaginationConfig {
             traj_num: 1,
@@ -106,7 +109,7 @@ pub struct Rollout {
     pub feats: Tensor,
     /// Mean policy entropy over the rollout, for stochastic actors.
     pub entropy: Option<f64>,
-    /// Mean squared pre-tanh output over the rollout, when the actor's penalty is on.
+    /// Mean squared pre-tanh output (or mean) over the rollout, when the actor's penalty is on.
     pub preact_sq: Option<Tensor>,
 }
 
@@ -178,12 +181,14 @@ impl ImaginationLearner {
         let mut entropies = Vec::new();
         let mut preacts = Vec::new();
         for _ in 0..self.cfg.horizon {
-            let policy = self.actor.imagine(&feats[feats.len() - 1], rng);
+            // The actor reads the state as a constant (Dreamer v1's stop_gradient): its
+            // gradient reaches it only through its actions' effect on the model's states.
+            let policy = self.actor.imagine(&feats[feats.len() - 1].detach(), rng);
             if let Some(e) = policy.entropy {
                 entropies.push(e.mean(Kind::Float).double_value(&[]));
             }
-            if let (Some(p), true) = (&policy.preact, self.cfg.actor.preact_penalty > 0.0) {
-                preacts.push(p.square().mean(Kind::Float));
+            if self.cfg.actor.preact_penalty > 0.0 {
+                preacts.push(policy.preact.square().mean(Kind::Float));
             }
             state = wm.imagine_step(&state, &policy.action, rng);
             feats.push(state.feat());

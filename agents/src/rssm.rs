@@ -45,20 +45,20 @@ pub struct RssmConfig {
 
 impl RssmConfig {
     /// LVM's table: deter 256, stoch 60, model lr 1e-3; the rest is Dreamer v1's (the paper's
-    /// stand-in), with the continuation head on because driving episodes terminate.
+    /// stand-in). The continuation head is set by the presets, the same for both algorithms.
     pub fn lvm_paper() -> RssmConfig {
         RssmConfig {
             deter: 256,
             stoch: 60,
             hidden: 256,
             lr: 1e-3,
-            use_cont: true,
             ..Self::dreamer_v1()
         }
     }
 
     /// danijar/dreamer defaults: deter 200, stoch 30, hidden 200, depth 32, ELU 400 heads,
-    /// free nats 3, model lr 6e-4, Adam eps 1e-4, clip 100, pcont off (scale 10 when on).
+    /// free nats 3, model lr 6e-4, clip 100, pcont off (scale 10 when on); Adam ε 1e-4 is
+    /// this project's (v1's Keras default is 1e-7).
     pub fn dreamer_v1() -> RssmConfig {
         RssmConfig {
             deter: 200,

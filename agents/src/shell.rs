@@ -28,6 +28,7 @@ use tch::{nn, Device, Tensor};
 const REPLAY_SALT: u64 = 0x5e9;
 const TRAIN_SALT: u64 = 0x7a1;
 const ACT_SALT: u64 = 0xac7;
+const EVAL_SALT: u64 = 0xe7a1;
 
 /// How observations and actions reach the networks: the same for every algorithm.
 #[derive(Clone, Debug)]
@@ -200,8 +201,16 @@ pub struct AgentShell<L: Learner> {
     /// Draws for acting (posterior sample, exploration noise), apart from training so that
     /// acting does not shift the training stream.
     act_rng: TorchRng,
+    /// Draws while evaluating, re-seeded at every evaluation point (see
+    /// [`Agent::begin_evaluation`]); not checkpointed, since no evaluation spans a checkpoint.
+    eval_rng: TorchRng,
     /// Test-only NaN injection (see [`Agent::inject_nan`]).
     poison: Poison,
+}
+
+/// The evaluation stream of `seed` at evaluation `point`.
+fn eval_stream(seed: u64, point: u64) -> TorchRng {
+    TorchRng::new(mix(seed ^ EVAL_SALT) ^ mix(point))
 }
 
 impl<L: Learner> AgentShell<L> {
@@ -230,6 +239,7 @@ impl<L: Learner> AgentShell<L> {
             ),
             train_rng: TorchRng::new(mix(cfg.seed ^ TRAIN_SALT)),
             act_rng: TorchRng::new(mix(cfg.seed ^ ACT_SALT)),
+            eval_rng: eval_stream(cfg.seed, 0),
             poison: Poison::default(),
             cfg: cfg.clone(),
             inputs,
@@ -283,9 +293,17 @@ impl<L: Learner> Agent for AgentShell<L> {
             is_first: obs.is_first,
             mode,
         };
-        let action = self.learner.act(input, &mut self.act_rng)?;
+        let rng = match mode {
+            Mode::Explore => &mut self.act_rng,
+            Mode::Eval => &mut self.eval_rng,
+        };
+        let action = self.learner.act(input, rng)?;
         let values: Vec<f32> = action.view([-1]).to_device(Device::Cpu).try_into()?;
         Ok(self.inputs.action.denormalise(&values))
+    }
+
+    fn begin_evaluation(&mut self, point: u64) {
+        self.eval_rng = eval_stream(self.cfg.seed, point);
     }
 
     fn observe(&mut self, t: &Transition) -> Result<()> {

@@ -400,26 +400,21 @@ fn same_seed_same_first_20_updates_bit_for_bit() {
 #[test]
 fn exploration_noise_only_when_exploring() {
     setup();
-    let mut agent = wm_agent(&smoke(Algo::Lvm, &["lvm.expl_noise=0.5"]));
+    // Two agents alike but for σ: exploring they act differently, evaluating identically (the
+    // evaluation stream, seeded by the evaluation point, is the only randomness there).
+    let mut quiet = wm_agent(&smoke(Algo::Lvm, &["lvm.expl_noise=0"]));
+    let mut noisy = wm_agent(&smoke(Algo::Lvm, &["lvm.expl_noise=0.5"]));
     let obs = first_obs();
-    let eval: Vec<Action> = (0..3)
-        .map(|_| agent.act(&obs, Mode::Eval).unwrap())
-        .collect();
-    let explore: Vec<Action> = (0..3)
-        .map(|_| agent.act(&obs, Mode::Explore).unwrap())
-        .collect();
-    // Eval is deterministic given the filter state (posterior sample aside, the state is reset
-    // at each first observation and the posterior noise stream moves on), so compare spreads.
-    let spread = |v: &[Action]| {
-        v.windows(2)
-            .map(|w| (w[0].0[0] - w[1].0[0]).abs())
-            .sum::<f32>()
+    let acts = |agent: &mut WorldModelAgent, mode: Mode| -> Vec<Action> {
+        agent.begin_evaluation(100);
+        (0..5).map(|_| agent.act(&obs, mode).unwrap()).collect()
     };
-    assert!(
-        spread(&explore) > spread(&eval),
-        "exploration adds no noise: {explore:?} vs {eval:?}"
-    );
-    for a in explore.iter().chain(&eval) {
+    assert_eq!(acts(&mut quiet, Mode::Eval), acts(&mut noisy, Mode::Eval));
+    let (q, n) = (acts(&mut quiet, Mode::Explore), acts(&mut noisy, Mode::Explore));
+    assert_ne!(q, n, "σ = 0.5 adds no noise when exploring");
+    // And an evaluation restarted at the same point repeats itself.
+    assert_eq!(acts(&mut noisy, Mode::Eval), acts(&mut noisy, Mode::Eval));
+    for a in q.iter().chain(&n) {
         assert!(
             a.0.iter().all(|x| (-1.0..=1.0).contains(x)),
             "action out of bounds: {a:?}"
@@ -717,4 +712,60 @@ fn the_continuation_head_sets_the_discount_and_cuts_the_return() {
         "ended ⇒ R_t = r_t"
     );
     assert!(weights.narrow(0, 1, h - 1).abs().max().double_value(&[]) < 1e-6);
+}
+
+/// The actor's gradient after `loss` of a rollout, parameter by parameter.
+fn actor_grads(agent: &WorldModelAgent, roll: &agents::imagination::Rollout) -> Vec<Tensor> {
+    let l = &agent.learner.learner;
+    for (_, mut v) in l.actor_vs.variables() {
+        v.zero_grad();
+    }
+    let (loss, _, _) = l.actor_loss(&agent.learner.wm, roll);
+    loss.backward();
+    let mut vars: Vec<(String, Tensor)> = l.actor_vs.variables().into_iter().collect();
+    vars.sort_by(|a, b| a.0.cmp(&b.0));
+    vars.iter().map(|(_, v)| v.grad().copy()).collect()
+}
+
+#[test]
+fn the_actors_gradient_arrives_only_through_its_actions() {
+    setup();
+    for algo in [Algo::Lvm, Algo::Dreamer] {
+        let mut agent = wm_agent(&smoke(algo, &[]));
+        let batch = agent.sample_batch().unwrap();
+        let posts = agent.model_step(&batch).unwrap().posts;
+        let l = &agent.learner.learner;
+        let wm = &agent.learner.wm;
+        let learners = l.imagine(wm, &posts, &mut TorchRng::new(21));
+        // The same rollout, the actor fed constants: the states as plain numbers, so any
+        // gradient can only come back through the actions into the model.
+        let mut rng = TorchRng::new(21);
+        let mut state = posts.detach().repeat_each(l.cfg.traj_num);
+        let mut feats = vec![state.feat()];
+        for _ in 0..l.cfg.horizon {
+            let input = feats.last().unwrap().detach();
+            let policy = l.actor.imagine(&input, &mut rng);
+            state = wm.imagine_step(&state, &policy.action, &mut rng);
+            feats.push(state.feat());
+        }
+        let constants = agents::imagination::Rollout {
+            feats: Tensor::stack(&feats, 0),
+            entropy: None,
+            preact_sq: None,
+        };
+        assert!(learners.feats.allclose(&constants.feats, 1e-6, 1e-6, false));
+        let (g1, g2) = (
+            actor_grads(&agent, &learners),
+            actor_grads(&agent, &constants),
+        );
+        let mut total = 0.0;
+        for (a, b) in g1.iter().zip(&g2) {
+            assert!(
+                a.allclose(b, 1e-5, 1e-7, false),
+                "{algo}: the actor's input carries gradient"
+            );
+            total += a.abs().sum(Kind::Float).double_value(&[]);
+        }
+        assert!(total > 0.0, "{algo}: no actor gradient at all");
+    }
 }

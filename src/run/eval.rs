@@ -74,6 +74,7 @@ pub fn mean_std(x: &[f64]) -> (f64, f64) {
     (mean, var.sqrt())
 }
 
+/// Evaluates `agent` at env step `point` (which seeds its evaluation generator).
 #[allow(clippy::too_many_arguments)]
 pub fn evaluate(
     env: &mut impl Env,
@@ -84,7 +85,9 @@ pub fn evaluate(
     episodes: u32,
     record_frames: usize,
     time: &mut TimeSplit,
+    point: u64,
 ) -> Result<EvalResult> {
+    agent.begin_evaluation(point);
     let mut result = EvalResult {
         episodes: Vec::new(),
         recording: Recording::default(),

@@ -421,6 +421,7 @@ impl Runner {
             self.harness.eval_episodes,
             frames,
             &mut self.st.time,
+            self.st.counters.env_step,
         )
         .context("evaluation")?;
         let mut row = vec![self.st.counters.env_step.to_string()];
