@@ -959,8 +959,9 @@ fn seeded_mutation_fuzzing_of_the_parsers_finds_no_panic() {
                     }
                     let owned: Vec<String> = lines.iter().map(|s| s.to_string()).collect();
                     let (harness, _) = bench::run::plan::split_overrides(&owned);
-                    let mut h = bench::run::plan::HarnessConfig::preset(Preset::Smoke);
-                    if harness.iter().all(|(k, v)| h.set(k, v).is_ok()) {
+                    if let Ok(h) = bench::run::plan::HarnessConfig::preset(Preset::Smoke)
+                        .with_overrides(&harness)
+                    {
                         let _ = h.validate();
                     }
                 }

@@ -410,7 +410,10 @@ fn exploration_noise_only_when_exploring() {
         (0..5).map(|_| agent.act(&obs, mode).unwrap()).collect()
     };
     assert_eq!(acts(&mut quiet, Mode::Eval), acts(&mut noisy, Mode::Eval));
-    let (q, n) = (acts(&mut quiet, Mode::Explore), acts(&mut noisy, Mode::Explore));
+    let (q, n) = (
+        acts(&mut quiet, Mode::Explore),
+        acts(&mut noisy, Mode::Explore),
+    );
     assert_ne!(q, n, "σ = 0.5 adds no noise when exploring");
     // And an evaluation restarted at the same point repeats itself.
     assert_eq!(acts(&mut noisy, Mode::Eval), acts(&mut noisy, Mode::Eval));

@@ -21,11 +21,9 @@ libfuzzer_sys::fuzz_target!(|data: &[u8]| {
     let (harness_sets, _) = bench::run::plan::split_overrides(
         &sets.iter().map(|s| s.to_string()).collect::<Vec<_>>(),
     );
-    let mut harness = bench::run::plan::HarnessConfig::preset(Preset::Smoke);
-    for (k, v) in &harness_sets {
-        if harness.set(k, v).is_err() {
-            return;
-        }
+    if let Ok(harness) =
+        bench::run::plan::HarnessConfig::preset(Preset::Smoke).with_overrides(&harness_sets)
+    {
+        let _ = harness.validate();
     }
-    let _ = harness.validate();
 });
