@@ -29,6 +29,9 @@ pub struct PerfTrainArgs {
     pub threads: i32,
     #[arg(long, default_value = "cpu")]
     pub device: DeviceChoice,
+    /// fp32, or bf16 mixed precision (CPU autocast; fp32 master weights).
+    #[arg(long, default_value = "fp32")]
+    pub precision: String,
     /// Time an algorithm's own networks from a preset instead of the baseline's
     /// (e.g. `--algo lvm --preset paper`: deter 256, stoch 60, K = 4, two critics).
     #[arg(long)]
@@ -68,6 +71,9 @@ pub fn run(args: PerfTrainArgs) -> anyhow::Result<()> {
             )
         }
     };
+    let precision: agents::precision::Precision = toml::Value::String(args.precision.clone())
+        .try_into()
+        .map_err(|_| anyhow::anyhow!("--precision: `{}` is not fp32 or bf16", args.precision))?;
     let setup = PerfSetup {
         model,
         imagination,
@@ -78,6 +84,7 @@ pub fn run(args: PerfTrainArgs) -> anyhow::Result<()> {
         warmup: args.warmup,
         threads: args.threads,
         device: args.device.resolve()?,
+        precision,
     };
     let r = run_workload(&setup, args.sanity.max(1));
     let wm_gflops = r.wm_flops / r.wm_update_s / 1e9;
@@ -89,6 +96,8 @@ pub fn run(args: PerfTrainArgs) -> anyhow::Result<()> {
             "T": args.seq_len,
             "H": args.horizon,
             "threads": args.threads,
+            "precision": args.precision,
+            "cpu_bf16": agents::precision::cpu_bf16_support(),
             "wm_update_s": r.wm_update_s,
             "imag_update_s": r.imag_update_s,
             "wm_gflops_per_s": wm_gflops,
@@ -100,8 +109,13 @@ pub fn run(args: PerfTrainArgs) -> anyhow::Result<()> {
         println!("{line}");
     } else {
         println!(
-            "workload: {label}, B={} T={} H={}, fp32, {} threads",
-            args.batch, args.seq_len, args.horizon, args.threads
+            "workload: {label}, B={} T={} H={}, {}, {} threads (CPU bf16: {})",
+            args.batch,
+            args.seq_len,
+            args.horizon,
+            args.precision,
+            args.threads,
+            agents::precision::cpu_bf16_support()
         );
         println!(
             "sanity: world-model loss {:.3} -> {:.3} over {} updates on a fixed batch",
@@ -129,7 +143,8 @@ pub fn run(args: PerfTrainArgs) -> anyhow::Result<()> {
             println!("peak resident memory: {m:.0} MiB");
         }
         println!(
-            "FLOPs: convs and matmuls counted analytically, forward × 3 for forward + backward."
+            "FLOPs: convs and matmuls counted analytically; world model forward × 3 for \
+             forward + backward, imagination forward × 2 (frozen model and critics)."
         );
     }
     Ok(())

@@ -202,5 +202,16 @@ pub fn doctor() -> Result<()> {
         "the renderer returned a constant frame"
     );
     println!("renderer: one 64x64 frame rendered, mean level {mean:.1}/255: ok");
+    println!(
+        "cpu: bf16 support {} (`--set precision=bf16`)",
+        agents::precision::cpu_bf16_support()
+    );
+    match agents::device::DeviceChoice::Cuda.resolve() {
+        Ok(_) => println!(
+            "cuda: {} device(s) visible to libtorch (`--device cuda`)",
+            agents::tch::Cuda::device_count()
+        ),
+        Err(e) => println!("cuda: none ({e})"),
+    }
     Ok(())
 }

@@ -158,6 +158,10 @@ pub struct AgentConfig {
     /// configurations, written before the choice existed, mean `fixed`.
     #[serde(default)]
     pub pixels: PixelScaling,
+    /// `fp32`, or `bf16` mixed precision for the updates on the CPU (`precision.rs`); older
+    /// configurations mean `fp32`.
+    #[serde(default)]
+    pub precision: crate::precision::Precision,
     pub train: TrainConfig,
 }
 
@@ -202,6 +206,7 @@ impl AgentConfig {
             device: DeviceChoice::Cpu,
             threads: 0,
             pixels: PixelScaling::Fixed,
+            precision: Default::default(),
             train,
         };
         match preset {

@@ -18,6 +18,7 @@ pub mod optim;
 pub mod overrides;
 pub mod perf;
 pub mod pixels;
+pub mod precision;
 pub mod replay;
 pub mod returns;
 pub mod rng;

@@ -21,6 +21,7 @@ pub struct PerfSetup {
     pub warmup: usize,
     pub threads: i32,
     pub device: Device,
+    pub precision: crate::precision::Precision,
     /// The networks: [`baseline_model`] and [`baseline_imagination`] for the comparison with
     /// the PyTorch script, or an algorithm's preset (e.g. LVM's paper sizes, K = 4).
     pub model: RssmConfig,
@@ -125,7 +126,10 @@ pub fn run(s: &PerfSetup, sanity_updates: usize) -> PerfResult {
         terminals: Tensor::zeros([b, t], opts),
         is_first: Tensor::zeros([b, t], opts),
     });
+    let precision = s.precision;
+    let device = s.device;
     let mut wm_step = |wm: &mut WorldModel, rng: &mut TorchRng| {
+        let _precision = crate::precision::AutocastGuard::new(precision, device);
         let out = wm.loss(&batch, rng);
         wm_opt
             .backward_step(&out.loss)
@@ -142,6 +146,7 @@ pub fn run(s: &PerfSetup, sanity_updates: usize) -> PerfResult {
     });
     let starts = wm_step(&mut wm, &mut rng).posts;
     let imag_update_s = time_median(s.reps, s.warmup, || {
+        let _precision = crate::precision::AutocastGuard::new(precision, device);
         learner
             .update(&mut wm, &starts, &mut rng, &Default::default())
             .expect("finite losses on synthetic data");
@@ -150,7 +155,11 @@ pub fn run(s: &PerfSetup, sanity_updates: usize) -> PerfResult {
         wm_update_s,
         imag_update_s,
         wm_flops: 3.0 * wm.loss_flops(b, t),
-        imag_flops: 3.0 * learner.update_flops(&wm, b * t),
+        // Imagination's backward is about one forward, not two: the model and the critics are
+        // frozen and the actor reads its input through a stop-gradient, so each network
+        // computes either input gradients or weight gradients, never both (counting 3× had the
+        // imagination update above the machine's fp32 peak).
+        imag_flops: 2.0 * learner.update_flops(&wm, b * t),
         sanity_loss: (first, last),
         peak_rss_mib: peak_rss_mib(),
     }

@@ -36,6 +36,7 @@ pub struct Inputs {
     pub obs: ObsSpec,
     pub action: ActionSpec,
     pub pixels: crate::pixels::PixelScaling,
+    pub precision: crate::precision::Precision,
     pub device: Device,
 }
 
@@ -51,6 +52,7 @@ impl Inputs {
             obs: obs.clone(),
             action: action.clone(),
             pixels: cfg.pixels,
+            precision: cfg.precision,
             device: cfg.device.resolve()?,
         })
     }
@@ -104,6 +106,12 @@ pub struct Ctx<'a> {
 }
 
 impl Ctx<'_> {
+    /// Mixed precision for one forward-backward-step phase, as configured (see
+    /// [`crate::precision::AutocastGuard`]: one guard per phase that steps an optimiser).
+    pub fn autocast(&self) -> crate::precision::AutocastGuard {
+        crate::precision::AutocastGuard::new(self.inputs.precision, self.inputs.device)
+    }
+
     /// `batch` sequences of `seq_len` steps that may cross episode boundaries (RSSM training:
     /// the model resets its state at each `is_first`).
     pub fn stream_batch(&mut self, batch: usize, seq_len: usize) -> Result<WmBatch> {

@@ -288,6 +288,7 @@ impl SlacLearner {
     /// One latent-model step.
     fn model_step(&mut self, ctx: &mut Ctx) -> Result<ModelLosses> {
         let batch = ctx.episode_batch(self.slac.model_batch, self.slac.seq_len)?;
+        let _precision = ctx.autocast();
         let feats = self.seq_features(&batch.images);
         let (lat, kl) = self.model.posterior(&feats, &batch.actions, ctx.rng);
         let s = batch.images.size();
@@ -360,6 +361,9 @@ impl SlacLearner {
         let not_done = 1.0 - batch.terminals.select(1, l - 1);
         let alpha = self.log_alpha.exp().detach();
 
+        // One autocast phase per optimiser step: the actor's phase reads the critics the
+        // critic step has just changed.
+        let critic_phase = ctx.autocast();
         let target = tch::no_grad(|| {
             let (a_next, logp_next, _) = self.actor.sample(&h_next, ctx.rng);
             let qin = Self::q_input(&z_next, &a_next);
@@ -386,7 +390,9 @@ impl SlacLearner {
             crate::guard::check_loss(&format!("critic{}", i + 1), l)?;
         }
         self.critic_opt.backward_step(&(&losses[0] + &losses[1]))?;
+        drop(critic_phase);
 
+        let actor_phase = ctx.autocast();
         self.critic_vs.freeze();
         let (a_new, logp, _) = self.actor.sample(&h_now, ctx.rng);
         let qin = Self::q_input(&z_now, &a_new);
@@ -399,6 +405,7 @@ impl SlacLearner {
             .apply("actor", (&alpha * &logp - q).mean(Kind::Float));
         let stepped = self.actor_opt.backward_step(&actor_loss);
         self.critic_vs.unfreeze();
+        drop(actor_phase);
         stepped?;
 
         let entropy = -logp.detach().mean(Kind::Float).double_value(&[]);

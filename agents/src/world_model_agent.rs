@@ -42,6 +42,7 @@ impl WorldModelLearner {
 
     /// One world-model gradient step; returns its output (posterior states for imagination).
     pub fn model_step(&mut self, batch: &WmBatch, ctx: &mut Ctx) -> Result<WmOutput> {
+        let _precision = ctx.autocast();
         let mut out = self.wm.loss(batch, ctx.rng);
         out.loss = ctx.poison.apply("world_model", out.loss);
         self.wm_opt.backward_step(&out.loss)?;
@@ -50,6 +51,7 @@ impl WorldModelLearner {
 
     /// One actor-critic step in imagination from the given posterior states.
     pub fn imagination_step(&mut self, starts: &LatentState, ctx: &mut Ctx) -> Result<ImagMetrics> {
+        let _precision = ctx.autocast();
         self.learner
             .update(&mut self.wm, starts, ctx.rng, ctx.poison)
     }
