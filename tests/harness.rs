@@ -175,7 +175,13 @@ fn three_algorithms_two_seeds_write_every_file_and_column_then_eval_and_report()
                 "slac" => assert_eq!(last[9], "", "slac reports no value_mean"),
                 _ => assert!(last[8].parse::<f64>().is_ok(), "lvm has two critics"),
             }
-            assert!(dir.join("checkpoint/harness.json").is_file());
+            // Issue 17: building the scenario counts in the job's time split.
+            let harness: serde_json::Value =
+                serde_json::from_str(&read(&dir.join("checkpoint/harness.json"))).unwrap();
+            let time = &harness["time"];
+            let build = time["build_s"].as_f64().expect("time.build_s");
+            assert!(build > 0.0, "{time}");
+            assert!(time["total_s"].as_f64().unwrap() >= build, "{time}");
             assert!(dir.join("checkpoint/agent/config.toml").is_file());
             let recon = image::open(dir.join("recon.png")).unwrap().to_rgb8();
             assert_eq!(recon.width(), 10 * 66 - 2);

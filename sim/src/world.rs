@@ -104,6 +104,19 @@ pub fn layout_buildings_around(
     cfg: &BuildingsConfig,
     keep_clear: &[Building],
 ) -> Vec<Building> {
+    // Buildings are tested only against those near them, not against every one placed so far:
+    // a lap lined every 2 m holds 20 000 of them.
+    layout(road, cfg, keep_clear, &mut FootprintGrid::default())
+}
+
+/// The layout, with `neighbours` finding the buildings already placed that may overlap a new one.
+fn layout(
+    road: &Road,
+    cfg: &BuildingsConfig,
+    keep_clear: &[Building],
+    neighbours: &mut impl Neighbours,
+) -> Vec<Building> {
+    let mut near = Vec::new();
     let mut rng = ChaCha8Rng::seed_from_u64(cfg.layout_seed);
     let mut out: Vec<(f64, Building)> = Vec::new();
     let draw = |rng: &mut ChaCha8Rng, r: crate::scenario::Range| r.lerp(rng.random::<f64>());
@@ -154,11 +167,16 @@ pub fn layout_buildings_around(
             if let Some(b) = placed.filter(|_| clear_of_seam) {
                 let fits = clear_of_road(road, &b)
                     && !keep_clear.iter().any(|o| footprints_overlap(o, &b))
-                    && !out.iter().any(|(s_other, other)| {
-                        road.arc_distance(s, *s_other).abs() > SAME_STRETCH_M
-                            && footprints_overlap(other, &b)
-                    });
+                    && {
+                        neighbours.near(&b, &mut near);
+                        !near.iter().any(|&k| {
+                            let (s_other, other) = &out[k];
+                            road.arc_distance(s, *s_other).abs() > SAME_STRETCH_M
+                                && footprints_overlap(other, &b)
+                        })
+                    };
                 if fits {
+                    neighbours.insert(out.len(), &b);
                     out.push((s, b));
                 }
             }
@@ -166,6 +184,62 @@ pub fn layout_buildings_around(
         }
     }
     out.into_iter().map(|(_, b)| b).collect()
+}
+
+/// Side of the square cells of [`FootprintGrid`]: about a building's size.
+const GRID_CELL_M: f64 = 20.0;
+/// Added around each footprint's bounding box, so that rounding in the corners can never hide
+/// a pair that [`footprints_overlap`] would call overlapping.
+const GRID_MARGIN_M: f64 = 0.01;
+
+/// A uniform grid over the plane: each cell lists the footprints whose bounding box (plus a
+/// margin) reaches into it. Two footprints that overlap share a cell, so the footprints listed
+/// in the cells of a box's bounding box include every one it may overlap.
+#[derive(Default)]
+struct FootprintGrid {
+    cells: std::collections::HashMap<(i64, i64), Vec<usize>>,
+}
+
+/// The buildings placed so far, by index, and which of them may overlap a new one.
+trait Neighbours {
+    fn insert(&mut self, index: usize, b: &Building);
+    /// Fills `out` with the indices of the placed footprints that may overlap `b`: every one
+    /// that does, perhaps more than once, and perhaps others.
+    fn near(&self, b: &Building, out: &mut Vec<usize>);
+}
+
+impl Neighbours for FootprintGrid {
+    fn insert(&mut self, index: usize, b: &Building) {
+        let [xs, ys] = Self::cells_of(b);
+        for x in xs {
+            for y in ys.clone() {
+                self.cells.entry((x, y)).or_default().push(index);
+            }
+        }
+    }
+
+    fn near(&self, b: &Building, out: &mut Vec<usize>) {
+        out.clear();
+        let [xs, ys] = Self::cells_of(b);
+        for x in xs {
+            for y in ys.clone() {
+                out.extend(self.cells.get(&(x, y)).into_iter().flatten());
+            }
+        }
+    }
+}
+
+impl FootprintGrid {
+    /// The range of cells `b`'s bounding box covers, in x and in y.
+    fn cells_of(b: &Building) -> [std::ops::RangeInclusive<i64>; 2] {
+        let corners = b.corners();
+        [0, 1].map(|axis| {
+            let lo = corners.iter().map(|p| p[axis]).fold(f64::INFINITY, f64::min);
+            let hi = corners.iter().map(|p| p[axis]).fold(f64::NEG_INFINITY, f64::max);
+            let cell = |x: f64| (x / GRID_CELL_M).floor() as i64;
+            cell(lo - GRID_MARGIN_M)..=cell(hi + GRID_MARGIN_M)
+        })
+    }
 }
 
 /// No point of the footprint (corners, edge midpoints, centre) on or next to any road.
@@ -248,6 +322,81 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// Every placed building, the way the layout looked for overlaps before the grid.
+    #[derive(Default)]
+    struct Everyone(usize);
+
+    impl Neighbours for Everyone {
+        fn insert(&mut self, _: usize, _: &Building) {
+            self.0 += 1;
+        }
+        fn near(&self, _: &Building, out: &mut Vec<usize>) {
+            out.clear();
+            out.extend(0..self.0);
+        }
+    }
+
+    /// The grid, counting the candidates it hands out.
+    #[derive(Default)]
+    struct Counted(FootprintGrid, std::cell::Cell<usize>, std::cell::Cell<usize>);
+
+    impl Neighbours for Counted {
+        fn insert(&mut self, index: usize, b: &Building) {
+            self.0.insert(index, b);
+        }
+        fn near(&self, b: &Building, out: &mut Vec<usize>) {
+            self.0.near(b, out);
+            self.1.set(self.1.get() + out.len());
+            self.2.set(self.2.get() + 1);
+        }
+    }
+
+    /// A ring of radius `r` lined densely: a building (1 m long) every 2 m on both sides.
+    fn dense_ring(r: f64) -> Scenario {
+        let mut sc = Scenario::ring();
+        sc.road.shape = crate::scenario::RoadShape::Ring { radius_m: r };
+        sc.buildings.spacing_m = crate::scenario::Range { min: 2.0, max: 2.0 };
+        sc.buildings.length_m = crate::scenario::Range { min: 1.0, max: 1.0 };
+        sc
+    }
+
+    /// Issue 17: the grid finds the same buildings as testing every pair did, on every shipped
+    /// scenario (obstacles kept clear) and on a dense ring.
+    #[test]
+    fn the_grid_lays_out_the_same_buildings_as_every_pair() {
+        let mut scenarios: Vec<Scenario> = crate::scenario::registered_names()
+            .iter()
+            .filter_map(|n| crate::scenario::load(n).ok())
+            .map(|l| l.scenario)
+            .collect();
+        assert!(scenarios.len() >= 7);
+        scenarios.push(dense_ring(200.0));
+        for sc in &scenarios {
+            let road = Road::from_config(&sc.road);
+            let obstacles = place_obstacles(&road, &sc.obstacles);
+            let grid = layout_buildings_around(&road, &sc.buildings, &obstacles);
+            let every = layout(&road, &sc.buildings, &obstacles, &mut Everyone::default());
+            assert_eq!(grid, every, "{}", sc.id);
+        }
+    }
+
+    /// Issue 17: the work per building stays flat as the lap grows (it grew with the number of
+    /// buildings placed, so a lap ten times longer took a hundred times longer to build).
+    #[test]
+    fn overlap_tests_per_building_do_not_grow_with_the_lap() {
+        let per_query = |r: f64| {
+            let sc = dense_ring(r);
+            let road = Road::from_config(&sc.road);
+            let mut grid = Counted::default();
+            let placed = layout(&road, &sc.buildings, &[], &mut grid).len();
+            assert!(placed as f64 > 0.8 * road.length(), "{placed} buildings at R = {r}");
+            grid.1.get() as f64 / grid.2.get() as f64
+        };
+        let (small, large) = (per_query(100.0), per_query(1000.0));
+        assert!(large < 40.0, "{large} candidates per building at R = 1000 m");
+        assert!(large < 2.0 * small, "{small} at R = 100 m, {large} at R = 1000 m");
     }
 
     #[test]

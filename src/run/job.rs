@@ -73,7 +73,9 @@ pub fn run(run_dir: &Path, plan: &Plan, index: usize) -> Result<()> {
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     let cfg = plan.agent_config(&job)?;
     let scenario = plan.scenario(&job)?;
+    let built = Instant::now();
     let env = DrivingEnv::new(&scenario).context("creating the env")?;
+    let build_s = built.elapsed().as_secs_f64();
     let map = ActionMap::new(&env.spec());
     let mut agent = agents::build(
         &cfg,
@@ -82,7 +84,7 @@ pub fn run(run_dir: &Path, plan: &Plan, index: usize) -> Result<()> {
     )
     .with_context(|| format!("building the {} agent", job.algo))?;
 
-    let st = match state::find(&dir)? {
+    let mut st = match state::find(&dir)? {
         Some(ckpt) => {
             agent
                 .load(&state::agent_dir(&ckpt))
@@ -105,6 +107,7 @@ pub fn run(run_dir: &Path, plan: &Plan, index: usize) -> Result<()> {
             st
         }
     };
+    st.time.add_build(build_s);
     let tmp = dir.join("checkpoint.tmp");
     if tmp.exists() {
         std::fs::remove_dir_all(&tmp).with_context(|| format!("removing {}", tmp.display()))?;

@@ -121,7 +121,7 @@ pub fn resolve_plan(args: &RunArgs) -> Result<Plan> {
     }
     harness.validate().context("--set")?;
 
-    let mut scenarios = BTreeMap::new();
+    let mut scenarios: BTreeMap<String, ScenarioEntry> = BTreeMap::new();
     let mut keys = Vec::new();
     for name in &args.scenario {
         let loaded = sim::scenario::load(name).with_context(|| format!("--scenario {name}"))?;
@@ -129,13 +129,23 @@ pub fn resolve_plan(args: &RunArgs) -> Result<Plan> {
         if scenarios.contains_key(&key) {
             bail!("--scenario: `{key}` is listed twice");
         }
+        // One job per scenario, not one per name it goes by (`ring,ring-v1`): refused rather
+        // than merged, since which name would label the jobs' folders is the user's choice.
+        let digest = loaded.digest();
+        if let Some((other, _)) = scenarios.iter().find(|(_, e)| e.sha256 == digest) {
+            bail!(
+                "--scenario: `{name}` is the same scenario as `{other}` ({}, the same file \
+                 text); give it once",
+                loaded.scenario.id
+            );
+        }
         keys.push(key.clone());
         scenarios.insert(
             key,
             ScenarioEntry {
                 source: loaded.source.clone(),
                 id: loaded.scenario.id.clone(),
-                sha256: loaded.digest(),
+                sha256: digest,
                 text: loaded.text.clone(),
             },
         );

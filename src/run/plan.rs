@@ -149,12 +149,20 @@ impl HarnessConfig {
 
 /// One scenario as the run saw it: its text is kept so that a job never depends on files
 /// that may change after the run started.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct ScenarioEntry {
     pub source: String,
     pub id: String,
     pub sha256: String,
     pub text: String,
+}
+
+/// The same scenario whatever path it was found at: `source` is where the text came from, not
+/// what it is, so a run resumes from another directory or checkout.
+impl PartialEq for ScenarioEntry {
+    fn eq(&self, other: &Self) -> bool {
+        (&self.id, &self.sha256, &self.text) == (&other.id, &other.sha256, &other.text)
+    }
 }
 
 /// One (scenario, algorithm, seed): the unit of work of a worker process.

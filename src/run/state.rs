@@ -75,6 +75,10 @@ pub struct CsvLengths {
 /// Seconds spent per kind of work, summed over the job's lifetime (across resumes).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct TimeSplit {
+    /// Building the scenario's world (road, buildings, colliders, render mesh), once per
+    /// process start; absent from checkpoints written before it was counted.
+    #[serde(default)]
+    pub build_s: f64,
     /// `reset` + `step`: physics and rendering.
     pub env_s: f64,
     /// `Agent::act`.
@@ -90,18 +94,27 @@ pub struct TimeSplit {
 }
 
 impl TimeSplit {
-    /// Time that is neither env nor agent work: the harness's own cost (checkpoints included).
+    /// Time that is neither building, env nor agent work: the harness's own cost (checkpoints
+    /// included).
     pub fn harness_s(&self) -> f64 {
-        self.total_s - self.env_s - self.act_s - self.observe_s - self.update_s
+        self.total_s - self.build_s - self.env_s - self.act_s - self.observe_s - self.update_s
+    }
+
+    /// Counts `secs` of scenario building, which happens before the job's clock starts.
+    pub fn add_build(&mut self, secs: f64) {
+        self.build_s += secs;
+        self.total_s += secs;
     }
 
     pub fn summary(&self) -> String {
         let pct = |x: f64| 100.0 * x / self.total_s.max(1e-9);
         format!(
-            "time split: total {:.2} s = env {:.2} s ({:.1}%) + act {:.2} s ({:.1}%) + observe \
-             {:.2} s ({:.1}%) + updates {:.2} s ({:.1}%) + harness {:.3} s ({:.2}%, of which \
-             checkpoints {:.3} s)",
+            "time split: total {:.2} s = build {:.2} s ({:.1}%) + env {:.2} s ({:.1}%) + act {:.2} \
+             s ({:.1}%) + observe {:.2} s ({:.1}%) + updates {:.2} s ({:.1}%) + harness {:.3} s \
+             ({:.2}%, of which checkpoints {:.3} s)",
             self.total_s,
+            self.build_s,
+            pct(self.build_s),
             self.env_s,
             pct(self.env_s),
             self.act_s,

@@ -213,6 +213,37 @@ fn samples_between(road: &Road, s0: f64, s1: f64) -> usize {
     ((s1 - s0) / max_len).ceil().max(1.0) as usize
 }
 
+/// The chunk `c` whose stretch `[c · chunk_len, (c + 1) · chunk_len)` holds arc length `s`,
+/// computed exactly as the chunk's own bounds are, so that a box on a boundary lands where it
+/// always did; none for `s` past the last chunk's end (rounding can leave a sliver there).
+fn chunk_of(s: f64, chunks: usize, chunk_len: f64) -> Option<usize> {
+    let guess = (s / chunk_len).floor();
+    if !guess.is_finite() {
+        return None;
+    }
+    let guess = guess as i64;
+    (guess - 1..=guess + 1)
+        .filter(|&c| c >= 0 && (c as usize) < chunks)
+        .map(|c| c as usize)
+        .find(|&c| s >= c as f64 * chunk_len && s < (c + 1) as f64 * chunk_len)
+}
+
+/// The boxes of each chunk, in their given order: a box belongs to the chunk of its centre.
+fn boxes_by_chunk<'a>(
+    road: &Road,
+    boxes: &'a [Building],
+    chunks: usize,
+    chunk_len: f64,
+) -> Vec<Vec<&'a Building>> {
+    let mut in_chunk = vec![Vec::new(); chunks];
+    for b in boxes {
+        if let Some(c) = chunk_of(road.frenet(b.centre, 0.0).s, chunks, chunk_len) {
+            in_chunk[c].push(b);
+        }
+    }
+    in_chunk
+}
+
 /// The whole static scene for one scenario.
 pub fn build_scene(
     road: &Road,
@@ -242,6 +273,17 @@ pub fn build_scene(
     let period = len / dashes as f64;
     let chunks = (len / CHUNK_M).ceil().max(1.0) as usize;
     let chunk_len = len / chunks as f64;
+    // Each dash, building and obstacle is sorted into its chunk once, not looked for in every
+    // chunk: a long lap has thousands of each.
+    let mut dashes_in = vec![Vec::new(); chunks];
+    for k in 0..dashes {
+        let s0 = k as f64 * period;
+        if let Some(c) = chunk_of(s0, chunks, chunk_len) {
+            dashes_in[c].push(s0);
+        }
+    }
+    let buildings_in = boxes_by_chunk(road, buildings, chunks, chunk_len);
+    let obstacles_in = boxes_by_chunk(road, obstacles, chunks, chunk_len);
     for c in 0..chunks {
         let first = m.indices.len();
         let (a, b) = (c as f64 * chunk_len, (c + 1) as f64 * chunk_len);
@@ -254,32 +296,23 @@ pub fn build_scene(
         // Dashed lines between lanes: each dash belongs to the chunk where it starts.
         for lane in 1..road.lanes {
             let offset = road.lane_offset(lane) - road.lane_width / 2.0;
-            for k in 0..dashes {
-                let s0 = k as f64 * period;
-                if s0 >= a && s0 < b {
-                    m.band(
-                        road,
-                        s0,
-                        s0 + dash,
-                        offset + mw / 2.0,
-                        offset - mw / 2.0,
-                        PAINT_Y,
-                        PAINT,
-                    );
-                }
+            for &s0 in &dashes_in[c] {
+                m.band(
+                    road,
+                    s0,
+                    s0 + dash,
+                    offset + mw / 2.0,
+                    offset - mw / 2.0,
+                    PAINT_Y,
+                    PAINT,
+                );
             }
         }
-        for bld in buildings {
-            let s = road.frenet(bld.centre, 0.0).s;
-            if s >= a && s < b {
-                m.building(bld);
-            }
+        for bld in &buildings_in[c] {
+            m.building(bld);
         }
-        for car in obstacles {
-            let s = road.frenet(car.centre, 0.0).s;
-            if s >= a && s < b {
-                m.parked_car(car);
-            }
+        for car in &obstacles_in[c] {
+            m.parked_car(car);
         }
         m.close_chunk(first, false);
     }
@@ -314,5 +347,25 @@ mod tests {
         }
         assert_eq!(next as usize, m.indices.len());
         assert!(m.chunks.len() > 10);
+    }
+
+    /// Issue 17: a box or dash sorted straight into its chunk lands in the chunk whose bounds
+    /// hold it, as the search through every chunk found, boundaries and the lap's end included.
+    #[test]
+    fn chunk_of_agrees_with_every_chunks_bounds() {
+        let len = std::f64::consts::TAU * 3180.0;
+        let chunks = (len / CHUNK_M).ceil() as usize;
+        let chunk_len = len / chunks as f64;
+        let search = |s: f64| {
+            (0..chunks).find(|&c| s >= c as f64 * chunk_len && s < (c + 1) as f64 * chunk_len)
+        };
+        let mut probes = vec![-1.0, len, len - 1e-9, f64::NAN];
+        for c in 0..=chunks {
+            let a = c as f64 * chunk_len;
+            probes.extend([a, a.next_down(), a.next_up(), a + chunk_len / 2.0]);
+        }
+        for s in probes {
+            assert_eq!(chunk_of(s, chunks, chunk_len), search(s), "s = {s}");
+        }
     }
 }

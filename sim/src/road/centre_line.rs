@@ -3,7 +3,7 @@
 
 use super::segment::Segment;
 use super::{wrap_angle, Road};
-use crate::scenario::{RoadConfig, RoadKind, SegmentSpec};
+use crate::scenario::{RoadShape, SegmentSpec};
 use std::f64::consts::{PI, TAU};
 
 /// Why a road description does not make a road; `field` is the scenario's dotted field name.
@@ -20,24 +20,21 @@ const CLOSURE_HEADING_TOLERANCE_DEG: f64 = 0.5;
 /// Shoulder kept clear between two stretches of road that pass near each other.
 const SELF_CLEARANCE_M: f64 = 1.0;
 
-pub(super) fn segments(cfg: &RoadConfig) -> Result<Vec<Segment>, RoadError> {
-    let missing = |field: &str| RoadError {
-        field: format!("road.{field}"),
-        reason: format!("required for kind = \"{}\"", cfg.kind),
-    };
-    match cfg.kind {
+pub(super) fn segments(shape: &RoadShape) -> Result<Vec<Segment>, RoadError> {
+    match *shape {
         // Clockwise circle starting at (R, 0) heading −y; built directly (not chained) so that
         // the ring's geometry stays bit-for-bit what it always was.
-        RoadKind::Ring => Ok(vec![Segment::Arc {
+        RoadShape::Ring { radius_m } => Ok(vec![Segment::Arc {
             centre: [0.0, 0.0],
-            radius: cfg.radius_m.ok_or_else(|| missing("radius_m"))?,
+            radius: radius_m,
             start_angle: 0.0,
             sweep: -TAU,
         }]),
         // Clockwise, like the ring: down the right-hand straight from (R, L/2), then round.
-        RoadKind::Oval => {
-            let radius = cfg.radius_m.ok_or_else(|| missing("radius_m"))?;
-            let straight = cfg.straight_m.ok_or_else(|| missing("straight_m"))?;
+        RoadShape::Oval {
+            radius_m: radius,
+            straight_m: straight,
+        } => {
             let half_turn = Piece::Arc { radius, sweep: -PI };
             Ok(chain(
                 [radius, straight / 2.0],
@@ -50,15 +47,13 @@ pub(super) fn segments(cfg: &RoadConfig) -> Result<Vec<Segment>, RoadError> {
                 ],
             ))
         }
-        RoadKind::Track => {
-            let specs = cfg.segments.as_ref().ok_or_else(|| missing("segments"))?;
-            let pieces = specs
-                .iter()
-                .enumerate()
-                .map(|(k, spec)| piece(k, spec))
-                .collect::<Result<Vec<_>, _>>()?;
+        RoadShape::Track {
+            ref segments,
+            closure_tolerance_m,
+        } => {
+            let pieces: Vec<Piece> = segments.iter().map(Piece::from).collect();
             let segs = chain([0.0, 0.0], 0.0, &pieces);
-            check_closure(&segs, cfg.closure_tolerance_m)?;
+            check_closure(&segs, closure_tolerance_m)?;
             Ok(segs)
         }
     }
@@ -74,17 +69,18 @@ enum Piece {
     },
 }
 
-fn piece(k: usize, spec: &SegmentSpec) -> Result<Piece, RoadError> {
-    match (spec.straight_m, spec.radius_m, spec.angle_deg) {
-        (Some(length), None, None) => Ok(Piece::Straight(length)),
-        (None, Some(radius), Some(angle)) => Ok(Piece::Arc {
-            radius,
-            sweep: angle.to_radians(),
-        }),
-        _ => Err(RoadError {
-            field: format!("road.segments[{k}]"),
-            reason: "a segment is either `straight_m = L` or `radius_m = R, angle_deg = θ`".into(),
-        }),
+impl From<&SegmentSpec> for Piece {
+    fn from(spec: &SegmentSpec) -> Piece {
+        match *spec {
+            SegmentSpec::Straight { length_m } => Piece::Straight(length_m),
+            SegmentSpec::Arc {
+                radius_m,
+                angle_deg,
+            } => Piece::Arc {
+                radius: radius_m,
+                sweep: angle_deg.to_radians(),
+            },
+        }
     }
 }
 
@@ -147,8 +143,8 @@ fn check_closure(segs: &[Segment], tolerance_m: f64) -> Result<(), RoadError> {
 
 /// The road's own edges, and a shoulder beyond them, must be nearest to their own stretch of
 /// centre-line: otherwise two stretches overlap (a track crossing itself, or legs too close).
-pub(super) fn check_no_self_overlap(road: &Road, cfg: &RoadConfig) -> Result<(), RoadError> {
-    if cfg.kind == RoadKind::Ring {
+pub(super) fn check_no_self_overlap(road: &Road, shape: &RoadShape) -> Result<(), RoadError> {
+    if let RoadShape::Ring { .. } = shape {
         return Ok(());
     }
     let reach = road.half_width() + SELF_CLEARANCE_M;
@@ -160,8 +156,8 @@ pub(super) fn check_no_self_overlap(road: &Road, cfg: &RoadConfig) -> Result<(),
             let f = road.frenet(p, heading);
             let other = f.s;
             if road.arc_distance(s, other).abs() > 0.5 || (f.offset - offset).abs() > 0.05 {
-                let field = match cfg.kind {
-                    RoadKind::Track => "road.segments",
+                let field = match shape {
+                    RoadShape::Track { .. } => "road.segments",
                     _ => "road.radius_m",
                 };
                 return Err(RoadError {

@@ -63,7 +63,7 @@ impl Road {
 
     /// Builds the centre-line and checks that it closes and does not overlap itself.
     pub fn try_from_config(cfg: &RoadConfig) -> Result<Road, RoadError> {
-        let segments = centre_line::segments(cfg)?;
+        let segments = centre_line::segments(&cfg.shape)?;
         let mut starts = Vec::with_capacity(segments.len());
         let mut length = 0.0;
         for seg in &segments {
@@ -78,7 +78,7 @@ impl Road {
             lane_width: cfg.lane_width_m,
             target_lane: cfg.target_lane,
         };
-        centre_line::check_no_self_overlap(&road, cfg)?;
+        centre_line::check_no_self_overlap(&road, &cfg.shape)?;
         Ok(road)
     }
 

@@ -5,61 +5,22 @@
 //! buildings, parked obstacles, the camera mount and the train/eval seed split. Units are in
 //! the field names. `scenarios/README.md` documents every field.
 
+mod errors;
 mod lines;
+mod registry;
+mod road;
 #[cfg(test)]
 mod tests;
 mod validate;
 
+pub use errors::ScenarioError;
+pub use registry::{load, load_file, registered_names, scenarios_dir, DEFAULT_SCENARIO};
+pub use road::{
+    RoadConfig, RoadFile, RoadKind, RoadShape, SegmentFile, SegmentSpec,
+    DEFAULT_CLOSURE_TOLERANCE_M,
+};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
-use std::fmt;
-use std::path::{Path, PathBuf};
-
-/// The scenario that `--scenario` defaults to.
-pub const DEFAULT_SCENARIO: &str = "ring";
-
-/// Scenarios compiled into the binary, so that the default task works from any directory.
-/// The files on disk in `scenarios/` take precedence, so edits show without a rebuild.
-const EMBEDDED: &[(&str, &str)] = &[
-    ("ring", include_str!("../../../scenarios/ring.toml")),
-    ("oval", include_str!("../../../scenarios/oval.toml")),
-    ("s-bends", include_str!("../../../scenarios/s-bends.toml")),
-    ("hairpin", include_str!("../../../scenarios/hairpin.toml")),
-    (
-        "ring-night",
-        include_str!("../../../scenarios/ring-night.toml"),
-    ),
-    (
-        "ring-dense-city",
-        include_str!("../../../scenarios/ring-dense-city.toml"),
-    ),
-    (
-        "ring-obstacles",
-        include_str!("../../../scenarios/ring-obstacles.toml"),
-    ),
-];
-
-/// Why a scenario could not be loaded: always names the file, and the field where it applies.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum ScenarioError {
-    #[error("{file}: cannot read: {reason}")]
-    Io { file: String, reason: String },
-    #[error("{file}{}: {reason}", line.map(|l| format!(":{l}")).unwrap_or_default())]
-    Parse {
-        file: String,
-        line: Option<usize>,
-        reason: String,
-    },
-    #[error("{file}{}: field `{field}`: {reason}", line.map(|l| format!(":{l}")).unwrap_or_default())]
-    Invalid {
-        file: String,
-        line: Option<usize>,
-        field: String,
-        reason: String,
-    },
-    #[error("unknown scenario `{name}`: not a registered name ({known}) nor an existing file")]
-    Unknown { name: String, known: String },
-}
 
 /// A closed interval `[min, max]` written as a two-element TOML array.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -117,64 +78,6 @@ pub struct Scenario {
     /// Which episode seeds belong to training and which to evaluation.
     #[serde(default)]
     pub seeds: SeedsConfig,
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum RoadKind {
-    /// A circle of `radius_m`, driven clockwise seen from above (a right-hand bend).
-    Ring,
-    /// Two straights of `straight_m` joined by two half-circles of `radius_m`, driven clockwise.
-    Oval,
-    /// A closed track from a list of `segments` (straights and arcs), driven in list order;
-    /// S-bends, chicanes and hairpins are tracks.
-    Track,
-}
-
-/// One piece of a track's centre-line: either `straight_m`, or `radius_m` with `angle_deg`
-/// (positive turns left, negative right).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SegmentSpec {
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub straight_m: Option<f64>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub radius_m: Option<f64>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub angle_deg: Option<f64>,
-}
-
-/// How far a track's end may miss its start before it counts as not closing.
-pub const DEFAULT_CLOSURE_TOLERANCE_M: f64 = 0.1;
-
-fn default_closure_tolerance_m() -> f64 {
-    DEFAULT_CLOSURE_TOLERANCE_M
-}
-
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct RoadConfig {
-    pub kind: RoadKind,
-    /// Ring and oval: radius of the centre-line's bends (the centre-line is the line between
-    /// the two lanes of a two-lane road).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub radius_m: Option<f64>,
-    /// Oval: length of each of the two straights.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub straight_m: Option<f64>,
-    /// Track: the centre-line, piece by piece, in the direction of travel.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub segments: Option<Vec<SegmentSpec>>,
-    /// Track: allowed gap between the end of the last segment and the start of the first.
-    #[serde(default = "default_closure_tolerance_m")]
-    pub closure_tolerance_m: f64,
-    pub lanes: u32,
-    pub lane_width_m: f64,
-    /// Lane to follow, counted from the right-hand edge in the direction of travel (0 = rightmost).
-    pub target_lane: u32,
-    /// Length of one painted centre-line dash and of the gap after it.
-    pub dash_length_m: f64,
-    pub marking_width_m: f64,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -396,7 +299,8 @@ impl SeedRange {
 }
 
 /// The split of episode seeds: training episodes draw from `train_seeds`, the fixed
-/// evaluation episodes (design §7: 20 of them) use every seed of `eval_seeds`.
+/// evaluation episodes (20 of them: README.md, "Evaluation protocol") use every seed of
+/// `eval_seeds`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SeedsConfig {
@@ -454,11 +358,8 @@ impl LoadedScenario {
 impl Scenario {
     /// Parses and validates scenario text; `file` is only used in error messages.
     pub fn from_toml(text: &str, file: &str) -> Result<Scenario, ScenarioError> {
-        let scenario: Scenario = toml::from_str(text).map_err(|e| ScenarioError::Parse {
-            file: file.to_string(),
-            line: e.span().map(|s| lines::line_of_offset(text, s.start)),
-            reason: e.message().trim().to_string(),
-        })?;
+        let scenario: Scenario =
+            toml::from_str(text).map_err(|e| errors::from_toml_error(text, file, &e))?;
         scenario
             .validate()
             .map_err(|(field, reason)| ScenarioError::Invalid {
@@ -494,89 +395,5 @@ impl Scenario {
     /// Whether a seed belongs to the evaluation split (never used for training).
     pub fn is_eval_seed(&self, seed: u64) -> bool {
         self.seeds.eval_seeds.contains(seed)
-    }
-}
-
-/// The folder of shipped scenario files (`scenarios/` at the repository root).
-pub fn scenarios_dir() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios")
-}
-
-/// Names of the registered scenarios: the embedded ones plus every `*.toml` in `scenarios/`.
-pub fn registered_names() -> Vec<String> {
-    let mut names: Vec<String> = EMBEDDED.iter().map(|(n, _)| n.to_string()).collect();
-    if let Ok(entries) = std::fs::read_dir(scenarios_dir()) {
-        for entry in entries.flatten() {
-            let path = entry.path();
-            if path.extension().is_some_and(|e| e == "toml") {
-                if let Some(stem) = path.file_stem().and_then(|s| s.to_str()) {
-                    names.push(stem.to_string());
-                }
-            }
-        }
-    }
-    names.sort();
-    names.dedup();
-    names
-}
-
-/// Loads a scenario by registered name (`ring`), versioned id (`ring-v1`) or file path.
-pub fn load(name_or_path: &str) -> Result<LoadedScenario, ScenarioError> {
-    let path = Path::new(name_or_path);
-    if name_or_path.ends_with(".toml") || path.components().count() > 1 {
-        return load_file(path);
-    }
-    let name = strip_version(name_or_path);
-    let shipped = scenarios_dir().join(format!("{name}.toml"));
-    if shipped.is_file() {
-        return load_file(&shipped);
-    }
-    if let Some((n, text)) = EMBEDDED.iter().find(|(n, _)| *n == name) {
-        let source = format!("embedded:{n}.toml");
-        let scenario = Scenario::from_toml(text, &source)?;
-        return Ok(LoadedScenario {
-            scenario,
-            source,
-            text: text.to_string(),
-        });
-    }
-    if path.is_file() {
-        return load_file(path);
-    }
-    Err(ScenarioError::Unknown {
-        name: name_or_path.to_string(),
-        known: registered_names().join(", "),
-    })
-}
-
-fn strip_version(name: &str) -> &str {
-    match name.rsplit_once("-v") {
-        Some((base, v)) if !v.is_empty() && v.chars().all(|c| c.is_ascii_digit()) => base,
-        _ => name,
-    }
-}
-
-/// Loads and validates one scenario file.
-pub fn load_file(path: &Path) -> Result<LoadedScenario, ScenarioError> {
-    let file = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|e| ScenarioError::Io {
-        file: file.clone(),
-        reason: e.to_string(),
-    })?;
-    let scenario = Scenario::from_toml(&text, &file)?;
-    Ok(LoadedScenario {
-        scenario,
-        source: file,
-        text,
-    })
-}
-
-impl fmt::Display for RoadKind {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            RoadKind::Ring => write!(f, "ring"),
-            RoadKind::Oval => write!(f, "oval"),
-            RoadKind::Track => write!(f, "track"),
-        }
     }
 }

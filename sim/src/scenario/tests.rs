@@ -21,7 +21,7 @@ fn unknown_key_is_refused_with_file_and_line() {
     let err = Scenario::from_toml(&text, "bad.toml").unwrap_err();
     let msg = err.to_string();
     assert!(msg.starts_with("bad.toml:"), "{msg}");
-    assert!(msg.contains("lane_count"), "{msg}");
+    assert!(msg.contains("field `road.lane_count`"), "{msg}");
     match err {
         ScenarioError::Parse { line: Some(l), .. } => {
             assert_eq!(text.lines().nth(l - 1).unwrap().trim(), "lane_count = 2")
@@ -37,7 +37,9 @@ fn wrong_type_is_refused() {
         .unwrap_err()
         .to_string();
     assert!(
-        msg.contains("bad.toml:") && msg.contains("invalid type"),
+        msg.contains("bad.toml:")
+            && msg.contains("field `road.radius_m`")
+            && msg.contains("invalid type"),
         "{msg}"
     );
 }
@@ -52,7 +54,7 @@ fn missing_field_is_refused() {
     let msg = Scenario::from_toml(&text, "bad.toml")
         .unwrap_err()
         .to_string();
-    assert!(msg.contains("v0_mps"), "{msg}");
+    assert!(msg.contains("field `task.v0_mps`"), "{msg}");
 }
 
 #[test]
@@ -496,15 +498,15 @@ fn unknown_keys_and_wrong_types_in_new_sections_are_refused_with_a_line() {
         match Scenario::from_toml(&text, "bad.toml").unwrap_err() {
             ScenarioError::Parse {
                 line: Some(l),
+                field: Some(field),
                 reason,
                 ..
             } => {
                 let at = text.lines().nth(l - 1).unwrap();
                 let bad = to.lines().last().unwrap();
-                assert!(
-                    at.contains(bad.split('=').next().unwrap().trim()),
-                    "{name}: line {l} `{at}`: {reason}"
-                );
+                let key = bad.split('=').next().unwrap().trim();
+                assert!(at.contains(key), "{name}: line {l} `{at}`: {reason}");
+                assert!(field.ends_with(key), "{name}: field `{field}`: {reason}");
             }
             other => panic!("{name}: expected a parse error with a line, got {other:?}"),
         }
@@ -560,7 +562,196 @@ fn readme_guide_example_is_a_valid_scenario() {
     let end = start + guide[start..].find("```").unwrap();
     let example = &guide[start..end];
     let sc = Scenario::from_toml(example, "README.md example").unwrap_or_else(|e| panic!("{e}"));
-    assert_eq!(sc.road.kind, RoadKind::Track);
+    assert_eq!(sc.road.shape.kind(), RoadKind::Track);
     let road = crate::road::Road::from_config(&sc.road);
     assert!(road.length() > 100.0);
+}
+
+/// Issue 17: a wrong type names the field, as every other error does, down to the element of
+/// an array of tables; a missing key names its section.
+#[test]
+fn type_errors_name_the_field() {
+    for (name, from, to, field, line_holds) in [
+        ("ring", "radius_m = 50.0", "radius_m = \"fifty\"", "road.radius_m", "fifty"),
+        ("ring", "lanes = 2", "lanes = 2.5", "road.lanes", "lanes = 2.5"),
+        ("ring", "id = \"ring-v1\"", "id = 3", "id", "id = 3"),
+        ("ring", "max_steps = 1000", "max_steps = 5000000000", "task.max_steps", "5000000000"),
+        ("ring", "model = \"rapier\"", "model = \"tank\"", "vehicle.model", "tank"),
+        (
+            "ring",
+            "start_speed_mps = [8.0, 12.0]",
+            "start_speed_mps = [8.0]",
+            "task.start_speed_mps",
+            "[8.0]",
+        ),
+        ("ring-obstacles", "s_m = 60.0", "s_m = \"sixty\"", "obstacles[1].s_m", "sixty"),
+        (
+            "oval",
+            "train_seeds = [0, 999999999]",
+            "train_seeds = [0, -5]",
+            "seeds.train_seeds",
+            "-5",
+        ),
+        (
+            "hairpin",
+            "{ straight_m = 60.0 },",
+            "{ straight_m = \"sixty\" },",
+            "road.segments[2].straight_m",
+            "sixty",
+        ),
+        (
+            "hairpin",
+            "{ straight_m = 80.0 },",
+            "{ straight_m = 80.0, bank_deg = 3.0 },",
+            "road.segments[0].bank_deg",
+            "bank_deg",
+        ),
+    ] {
+        let text = edited(name, from, to);
+        let err = Scenario::from_toml(&text, "bad.toml").unwrap_err();
+        let msg = err.to_string();
+        assert!(
+            msg.starts_with("bad.toml:") && msg.contains(&format!("field `{field}`: ")),
+            "{name}, {to}: {msg}"
+        );
+        match err {
+            ScenarioError::Parse {
+                line: Some(l),
+                field: Some(f),
+                ..
+            } => {
+                assert_eq!(f, field, "{msg}");
+                let at = text.lines().nth(l - 1).unwrap();
+                assert!(at.contains(line_holds), "{field}: line {l} is `{at}`");
+            }
+            other => panic!("{to}: expected a parse error with line and field, got {other:?}"),
+        }
+    }
+    // A syntax error belongs to no field.
+    let text = edited("ring", "lanes = 2", "lanes = = 2");
+    match Scenario::from_toml(&text, "bad.toml").unwrap_err() {
+        ScenarioError::Parse {
+            line: Some(_),
+            field: None,
+            ..
+        } => {}
+        other => panic!("expected a syntax error without a field, got {other:?}"),
+    }
+}
+
+/// Issue 14: the road kind is a typed enum; a field of another kind is refused while the file
+/// is read, with file, line, field and reason, and the typed road writes back the same file.
+#[test]
+fn road_kinds_are_typed_and_refuse_other_kinds_fields() {
+    let oval = load("oval").unwrap().scenario;
+    assert_eq!(
+        oval.road.shape,
+        RoadShape::Oval {
+            radius_m: 40.0,
+            straight_m: 100.0
+        }
+    );
+    let hairpin = load("hairpin").unwrap().scenario;
+    match &hairpin.road.shape {
+        RoadShape::Track {
+            segments,
+            closure_tolerance_m,
+        } => {
+            assert_eq!(segments[0], SegmentSpec::Straight { length_m: 80.0 });
+            assert_eq!(
+                segments[1],
+                SegmentSpec::Arc {
+                    radius_m: 12.0,
+                    angle_deg: -180.0
+                }
+            );
+            assert_eq!(*closure_tolerance_m, DEFAULT_CLOSURE_TOLERANCE_M);
+        }
+        other => panic!("hairpin is a track, got {other:?}"),
+    }
+    // A closing tolerance is a track's: on a ring it is refused, not silently ignored.
+    let text = edited(
+        "ring",
+        "lanes = 2",
+        "lanes = 2\nclosure_tolerance_m = 0.2",
+    );
+    expect_invalid(
+        &text,
+        "road.closure_tolerance_m",
+        "does not apply to kind = \"ring\"",
+        "closure_tolerance_m = 0.2",
+    );
+    let text = edited("hairpin", "kind = \"track\"", "kind = \"track\"\nradius_m = 30.0");
+    expect_invalid(
+        &text,
+        "road.radius_m",
+        "does not apply to kind = \"track\"",
+        "radius_m = 30.0",
+    );
+    for name in ["ring", "oval", "hairpin", "s-bends", "ring-obstacles"] {
+        let sc = load(name).unwrap().scenario;
+        let written = toml::to_string(&sc).unwrap();
+        let back = Scenario::from_toml(&written, "written.toml").unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(back, sc, "{name} does not survive a round trip");
+    }
+}
+
+/// Issue 17: an absurd episode length is refused, not accepted without a word.
+#[test]
+fn absurd_sizes_are_refused() {
+    let text = edited("ring", "max_steps = 1000", "max_steps = 4000000000");
+    expect_invalid(
+        &text,
+        "task.max_steps",
+        "1 to 100000",
+        "max_steps = 4000000000",
+    );
+    let text = edited("ring", "max_steps = 1000", "max_steps = 0");
+    expect_invalid(&text, "task.max_steps", "1 to 100000", "max_steps = 0");
+    let text = edited("ring", "height_m = [6.0, 24.0]", "height_m = [6.0, 24000.0]");
+    expect_invalid(&text, "buildings.height_m", "at most 1000", "24000.0");
+    let text = edited("ring", "mass_kg = 1500.0", "mass_kg = 1.5e9");
+    expect_invalid(&text, "vehicle.mass_kg", "at most", "1.5e9");
+    let text = edited("ring", "far_m = 150.0", "far_m = 1e7");
+    expect_invalid(&text, "camera.far_m", "at most", "1e7");
+}
+
+/// Issue 17: a versioned id must be the file's id; the error lists the versions there are.
+#[test]
+fn a_versioned_id_must_match_the_files_id() {
+    assert_eq!(load("ring-v1").unwrap().scenario.id, "ring-v1");
+    assert_eq!(load("ring-night-v1").unwrap().scenario.id, "ring-night-v1");
+    match load("ring-v7").unwrap_err() {
+        ScenarioError::UnknownVersion {
+            id,
+            found,
+            available,
+            ..
+        } => {
+            assert_eq!(id, "ring-v7");
+            assert_eq!(found, "ring-v1");
+            assert_eq!(available, "ring-v1");
+        }
+        other => panic!("expected UnknownVersion, got {other:?}"),
+    }
+    let msg = load("ring-v7").unwrap_err().to_string();
+    assert!(
+        msg.contains("`ring-v7`") && msg.contains("versions available: ring-v1"),
+        "{msg}"
+    );
+}
+
+/// Issue 17: a shipped scenario's source is a clean path, without `..`.
+#[test]
+fn shipped_sources_are_clean_paths() {
+    let dir = scenarios_dir();
+    assert!(
+        dir.components()
+            .all(|c| c != std::path::Component::ParentDir),
+        "{}",
+        dir.display()
+    );
+    let source = load("ring").unwrap().source;
+    assert!(!source.contains(".."), "{source}");
+    assert!(source.ends_with("scenarios/ring.toml"), "{source}");
 }

@@ -1,9 +1,21 @@
-//! Field-by-field checks of a parsed scenario: ranges, positivity, consistency, then the
-//! geometry (track closure, self-overlap, obstacles clear of the target lane).
+//! Field-by-field checks of a parsed scenario, one function per section: ranges, positivity,
+//! consistency, then the geometry (track closure, self-overlap, obstacles clear of the target
+//! lane). Which fields a road kind takes is settled before, when the file is read.
 
-use super::{Range, RoadConfig, RoadKind, Scenario};
+use super::{Range, RoadShape, Scenario};
 
 mod geometry;
+mod road;
+
+/// The longest episode a scenario may ask for: 100 000 steps, 83 minutes of driving at the
+/// paper's 0.05 s, a hundred times the shipped scenarios'. Beyond it a typo (4e9) would make
+/// every evaluation run for days instead of stopping with a word.
+pub const MAX_EPISODE_STEPS: u32 = 100_000;
+
+/// Upper bounds on sizes, above which a value is a typo, not a city: no building, setback or
+/// camera far plane beyond a kilometre, no car above 100 t.
+const MAX_SIZE_M: f64 = 1_000.0;
+const MAX_MASS_KG: f64 = 100_000.0;
 
 impl Scenario {
     /// Checks ranges and consistency; returns the dotted field name and the reason.
@@ -14,22 +26,23 @@ impl Scenario {
             is_versioned_id(&self.id),
             "must look like `name-vN`, e.g. `ring-v0`",
         );
-        let r = &self.road;
-        v.check("road.lanes", (1..=4).contains(&r.lanes), "must be 1 to 4");
-        v.positive("road.lane_width_m", r.lane_width_m);
-        v.check(
-            "road.target_lane",
-            r.target_lane < r.lanes,
-            &format!(
-                "lane {} does not exist: the road has {} lane(s), numbered from 0",
-                r.target_lane, r.lanes
-            ),
-        );
-        v.positive("road.dash_length_m", r.dash_length_m);
-        v.positive("road.marking_width_m", r.marking_width_m);
-        let half_width = r.lanes as f64 * r.lane_width_m / 2.0;
-        road_shape(&mut v, r, half_width);
+        road::check(&mut v, &self.road);
+        self.check_vehicle(&mut v);
+        self.check_task(&mut v);
+        self.check_reward(&mut v);
+        self.check_lighting(&mut v);
+        self.check_buildings(&mut v);
+        self.check_camera(&mut v);
+        self.check_seeds(&mut v);
+        self.check_obstacles(&mut v);
+        // Geometry that needs the road itself: only once every number above is sane.
+        if v.first.is_none() {
+            geometry::check(&mut v, self);
+        }
+        v.finish()
+    }
 
+    fn check_vehicle(&self, v: &mut Validator) {
         let ve = &self.vehicle;
         for (name, x) in [
             ("vehicle.mass_kg", ve.mass_kg),
@@ -55,6 +68,7 @@ impl Scenario {
         ] {
             v.positive(name, x);
         }
+        v.at_most("vehicle.mass_kg", ve.mass_kg, MAX_MASS_KG, "kg");
         v.non_negative("vehicle.suspension_damping", ve.suspension_damping);
         v.check(
             "vehicle.substeps",
@@ -74,14 +88,23 @@ impl Scenario {
             ve.length_m >= ve.cg_to_front_m + ve.cg_to_rear_m,
             "must be at least the wheelbase (cg_to_front_m + cg_to_rear_m)",
         );
+    }
 
+    fn check_task(&self, v: &mut Validator) {
         let t = &self.task;
         v.check(
             "task.dt_s",
             t.dt_s > 0.0 && t.dt_s <= 0.2,
             "must be in (0, 0.2] s",
         );
-        v.check("task.max_steps", t.max_steps >= 1, "must be at least 1");
+        v.check(
+            "task.max_steps",
+            (1..=MAX_EPISODE_STEPS).contains(&t.max_steps),
+            &format!(
+                "must be 1 to {MAX_EPISODE_STEPS} steps per episode, got {}",
+                t.max_steps
+            ),
+        );
         v.check(
             "task.v0_mps",
             t.v0_mps > 0.0 && t.v0_mps <= 40.0,
@@ -104,6 +127,17 @@ impl Scenario {
         );
         v.positive("task.accel_rate_mps3", t.accel_rate_mps3);
         v.positive("task.steer_rate_radps", t.steer_rate_radps);
+        self.check_stall(v);
+        let lane_half = self.road.lane_width_m / 2.0;
+        v.check(
+            "task.start_lateral_m",
+            t.start_lateral_m.min > -lane_half && t.start_lateral_m.max < lane_half,
+            "must start inside the target lane",
+        );
+    }
+
+    fn check_stall(&self, v: &mut Validator) {
+        let t = &self.task;
         match (t.stall_speed_mps, t.stall_after_s) {
             (None, None) => {}
             (Some(speed), Some(after)) => {
@@ -126,13 +160,9 @@ impl Scenario {
                 "is needed with `task.stall_after_s`",
             ),
         }
-        let lane_half = r.lane_width_m / 2.0;
-        v.check(
-            "task.start_lateral_m",
-            t.start_lateral_m.min > -lane_half && t.start_lateral_m.max < lane_half,
-            "must start inside the target lane",
-        );
+    }
 
+    fn check_reward(&self, v: &mut Validator) {
         let w = &self.reward;
         for (name, x) in [
             ("reward.alive", w.alive),
@@ -153,7 +183,9 @@ impl Scenario {
                 "must be a number no greater than `reward.alive` (the best step's reward)",
             );
         }
+    }
 
+    fn check_lighting(&self, v: &mut Validator) {
         let l = &self.lighting;
         v.range("lighting.start_hour", l.start_hour);
         v.check(
@@ -179,7 +211,9 @@ impl Scenario {
             l.ambient.min >= 0.0 && l.ambient.max <= 1.0,
             "must lie within [0, 1]",
         );
+    }
 
+    fn check_buildings(&self, v: &mut Validator) {
         let b = &self.buildings;
         for (name, x) in [
             ("buildings.spacing_m", b.spacing_m),
@@ -190,16 +224,18 @@ impl Scenario {
         ] {
             v.range(name, x);
             v.check(name, x.min > 0.0, "sizes must be positive");
+            v.at_most(name, x.max, MAX_SIZE_M, "m");
         }
         v.check(
             "buildings.setback_m",
             b.setback_m.min >= 0.5,
             "buildings must stand at least 0.5 m clear of the road edge",
         );
-        if r.kind == RoadKind::Ring {
+        if let RoadShape::Ring { radius_m } = self.road.shape {
+            let half_width = self.road.lanes as f64 * self.road.lane_width_m / 2.0;
             v.check(
                 "buildings.setback_m",
-                b.setback_m.max + b.depth_m.max < r.radius_m.unwrap_or(0.0) - half_width,
+                b.setback_m.max + b.depth_m.max < radius_m - half_width,
                 "inner buildings would cross the ring's centre",
             );
         }
@@ -220,7 +256,9 @@ impl Scenario {
             (0.0..=0.5).contains(&b.colour_jitter),
             "must lie within [0, 0.5]",
         );
+    }
 
+    fn check_camera(&self, v: &mut Validator) {
         let c = &self.camera;
         v.positive("camera.height_m", c.height_m);
         v.check(
@@ -234,6 +272,10 @@ impl Scenario {
             "must be within ±60 degrees",
         );
         v.check("camera.far_m", c.far_m > 10.0, "must exceed 10 m");
+        v.at_most("camera.far_m", c.far_m, MAX_SIZE_M, "m");
+        // Checked here, after the camera, as they always were: the first error reported for a
+        // file with several stays the same.
+        let l = &self.lighting;
         v.check(
             "lighting.cloud_cover",
             (0.0..=1.0).contains(&l.cloud_cover),
@@ -244,7 +286,9 @@ impl Scenario {
             (0.0..=4.0).contains(&l.headlights),
             "must lie within [0, 4]",
         );
+    }
 
+    fn check_seeds(&self, v: &mut Validator) {
         let sd = &self.seeds;
         for (name, range) in [
             ("seeds.train_seeds", sd.train_seeds),
@@ -264,7 +308,10 @@ impl Scenario {
             !sd.train_seeds.overlaps(&sd.eval_seeds),
             "must not overlap train_seeds: evaluation episodes are never trained on",
         );
+    }
 
+    fn check_obstacles(&self, v: &mut Validator) {
+        let lanes = self.road.lanes;
         for (k, o) in self.obstacles.iter().enumerate() {
             let field = |name: &str| format!("obstacles[{k}].{name}");
             v.non_negative(&field("s_m"), o.s_m);
@@ -279,22 +326,17 @@ impl Scenario {
             if let Some(lane) = o.lane {
                 v.check(
                     &field("lane"),
-                    lane < r.lanes,
+                    lane < lanes,
                     &format!(
-                        "lane {lane} does not exist: the road has {} lane(s), numbered from 0",
-                        r.lanes
+                        "lane {lane} does not exist: the road has {lanes} lane(s), numbered from 0",
                     ),
                 );
             }
         }
-        // Geometry that needs the road itself: only once every number above is sane.
-        if v.first.is_none() {
-            geometry::check(&mut v, self);
-        }
-        v.finish()
     }
 }
 
+/// Collects the first failed check: a scenario reports one problem at a time.
 #[derive(Default)]
 pub(super) struct Validator {
     pub(super) first: Option<(String, String)>,
@@ -318,6 +360,13 @@ impl Validator {
             field,
             x.is_finite() && x >= 0.0,
             &format!("must be non-negative and finite, got {x}"),
+        );
+    }
+    fn at_most(&mut self, field: &str, x: f64, max: f64, unit: &str) {
+        self.check(
+            field,
+            x <= max,
+            &format!("must be at most {max} {unit}, got {x}"),
         );
     }
     fn range(&mut self, field: &str, r: Range) {
@@ -349,125 +398,5 @@ fn is_versioned_id(id: &str) -> bool {
                     .all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '-')
         }
         None => false,
-    }
-}
-
-/// The longest lap a scenario may describe. Validation and meshing walk the centre-line at a
-/// fixed spacing, so an absurd length (a typo, a fuzzer's 4e9 m) would otherwise hang them.
-const MAX_LAP_M: f64 = 20_000.0;
-
-/// Length of one lap as the fields describe it, before the road is built.
-fn lap_length(r: &RoadConfig) -> f64 {
-    let radius = r.radius_m.unwrap_or(0.0).abs();
-    match r.kind {
-        RoadKind::Ring => std::f64::consts::TAU * radius,
-        RoadKind::Oval => std::f64::consts::TAU * radius + 2.0 * r.straight_m.unwrap_or(0.0).abs(),
-        RoadKind::Track => r
-            .segments
-            .iter()
-            .flatten()
-            .map(|seg| match (seg.straight_m, seg.radius_m, seg.angle_deg) {
-                (Some(length), _, _) => length.abs(),
-                (None, Some(radius), Some(angle)) => radius.abs() * angle.abs().to_radians(),
-                _ => 0.0,
-            })
-            .sum(),
-    }
-}
-
-/// Fields that each road kind needs, and refuses when they belong to another kind.
-fn road_shape(v: &mut Validator, r: &RoadConfig, half_width: f64) {
-    let needs = format!("required for kind = \"{}\"", r.kind);
-    let refuses = |field: &str| format!("`{field}` does not apply to kind = \"{}\"", r.kind);
-    let (wants_radius, wants_straight, wants_segments) = match r.kind {
-        RoadKind::Ring => (true, false, false),
-        RoadKind::Oval => (true, true, false),
-        RoadKind::Track => (false, false, true),
-    };
-    for (name, wanted, present) in [
-        ("road.radius_m", wants_radius, r.radius_m.is_some()),
-        ("road.straight_m", wants_straight, r.straight_m.is_some()),
-        ("road.segments", wants_segments, r.segments.is_some()),
-    ] {
-        if wanted && !present {
-            v.check(name, false, &needs);
-        }
-        if !wanted && present {
-            v.check(name, false, &refuses(name.trim_start_matches("road.")));
-        }
-    }
-    if let Some(radius) = r.radius_m {
-        v.positive("road.radius_m", radius);
-        v.check(
-            "road.radius_m",
-            radius > half_width + 2.0,
-            &format!("must exceed half the road width ({half_width} m) by at least 2 m"),
-        );
-    }
-    if let Some(straight) = r.straight_m {
-        v.positive("road.straight_m", straight);
-    }
-    let lap = lap_length(r);
-    let lap_field = match r.kind {
-        RoadKind::Ring => "road.radius_m",
-        RoadKind::Oval if r.straight_m.unwrap_or(0.0) > r.radius_m.unwrap_or(0.0) => {
-            "road.straight_m"
-        }
-        RoadKind::Oval => "road.radius_m",
-        RoadKind::Track => "road.segments",
-    };
-    v.check(
-        lap_field,
-        !lap.is_finite() || lap <= MAX_LAP_M,
-        &format!("makes a lap of {lap:.0} m, longer than the {MAX_LAP_M:.0} m allowed"),
-    );
-    v.check(
-        "road.closure_tolerance_m",
-        r.closure_tolerance_m > 0.0 && r.closure_tolerance_m <= 1.0,
-        "must be in (0, 1] m",
-    );
-    let Some(segments) = &r.segments else {
-        return;
-    };
-    v.check(
-        "road.segments",
-        !segments.is_empty(),
-        "a track needs at least one segment",
-    );
-    for (k, seg) in segments.iter().enumerate() {
-        let field = |name: &str| format!("road.segments[{k}].{name}");
-        match (seg.straight_m, seg.radius_m, seg.angle_deg) {
-            (Some(length), None, None) => v.positive(&field("straight_m"), length),
-            (None, Some(radius), Some(angle)) => {
-                v.positive(&field("radius_m"), radius);
-                v.check(
-                    &field("radius_m"),
-                    radius > half_width + 1.0,
-                    &format!(
-                        "a bend's radius must exceed half the road width ({half_width} m) by at least 1 m"
-                    ),
-                );
-                v.check(
-                    &field("angle_deg"),
-                    angle.is_finite() && angle != 0.0 && angle.abs() <= 360.0,
-                    "must be non-zero and within ±360 degrees (positive turns left)",
-                );
-            }
-            (None, Some(_), None) => v.check(
-                &field("angle_deg"),
-                false,
-                "an arc needs `angle_deg` beside `radius_m`",
-            ),
-            (None, None, Some(_)) => v.check(
-                &field("radius_m"),
-                false,
-                "an arc needs `radius_m` beside `angle_deg`",
-            ),
-            _ => v.check(
-                &field("straight_m"),
-                false,
-                "a segment is either `straight_m = L` or `radius_m = R, angle_deg = θ`",
-            ),
-        }
     }
 }
