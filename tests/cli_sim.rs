@@ -146,6 +146,23 @@ fn bad_scenarios_fail_with_file_line_field_and_reason() {
             "radius_m = 50.0\nradius_ft = 3",
             "unknown field `radius_ft`",
         ),
+        // Issue 17: a wrong type names its field, and an absurd episode length is refused.
+        (
+            "radius_m = 50.0",
+            "radius_m = \"fifty\"",
+            "field `road.radius_m`: invalid type",
+        ),
+        (
+            "max_steps = 1000",
+            "max_steps = 4000000000",
+            "field `task.max_steps`: must be 1 to 100000",
+        ),
+        // Issue 14: a field of another road kind is refused with its line and field.
+        (
+            "lanes = 2",
+            "lanes = 2\nstraight_m = 80.0",
+            "field `road.straight_m`: `straight_m` does not apply to kind = \"ring\"",
+        ),
     ];
     for (k, (from, to, expect)) in cases.iter().enumerate() {
         let path = dir.join(format!("bad{k}.toml"));
@@ -203,4 +220,76 @@ fn doctor_finds_an_adapter() {
     let out = bench(&["doctor"]);
     assert!(out.status.success(), "{}", stderr(&out));
     assert!(stdout(&out).contains("renderer:") && stdout(&out).contains("ok"));
+}
+
+/// Issue 17: `--scenario ring-v7` is refused, listing the versions there are, instead of
+/// training on `ring-v1` under the name `ring-v7`; and one scenario under two names is one
+/// scenario, refused when listed twice. Nothing is written either way.
+#[test]
+fn wrong_scenario_versions_and_one_scenario_twice_are_refused() {
+    let dir = temp_dir("versions");
+    let out = dir.join("run");
+    let run = |scenario: &str| {
+        bench(&[
+            "run", "--algo", "slac", "--seeds", "1", "--preset", "smoke", "--steps", "5",
+            "--scenario", scenario, "--out", out.to_str().unwrap(),
+        ])
+    };
+    let wrong = run("ring-v7");
+    assert!(!wrong.status.success());
+    let err = stderr(&wrong);
+    assert!(
+        err.contains("`ring-v7`") && err.contains("is `ring-v1`") && err.contains("versions available: ring-v1"),
+        "{err}"
+    );
+    let twice = run("ring,ring-v1");
+    assert!(!twice.status.success());
+    let err = stderr(&twice);
+    assert!(err.contains("`ring-v1` is the same scenario as `ring`"), "{err}");
+    assert!(!out.exists(), "a refused run wrote {}", out.display());
+    std::fs::remove_dir_all(dir).ok();
+}
+
+/// Issue 17: a scenario's source prints as a clean path, and a name is found in
+/// `./scenarios/` of the current directory before the shipped scenarios.
+#[test]
+fn scenarios_of_the_current_directory_come_first_and_sources_are_clean() {
+    let dir = temp_dir("local");
+    let in_dir = |args: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_bench"))
+            .args(args)
+            .current_dir(&dir)
+            .output()
+            .expect("running bench")
+    };
+    let shipped = in_dir(&["scenarios", "show", "ring"]);
+    let source = stdout(&shipped).lines().next().unwrap_or_default().to_string();
+    assert!(
+        source.starts_with("# source: ") && source.ends_with("scenarios/ring.toml") && !source.contains(".."),
+        "{source}"
+    );
+    let ring = std::fs::read_to_string("scenarios/ring.toml").unwrap();
+    let local = dir.join("scenarios");
+    std::fs::create_dir_all(&local).unwrap();
+    let mine = ring.replacen("description = \"", "description = \"MY RING: ", 1);
+    assert_ne!(mine, ring);
+    std::fs::write(local.join("ring.toml"), &mine).unwrap();
+    std::fs::write(
+        local.join("my-road.toml"),
+        ring.replacen("id = \"ring-v1\"", "id = \"my-road-v3\"", 1),
+    )
+    .unwrap();
+    let show = in_dir(&["scenarios", "show", "ring"]);
+    assert!(
+        stdout(&show).starts_with("# source: scenarios/ring.toml\n"),
+        "{}",
+        stdout(&show)
+    );
+    assert!(stdout(&show).contains("MY RING: "));
+    let list = stdout(&in_dir(&["scenarios", "list"]));
+    assert!(list.lines().any(|l| l.starts_with("my-road ") && l.contains("my-road-v3")), "{list}");
+    assert!(list.lines().any(|l| l.starts_with("ring ") && l.contains("MY RING: ")), "{list}");
+    let sim = in_dir(&["sim", "--scenario", "my-road-v3", "--steps", "3", "--json"]);
+    assert_eq!(json_line(&sim)["scenario"], "my-road-v3");
+    std::fs::remove_dir_all(dir).ok();
 }

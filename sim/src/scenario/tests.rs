@@ -1,6 +1,7 @@
 //! Parsing and validation of scenario text: every listed failure names file, line, field and
 //! reason.
 
+use super::registry::EMBEDDED;
 use super::*;
 
 fn ring_text() -> String {
@@ -504,9 +505,11 @@ fn unknown_keys_and_wrong_types_in_new_sections_are_refused_with_a_line() {
             } => {
                 let at = text.lines().nth(l - 1).unwrap();
                 let bad = to.lines().last().unwrap();
-                let key = bad.split('=').next().unwrap().trim();
-                assert!(at.contains(key), "{name}: line {l} `{at}`: {reason}");
-                assert!(field.ends_with(key), "{name}: field `{field}`: {reason}");
+                let first_key = bad.split('=').next().unwrap().trim();
+                assert!(at.contains(first_key), "{name}: line {l} `{at}`: {reason}");
+                let lhs = bad.rsplitn(2, '=').nth(1).unwrap();
+                let last_key = lhs.rsplit([',', '{']).next().unwrap().trim();
+                assert!(field.ends_with(last_key), "{name}: field `{field}`: {reason}");
             }
             other => panic!("{name}: expected a parse error with a line, got {other:?}"),
         }
@@ -563,6 +566,14 @@ fn readme_guide_example_is_a_valid_scenario() {
     let example = &guide[start..end];
     let sc = Scenario::from_toml(example, "README.md example").unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(sc.road.shape.kind(), RoadKind::Track);
+    // Left out, a track's closing tolerance is the default.
+    match &sc.road.shape {
+        RoadShape::Track {
+            closure_tolerance_m,
+            ..
+        } => assert_eq!(*closure_tolerance_m, DEFAULT_CLOSURE_TOLERANCE_M),
+        other => panic!("{other:?}"),
+    }
     let road = crate::road::Road::from_config(&sc.road);
     assert!(road.length() > 100.0);
 }
@@ -665,7 +676,7 @@ fn road_kinds_are_typed_and_refuse_other_kinds_fields() {
                     angle_deg: -180.0
                 }
             );
-            assert_eq!(*closure_tolerance_m, DEFAULT_CLOSURE_TOLERANCE_M);
+            assert_eq!(*closure_tolerance_m, 0.05);
         }
         other => panic!("hairpin is a track, got {other:?}"),
     }
