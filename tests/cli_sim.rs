@@ -231,21 +231,37 @@ fn wrong_scenario_versions_and_one_scenario_twice_are_refused() {
     let out = dir.join("run");
     let run = |scenario: &str| {
         bench(&[
-            "run", "--algo", "slac", "--seeds", "1", "--preset", "smoke", "--steps", "5",
-            "--scenario", scenario, "--out", out.to_str().unwrap(),
+            "run",
+            "--algo",
+            "slac",
+            "--seeds",
+            "1",
+            "--preset",
+            "smoke",
+            "--steps",
+            "5",
+            "--scenario",
+            scenario,
+            "--out",
+            out.to_str().unwrap(),
         ])
     };
     let wrong = run("ring-v7");
     assert!(!wrong.status.success());
     let err = stderr(&wrong);
     assert!(
-        err.contains("`ring-v7`") && err.contains("is `ring-v1`") && err.contains("versions available: ring-v1"),
+        err.contains("`ring-v7`")
+            && err.contains("is `ring-v1`")
+            && err.contains("versions available: ring-v1"),
         "{err}"
     );
     let twice = run("ring,ring-v1");
     assert!(!twice.status.success());
     let err = stderr(&twice);
-    assert!(err.contains("`ring-v1` is the same scenario as `ring`"), "{err}");
+    assert!(
+        err.contains("`ring-v1` is the same scenario as `ring`"),
+        "{err}"
+    );
     assert!(!out.exists(), "a refused run wrote {}", out.display());
     std::fs::remove_dir_all(dir).ok();
 }
@@ -263,9 +279,15 @@ fn scenarios_of_the_current_directory_come_first_and_sources_are_clean() {
             .expect("running bench")
     };
     let shipped = in_dir(&["scenarios", "show", "ring"]);
-    let source = stdout(&shipped).lines().next().unwrap_or_default().to_string();
+    let source = stdout(&shipped)
+        .lines()
+        .next()
+        .unwrap_or_default()
+        .to_string();
     assert!(
-        source.starts_with("# source: ") && source.ends_with("scenarios/ring.toml") && !source.contains(".."),
+        source.starts_with("# source: ")
+            && source.ends_with("scenarios/ring.toml")
+            && !source.contains(".."),
         "{source}"
     );
     let ring = std::fs::read_to_string("scenarios/ring.toml").unwrap();
@@ -287,8 +309,16 @@ fn scenarios_of_the_current_directory_come_first_and_sources_are_clean() {
     );
     assert!(stdout(&show).contains("MY RING: "));
     let list = stdout(&in_dir(&["scenarios", "list"]));
-    assert!(list.lines().any(|l| l.starts_with("my-road ") && l.contains("my-road-v3")), "{list}");
-    assert!(list.lines().any(|l| l.starts_with("ring ") && l.contains("MY RING: ")), "{list}");
+    assert!(
+        list.lines()
+            .any(|l| l.starts_with("my-road ") && l.contains("my-road-v3")),
+        "{list}"
+    );
+    assert!(
+        list.lines()
+            .any(|l| l.starts_with("ring ") && l.contains("MY RING: ")),
+        "{list}"
+    );
     let sim = in_dir(&["sim", "--scenario", "my-road-v3", "--steps", "3", "--json"]);
     assert_eq!(json_line(&sim)["scenario"], "my-road-v3");
     std::fs::remove_dir_all(dir).ok();

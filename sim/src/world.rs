@@ -234,8 +234,14 @@ impl FootprintGrid {
     fn cells_of(b: &Building) -> [std::ops::RangeInclusive<i64>; 2] {
         let corners = b.corners();
         [0, 1].map(|axis| {
-            let lo = corners.iter().map(|p| p[axis]).fold(f64::INFINITY, f64::min);
-            let hi = corners.iter().map(|p| p[axis]).fold(f64::NEG_INFINITY, f64::max);
+            let lo = corners
+                .iter()
+                .map(|p| p[axis])
+                .fold(f64::INFINITY, f64::min);
+            let hi = corners
+                .iter()
+                .map(|p| p[axis])
+                .fold(f64::NEG_INFINITY, f64::max);
             let cell = |x: f64| (x / GRID_CELL_M).floor() as i64;
             cell(lo - GRID_MARGIN_M)..=cell(hi + GRID_MARGIN_M)
         })
@@ -340,7 +346,11 @@ mod tests {
 
     /// The grid, counting the candidates it hands out.
     #[derive(Default)]
-    struct Counted(FootprintGrid, std::cell::Cell<usize>, std::cell::Cell<usize>);
+    struct Counted(
+        FootprintGrid,
+        std::cell::Cell<usize>,
+        std::cell::Cell<usize>,
+    );
 
     impl Neighbours for Counted {
         fn insert(&mut self, index: usize, b: &Building) {
@@ -391,12 +401,21 @@ mod tests {
             let road = Road::from_config(&sc.road);
             let mut grid = Counted::default();
             let placed = layout(&road, &sc.buildings, &[], &mut grid).len();
-            assert!(placed as f64 > 0.8 * road.length(), "{placed} buildings at R = {r}");
+            assert!(
+                placed as f64 > 0.8 * road.length(),
+                "{placed} buildings at R = {r}"
+            );
             grid.1.get() as f64 / grid.2.get() as f64
         };
         let (small, large) = (per_query(100.0), per_query(1000.0));
-        assert!(large < 40.0, "{large} candidates per building at R = 1000 m");
-        assert!(large < 2.0 * small, "{small} at R = 100 m, {large} at R = 1000 m");
+        assert!(
+            large < 40.0,
+            "{large} candidates per building at R = 1000 m"
+        );
+        assert!(
+            large < 2.0 * small,
+            "{small} at R = 100 m, {large} at R = 1000 m"
+        );
     }
 
     #[test]

@@ -475,22 +475,26 @@ impl Renderer {
             let data = slice
                 .get_mapped_range()
                 .map_err(|e| RenderError::Readback(e.to_string()))?;
-            for (i, image) in out.iter_mut().enumerate() {
-                image.resize(IMAGE_BYTES, 0);
-                let (x0, y0) = self.tile_origin(i);
-                for row in 0..IMAGE_SIZE as usize {
-                    let src = (y0 as usize + row) * self.bytes_per_row as usize + x0 as usize * 4;
-                    let src = &data[src..src + IMAGE_SIZE as usize * 4];
-                    let dst =
-                        &mut image[row * IMAGE_SIZE as usize * 3..][..IMAGE_SIZE as usize * 3];
-                    for (d, s) in dst.chunks_exact_mut(3).zip(src.chunks_exact(4)) {
-                        d.copy_from_slice(&s[..3]);
-                    }
-                }
-            }
+            self.copy_tiles(&data, out);
         }
         self.readback.unmap();
         Ok(())
+    }
+
+    /// Cuts the read-back atlas (RGBA rows of `bytes_per_row`) into one RGB image per camera.
+    fn copy_tiles(&self, data: &[u8], out: &mut [Vec<u8>]) {
+        for (i, image) in out.iter_mut().enumerate() {
+            image.resize(IMAGE_BYTES, 0);
+            let (x0, y0) = self.tile_origin(i);
+            for row in 0..IMAGE_SIZE as usize {
+                let src = (y0 as usize + row) * self.bytes_per_row as usize + x0 as usize * 4;
+                let src = &data[src..src + IMAGE_SIZE as usize * 4];
+                let dst = &mut image[row * IMAGE_SIZE as usize * 3..][..IMAGE_SIZE as usize * 3];
+                for (d, s) in dst.chunks_exact_mut(3).zip(src.chunks_exact(4)) {
+                    d.copy_from_slice(&s[..3]);
+                }
+            }
+        }
     }
 
     fn tile_origin(&self, i: usize) -> (u32, u32) {

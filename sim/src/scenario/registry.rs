@@ -112,11 +112,13 @@ fn find_named(name: &str) -> Option<Result<LoadedScenario, ScenarioError>> {
     }
     let (n, text) = EMBEDDED.iter().find(|(n, _)| *n == name)?;
     let source = format!("embedded:{n}.toml");
-    Some(Scenario::from_toml(text, &source).map(|scenario| LoadedScenario {
-        scenario,
-        source,
-        text: text.to_string(),
-    }))
+    Some(
+        Scenario::from_toml(text, &source).map(|scenario| LoadedScenario {
+            scenario,
+            source,
+            text: text.to_string(),
+        }),
+    )
 }
 
 /// `NAME` of a versioned id `NAME-vN`.

@@ -507,9 +507,12 @@ fn unknown_keys_and_wrong_types_in_new_sections_are_refused_with_a_line() {
                 let bad = to.lines().last().unwrap();
                 let first_key = bad.split('=').next().unwrap().trim();
                 assert!(at.contains(first_key), "{name}: line {l} `{at}`: {reason}");
-                let lhs = bad.rsplitn(2, '=').nth(1).unwrap();
+                let lhs = bad.rsplit_once('=').unwrap().0;
                 let last_key = lhs.rsplit([',', '{']).next().unwrap().trim();
-                assert!(field.ends_with(last_key), "{name}: field `{field}`: {reason}");
+                assert!(
+                    field.ends_with(last_key),
+                    "{name}: field `{field}`: {reason}"
+                );
             }
             other => panic!("{name}: expected a parse error with a line, got {other:?}"),
         }
@@ -583,11 +586,35 @@ fn readme_guide_example_is_a_valid_scenario() {
 #[test]
 fn type_errors_name_the_field() {
     for (name, from, to, field, line_holds) in [
-        ("ring", "radius_m = 50.0", "radius_m = \"fifty\"", "road.radius_m", "fifty"),
-        ("ring", "lanes = 2", "lanes = 2.5", "road.lanes", "lanes = 2.5"),
+        (
+            "ring",
+            "radius_m = 50.0",
+            "radius_m = \"fifty\"",
+            "road.radius_m",
+            "fifty",
+        ),
+        (
+            "ring",
+            "lanes = 2",
+            "lanes = 2.5",
+            "road.lanes",
+            "lanes = 2.5",
+        ),
         ("ring", "id = \"ring-v1\"", "id = 3", "id", "id = 3"),
-        ("ring", "max_steps = 1000", "max_steps = 5000000000", "task.max_steps", "5000000000"),
-        ("ring", "model = \"rapier\"", "model = \"tank\"", "vehicle.model", "tank"),
+        (
+            "ring",
+            "max_steps = 1000",
+            "max_steps = 5000000000",
+            "task.max_steps",
+            "5000000000",
+        ),
+        (
+            "ring",
+            "model = \"rapier\"",
+            "model = \"tank\"",
+            "vehicle.model",
+            "tank",
+        ),
         (
             "ring",
             "start_speed_mps = [8.0, 12.0]",
@@ -595,7 +622,13 @@ fn type_errors_name_the_field() {
             "task.start_speed_mps",
             "[8.0]",
         ),
-        ("ring-obstacles", "s_m = 60.0", "s_m = \"sixty\"", "obstacles[1].s_m", "sixty"),
+        (
+            "ring-obstacles",
+            "s_m = 60.0",
+            "s_m = \"sixty\"",
+            "obstacles[1].s_m",
+            "sixty",
+        ),
         (
             "oval",
             "train_seeds = [0, 999999999]",
@@ -681,18 +714,18 @@ fn road_kinds_are_typed_and_refuse_other_kinds_fields() {
         other => panic!("hairpin is a track, got {other:?}"),
     }
     // A closing tolerance is a track's: on a ring it is refused, not silently ignored.
-    let text = edited(
-        "ring",
-        "lanes = 2",
-        "lanes = 2\nclosure_tolerance_m = 0.2",
-    );
+    let text = edited("ring", "lanes = 2", "lanes = 2\nclosure_tolerance_m = 0.2");
     expect_invalid(
         &text,
         "road.closure_tolerance_m",
         "does not apply to kind = \"ring\"",
         "closure_tolerance_m = 0.2",
     );
-    let text = edited("hairpin", "kind = \"track\"", "kind = \"track\"\nradius_m = 30.0");
+    let text = edited(
+        "hairpin",
+        "kind = \"track\"",
+        "kind = \"track\"\nradius_m = 30.0",
+    );
     expect_invalid(
         &text,
         "road.radius_m",
@@ -719,7 +752,11 @@ fn absurd_sizes_are_refused() {
     );
     let text = edited("ring", "max_steps = 1000", "max_steps = 0");
     expect_invalid(&text, "task.max_steps", "1 to 100000", "max_steps = 0");
-    let text = edited("ring", "height_m = [6.0, 24.0]", "height_m = [6.0, 24000.0]");
+    let text = edited(
+        "ring",
+        "height_m = [6.0, 24.0]",
+        "height_m = [6.0, 24000.0]",
+    );
     expect_invalid(&text, "buildings.height_m", "at most 1000", "24000.0");
     let text = edited("ring", "mass_kg = 1500.0", "mass_kg = 1.5e9");
     expect_invalid(&text, "vehicle.mass_kg", "at most", "1.5e9");
