@@ -10,8 +10,11 @@ mod perf_sim;
 mod perf_train;
 mod report;
 pub mod run;
+mod run_job;
 mod scenarios_cmd;
 mod sim_cmd;
+mod slurm;
+mod status_cmd;
 
 use clap::{Parser, Subcommand};
 
@@ -40,6 +43,11 @@ pub enum Command {
     /// One job of a run (started by `bench run`).
     #[command(hide = true)]
     Worker(run::WorkerArgs),
+    /// Run exactly one job of a run directory, resuming from its checkpoint (Slurm array
+    /// tasks call this).
+    RunJob(run_job::RunJobArgs),
+    /// Where each job of a run stands: done, running, failed or not started.
+    Status(status_cmd::StatusArgs),
     /// Run the simulator with a scripted policy; optionally write a filmstrip of camera frames.
     Sim(sim_cmd::SimArgs),
     /// List, show or validate scenario files.
@@ -76,6 +84,8 @@ pub fn execute(cli: Cli) -> anyhow::Result<()> {
         Command::Eval(args) => eval_cmd::run(args),
         Command::Report(args) => report::run(args),
         Command::Worker(args) => run::worker(args),
+        Command::RunJob(args) => run_job::run(args),
+        Command::Status(args) => status_cmd::run(args),
         Command::Sim(args) => sim_cmd::run(args),
         Command::Scenarios { cmd } => scenarios_cmd::run(cmd),
         Command::Perf { what } => match what {

@@ -3,6 +3,7 @@
 //! a return threshold, the reference policies, and the paper's Table II beside ours;
 //! `summary.csv`, `summary.md`, `curves.png`, `curves.svg`.
 
+mod interim;
 mod load;
 mod plot;
 mod reference;
@@ -128,6 +129,7 @@ impl Group {
 fn write_per_seed_finals<'a>(
     md: &mut String,
     groups: impl Iterator<Item = &'a Group>,
+    interim: &interim::Interim,
 ) -> std::fmt::Result {
     writeln!(md, "\nEach seed's final evaluation:\n")?;
     writeln!(
@@ -140,8 +142,9 @@ fn write_per_seed_finals<'a>(
             let Some(p) = curve.last() else { continue };
             writeln!(
                 md,
-                "| {} | {seed} | {} | {} | {} | {} | {} | {} |",
+                "| {} | {seed}{} | {} | {} | {} | {} | {} | {} |",
                 g.algo,
+                interim.seed_mark(&g.scenario, &g.algo.to_string(), *seed),
                 p.env_step,
                 fmt(p.return_mean, 1),
                 fmt(p.lateral_error_mean_m, 3),
@@ -201,6 +204,10 @@ pub fn run(args: ReportArgs) -> Result<()> {
     if !missing.is_empty() {
         log::warn!("no evaluations yet for: {}", missing.join(", "));
     }
+    let interim = interim::Interim::of_run(dir, plan)?;
+    if !interim.notice().is_empty() {
+        eprintln!("warning: {}", interim.notice().trim().replace("**", ""));
+    }
 
     let mut references = BTreeMap::new();
     for (name, entry) in &plan.scenarios {
@@ -219,6 +226,7 @@ pub fn run(args: ReportArgs) -> Result<()> {
     let mut md = String::new();
     let p = &plan.harness;
     writeln!(md, "# Benchmark summary: {}\n", dir.display())?;
+    md.push_str(&interim.notice());
     writeln!(
         md,
         "**Evaluation protocol.** Every {} env steps (at the first episode end after each \
@@ -305,8 +313,9 @@ pub fn run(args: ReportArgs) -> Result<()> {
                 .map_or("–".into(), |(c, n)| format!("{c}/{n}"));
             writeln!(
                 md,
-                "| {} | {} | {} ± {} | {} [{}, {}] | {} ± {} | {} [{}, {}] | {} | {} | {} |",
+                "| {}{} | {} | {} ± {} | {} [{}, {}] | {} ± {} | {} [{}, {}] | {} | {} | {} |",
                 g.algo,
+                interim.group_mark(name, &g.algo.to_string()),
                 ret.n,
                 fmt(ret.mean, 1),
                 fmt(ret.std, 1),
@@ -332,7 +341,11 @@ pub fn run(args: ReportArgs) -> Result<()> {
                 points: g.curve(|p| p.lateral_error_mean_m, seed + 7),
             });
         }
-        write_per_seed_finals(&mut md, groups.values().filter(|g| &g.scenario == name))?;
+        write_per_seed_finals(
+            &mut md,
+            groups.values().filter(|g| &g.scenario == name),
+            &interim,
+        )?;
         writeln!(
             md,
             "\nReference policies on ground truth, same seeds and episodes:\n"

@@ -62,7 +62,12 @@ struct Runner {
     total_at_start: f64,
 }
 
-/// Runs job `index` of the plan in `run_dir`.
+/// The job's own log, appended to by every process that runs it (`bench status` shows its
+/// last line).
+pub const JOB_LOG: &str = "job.log";
+
+/// Runs job `index` of the plan in `run_dir`, holding the job's lock throughout: every way
+/// of running a job comes through here.
 pub fn run(run_dir: &Path, plan: &Plan, index: usize) -> Result<()> {
     let job = plan
         .jobs
@@ -70,7 +75,16 @@ pub fn run(run_dir: &Path, plan: &Plan, index: usize) -> Result<()> {
         .with_context(|| format!("run.toml has {} jobs, no job {index}", plan.jobs.len()))?
         .clone();
     let dir = run_dir.join(&job.dir);
-    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    let _lock = super::lock::acquire(&dir, &job.dir)?;
+    crate::logging::also_to_file(&dir.join(JOB_LOG))?;
+    let result = run_locked(plan, job, dir);
+    if let Err(e) = &result {
+        crate::logging::to_file_only(&format!("ERROR job failed: {e:#}"));
+    }
+    result
+}
+
+fn run_locked(plan: &Plan, job: Job, dir: PathBuf) -> Result<()> {
     let cfg = plan.agent_config(&job)?;
     let scenario = plan.scenario(&job)?;
     let built = Instant::now();
@@ -154,8 +168,23 @@ impl Runner {
         while self.st.counters.env_step < self.harness.steps {
             self.episode()?;
             self.at_episode_boundary()?;
+            if super::stop::requested() && self.st.counters.env_step < self.harness.steps {
+                return self.stop_on_request();
+            }
         }
         self.finish()
+    }
+
+    /// SIGTERM (`bench run-job`): a checkpoint at this episode boundary, then an error exit,
+    /// so that the next run continues from here.
+    fn stop_on_request(&mut self) -> Result<()> {
+        self.checkpoint()?;
+        anyhow::bail!(
+            "{}: stopped by SIGTERM at env step {} after writing a checkpoint; running the job \
+             again continues from it",
+            self.job.dir,
+            self.st.counters.env_step
+        )
     }
 
     fn wall_time_s(&self) -> f64 {

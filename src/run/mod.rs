@@ -7,11 +7,13 @@ pub mod episode;
 pub mod eval;
 pub mod fault;
 pub mod job;
+pub mod lock;
 pub mod plan;
 mod pool;
 pub mod progress;
 pub mod recon;
 pub mod state;
+pub mod stop;
 
 use crate::logging::LogLevel;
 use agents::config::{AgentConfig, Algo, Preset};
@@ -57,6 +59,15 @@ pub struct RunArgs {
     /// cpu or cuda (same as `--set device=...`).
     #[arg(long)]
     pub device: Option<String>,
+    /// `slurm`: write the run directory plus `slurm/` (an sbatch array script, one task per
+    /// job, at most `--jobs` at once) and train nothing; see `docs/cluster.md`.
+    #[arg(long, value_enum)]
+    pub emit: Option<crate::slurm::Emit>,
+    /// With `--emit slurm`: an `#SBATCH` option as KEY=VALUE (`partition=gpu`,
+    /// `account=lab`, `gres=gpu:1`, `time=02:00:00`, `mem=8G`) or a bare KEY; replaces the
+    /// default of the same name. Repeatable.
+    #[arg(long = "slurm-opt", value_name = "KEY=VALUE")]
+    pub slurm_opts: Vec<String>,
 }
 
 #[derive(clap::Args, Debug)]
@@ -223,6 +234,9 @@ pub fn run(args: RunArgs, log_level: LogLevel) -> Result<()> {
     if args.jobs == Some(0) {
         bail!("--jobs must be >= 1");
     }
+    if !args.slurm_opts.is_empty() && args.emit.is_none() {
+        bail!("--slurm-opt only applies with --emit slurm");
+    }
     if args.dry_run {
         println!(
             "{} jobs into {} ({} at a time, {} libtorch threads each; {} env steps each):",
@@ -239,6 +253,9 @@ pub fn run(args: RunArgs, log_level: LogLevel) -> Result<()> {
             );
         }
         return Ok(());
+    }
+    if let Some(emit) = args.emit {
+        return crate::slurm::emit(emit, &args, &plan, &out);
     }
     if workers * plan.threads_per_job as usize > cores() {
         log::warn!(
@@ -257,18 +274,7 @@ pub fn run(args: RunArgs, log_level: LogLevel) -> Result<()> {
                 out.display()
             );
         }
-        std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
-        let written = RunFile {
-            provenance: provenance(),
-            plan: plan.clone(),
-        }
-        .write(&out);
-        if let Err(e) = written {
-            // The folder is ours and holds nothing yet: leave no half-made run behind (a
-            // full or read-only disk fails here, before any job starts).
-            let _ = std::fs::remove_dir_all(&out);
-            return Err(e.context(format!("starting the run in {}", out.display())));
-        }
+        create_run_dir(&out, &plan)?;
         (0..plan.jobs.len()).collect()
     };
     log::info!(
@@ -278,6 +284,23 @@ pub fn run(args: RunArgs, log_level: LogLevel) -> Result<()> {
         out.display()
     );
     pool::run_all(&out, &plan, &pending, workers, log_level)
+}
+
+/// Makes the new run directory `out` with its `run.toml` (`bench run` and `--emit slurm`).
+pub(crate) fn create_run_dir(out: &Path, plan: &Plan) -> Result<()> {
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let written = RunFile {
+        provenance: provenance(),
+        plan: plan.clone(),
+    }
+    .write(out);
+    if let Err(e) = written {
+        // The folder is ours and holds nothing yet: leave no half-made run behind (a
+        // full or read-only disk fails here, before any job starts).
+        let _ = std::fs::remove_dir_all(out);
+        return Err(e.context(format!("starting the run in {}", out.display())));
+    }
+    Ok(())
 }
 
 /// The jobs of `out` still to run, after checking that `plan` is the one in its run.toml.
@@ -324,6 +347,14 @@ fn prepare_resume(out: &Path, plan: &Plan) -> Result<Vec<usize>> {
             .transpose()?
             .is_some_and(|s| s.counters.finished);
         if !finished {
+            // Refused here, before any worker starts, for one clear message; the lock each
+            // worker takes (`lock::acquire`) is what guarantees it.
+            if let Some(who) = lock::holder(&dir)? {
+                bail!(
+                    "--resume: {} is already running ({who}); one process per job at a time",
+                    job.dir
+                );
+            }
             pending.push(i);
         }
     }

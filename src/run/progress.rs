@@ -7,6 +7,13 @@ use std::time::{Duration, Instant};
 
 pub const PREFIX: &str = "progress ";
 
+/// Set by `bench run-job`: no parent reads its stdout (a Slurm log does), so no reports.
+static SILENT: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+pub fn silence() {
+    SILENT.store(true, std::sync::atomic::Ordering::Relaxed);
+}
+
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct Report {
     pub env_step: u64,
@@ -44,6 +51,9 @@ impl Reporter {
 
     /// Sends `r` unless the last report was under 200 ms ago (`force` sends anyway).
     pub fn send(&mut self, mut r: Report, force: bool) {
+        if SILENT.load(std::sync::atomic::Ordering::Relaxed) {
+            return;
+        }
         if !force && self.last.is_some_and(|t| t.elapsed() < Self::EVERY) {
             return;
         }

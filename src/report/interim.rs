@@ -1,0 +1,75 @@
+//! A report on a run whose jobs are not all finished (some still running, failed, or not yet
+//! started on Slurm): which jobs are unfinished, a notice for the top of `summary.md` and for
+//! stderr, and the marks that label those jobs' figures as interim (their "final" evaluation
+//! is only their latest so far).
+
+use crate::run::plan::Plan;
+use anyhow::Result;
+use std::collections::BTreeSet;
+use std::path::Path;
+
+#[derive(Debug, Default)]
+pub struct Interim {
+    /// (scenario, algorithm, seed) of each unfinished job.
+    jobs: BTreeSet<(String, String, u64)>,
+    /// Their folders, for the notice.
+    dirs: Vec<String>,
+    total: usize,
+}
+
+impl Interim {
+    pub fn of_run(dir: &Path, plan: &Plan) -> Result<Interim> {
+        let mut out = Interim {
+            total: plan.jobs.len(),
+            ..Interim::default()
+        };
+        for job in &plan.jobs {
+            if !crate::run_job::finished(&dir.join(&job.dir))? {
+                out.jobs
+                    .insert((job.scenario.clone(), job.algo.to_string(), job.seed));
+                out.dirs.push(job.dir.clone());
+            }
+        }
+        Ok(out)
+    }
+
+    /// The notice, empty when every job has finished.
+    pub fn notice(&self) -> String {
+        if self.dirs.is_empty() {
+            return String::new();
+        }
+        format!(
+            "**Partial run: {} of {} jobs are unfinished** ({}). Their figures below are \
+             interim, from their latest evaluation so far, and are marked *(interim)*; \
+             `bench status` says where each job stands.\n\n",
+            self.dirs.len(),
+            self.total,
+            self.dirs.join(", ")
+        )
+    }
+
+    /// ` (interim)` after a seed's figures when that job is unfinished.
+    pub fn seed_mark(&self, scenario: &str, algo: &str, seed: u64) -> &'static str {
+        if self
+            .jobs
+            .contains(&(scenario.to_string(), algo.to_string(), seed))
+        {
+            " (interim)"
+        } else {
+            ""
+        }
+    }
+
+    /// ` (interim)` after an algorithm's figures when any of its seeds is unfinished.
+    pub fn group_mark(&self, scenario: &str, algo: &str) -> &'static str {
+        if self
+            .jobs
+            .iter()
+            .any(|(s, a, _)| s == scenario && a == algo)
+        {
+            " (interim)"
+        } else {
+            ""
+        }
+    }
+}

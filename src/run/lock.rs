@@ -1,0 +1,133 @@
+//! One process per job at a time: a job directory's `job.lock` is held (an OS file lock,
+//! `flock`, which Linux maps onto NFS locks on a shared filesystem) for as long as a process
+//! runs the job. Every path that runs a job (`bench run`'s workers, `bench run-job`, a Slurm
+//! array task) goes through [`super::job::run`], which takes it first; a second process on
+//! the same job refuses instead of deleting the first one's temporary checkpoint or appending
+//! to its CSVs. The lock goes with the process, however it ends, so a killed job never
+//! leaves a stale lock behind. The file stays (removing it would race with a new holder) and
+//! says who holds it, for the error message and `bench status`.
+
+use anyhow::{bail, Context, Result};
+use std::fs::{File, OpenOptions, TryLockError};
+use std::io::{Read, Seek, Write};
+use std::path::Path;
+use std::time::Duration;
+
+pub const LOCK_FILE: &str = "job.lock";
+
+/// Held while a job runs; released when dropped (or when the process ends).
+#[derive(Debug)]
+pub struct JobLock {
+    _file: File,
+}
+
+/// Who holds a job's lock, as its holder wrote it: `pid P on HOST since UNIX-SECONDS`.
+fn describe_self() -> String {
+    let host = std::fs::read_to_string("/proc/sys/kernel/hostname")
+        .map(|h| h.trim().to_string())
+        .unwrap_or_else(|_| "an unknown host".into());
+    let since = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
+    let slurm = match (
+        std::env::var("SLURM_ARRAY_JOB_ID"),
+        std::env::var("SLURM_ARRAY_TASK_ID"),
+    ) {
+        (Ok(a), Ok(t)) => format!(", Slurm task {a}_{t}"),
+        _ => String::new(),
+    };
+    format!(
+        "pid {} on {host}{slurm}, since unix time {since}",
+        std::process::id()
+    )
+}
+
+fn open(job_dir: &Path) -> Result<File> {
+    let path = job_dir.join(LOCK_FILE);
+    OpenOptions::new()
+        .read(true)
+        .write(true)
+        .create(true)
+        .truncate(false)
+        .open(&path)
+        .with_context(|| format!("opening {}", path.display()))
+}
+
+fn holder_text(file: &mut File) -> String {
+    let mut text = String::new();
+    let _ = file.rewind().and_then(|_| file.read_to_string(&mut text));
+    match text.trim() {
+        "" => "another process".to_string(),
+        t => t.to_string(),
+    }
+}
+
+/// Takes the lock of `job_dir` (created if missing) or says who holds it. A few short retries
+/// cover `bench status`, which probes the lock for an instant.
+pub fn acquire(job_dir: &Path, job_name: &str) -> Result<JobLock> {
+    std::fs::create_dir_all(job_dir)
+        .with_context(|| format!("creating {}", job_dir.display()))?;
+    let mut file = open(job_dir)?;
+    for attempt in 0..5 {
+        match file.try_lock() {
+            Ok(()) => {
+                file.set_len(0)
+                    .and_then(|_| file.rewind())
+                    .and_then(|_| writeln!(file, "{}", describe_self()))
+                    .and_then(|_| file.flush())
+                    .with_context(|| format!("writing {}", job_dir.join(LOCK_FILE).display()))?;
+                return Ok(JobLock { _file: file });
+            }
+            Err(TryLockError::WouldBlock) if attempt < 4 => {
+                std::thread::sleep(Duration::from_millis(200))
+            }
+            Err(TryLockError::WouldBlock) => bail!(
+                "{job_name} is already running ({}): one process per job at a time; wait for \
+                 it to end, or stop it, then run this again (it continues from its checkpoint)",
+                holder_text(&mut file)
+            ),
+            Err(TryLockError::Error(e)) => {
+                return Err(e).with_context(|| {
+                    format!("locking {}", job_dir.join(LOCK_FILE).display())
+                })
+            }
+        }
+    }
+    unreachable!("the last attempt returns")
+}
+
+/// `Some(holder)` while a process runs the job in `job_dir`; `None` when none does (or the
+/// job never started). Probes with a shared lock, released at once.
+pub fn holder(job_dir: &Path) -> Result<Option<String>> {
+    let path = job_dir.join(LOCK_FILE);
+    if !path.is_file() {
+        return Ok(None);
+    }
+    let mut file = File::open(&path).with_context(|| format!("opening {}", path.display()))?;
+    match file.try_lock_shared() {
+        Ok(()) => Ok(None),
+        Err(TryLockError::WouldBlock) => Ok(Some(holder_text(&mut file))),
+        Err(TryLockError::Error(e)) => Err(e).with_context(|| format!("probing {}", path.display())),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_second_holder_is_refused_until_the_first_lets_go() {
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path().join("lvm/seed-0");
+        assert_eq!(holder(&dir).unwrap(), None);
+        let first = acquire(&dir, "lvm/seed-0").unwrap();
+        let who = holder(&dir).unwrap().expect("held");
+        assert!(who.contains(&format!("pid {}", std::process::id())), "{who}");
+        let err = acquire(&dir, "lvm/seed-0").unwrap_err().to_string();
+        assert!(err.contains("lvm/seed-0 is already running"), "{err}");
+        assert!(err.contains(&who), "{err}");
+        drop(first);
+        assert_eq!(holder(&dir).unwrap(), None);
+        let _again = acquire(&dir, "lvm/seed-0").unwrap();
+    }
+}
