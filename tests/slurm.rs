@@ -336,6 +336,7 @@ fn a_slurm_array_ends_as_a_local_run_and_a_cancelled_task_resumes_from_its_check
     wait_for_array(&again, Duration::from_secs(300));
     let log = read(&on_slurm.join("slurm/logs/task-0.log"));
     assert!(log.contains(&format!("== task {array}_0")) && log.contains(&format!("== task {again}_0")), "{log}");
+    assert!(log.contains("lvm/seed-0: stopped by SIGTERM at env step"), "scancel's SIGTERM must checkpoint and stop:\n{log}");
     assert!(log.contains("lvm/seed-0: resuming at env step"), "the resubmitted task must resume:\n{log}");
     let status = run_ok(bench().arg("status").arg(&on_slurm));
     assert!(status.contains(&format!("4 done, 0 running, 0 failed, 0 not started; {0} of {0} env steps (100.0 %)", 4 * steps)), "{status}");
