@@ -47,12 +47,7 @@ pub fn time_estimate_s(plan: &Plan) -> u64 {
 
 /// Slurm's `D-HH:MM:SS`.
 pub fn slurm_time(secs: u64) -> String {
-    let (d, h, m, s) = (
-        secs / 86_400,
-        secs / 3600 % 24,
-        secs / 60 % 60,
-        secs % 60,
-    );
+    let (d, h, m, s) = (secs / 86_400, secs / 3600 % 24, secs / 60 % 60, secs % 60);
     if d > 0 {
         format!("{d}-{h:02}:{m:02}:{s:02}")
     } else {
@@ -87,7 +82,11 @@ pub fn default_options(plan: &Plan, name: &str, at_once: usize, logs: &Path) -> 
             Some(format!("B:TERM@{WARN_BEFORE_LIMIT_S}")),
         ),
     ];
-    if plan.agents.values().any(|c| c.device == agents::device::DeviceChoice::Cuda) {
+    if plan
+        .agents
+        .values()
+        .any(|c| c.device == agents::device::DeviceChoice::Cuda)
+    {
         o.push(("gres".into(), Some("gpu:1".into())));
     }
     o
@@ -291,7 +290,10 @@ fn write_slurm_dir(
             .file_name()
             .map(|n| n.to_string_lossy().into_owned())
             .unwrap_or_default()
-            .replace(|c: char| !(c.is_ascii_alphanumeric() || "-_.".contains(c)), "_")
+            .replace(
+                |c: char| !(c.is_ascii_alphanumeric() || "-_.".contains(c)),
+                "_"
+            )
     );
     let options = apply_overrides(
         default_options(plan, &name, at_once, &logs),
@@ -305,10 +307,7 @@ fn write_slurm_dir(
         std::fs::set_permissions(&script_path, std::fs::Permissions::from_mode(0o755))
             .with_context(|| format!("making {} executable", script_path.display()))?;
     }
-    crate::io::write_text_atomically(
-        &slurm.join("README.md"),
-        &readme(plan, &run_dir, &options),
-    )
+    crate::io::write_text_atomically(&slurm.join("README.md"), &readme(plan, &run_dir, &options))
 }
 
 #[cfg(test)]
@@ -344,8 +343,17 @@ mod tests {
 
     #[test]
     fn malformed_overrides_are_refused() {
-        for bad in ["p=gpu", "Partition=gpu", "partition=", "comment=a b", "x\ny=1", "mem=1G\n#SBATCH --x"] {
-            let err = apply_overrides(opts(), &[bad.into()]).unwrap_err().to_string();
+        for bad in [
+            "p=gpu",
+            "Partition=gpu",
+            "partition=",
+            "comment=a b",
+            "x\ny=1",
+            "mem=1G\n#SBATCH --x",
+        ] {
+            let err = apply_overrides(opts(), &[bad.into()])
+                .unwrap_err()
+                .to_string();
             assert!(err.contains("--slurm-opt"), "{bad}: {err}");
         }
     }
@@ -355,11 +363,31 @@ mod tests {
         let s = script(&opts(), Path::new("/opt/it's/bench"), Path::new("/runs/a"));
         let lines: Vec<&str> = s.lines().collect();
         assert_eq!(lines[0], "#!/bin/bash");
-        let sbatch: Vec<&str> = lines.iter().copied().filter(|l| l.starts_with("#SBATCH")).collect();
-        assert_eq!(sbatch, ["#SBATCH --array=0-3%4", "#SBATCH --time=00:10:00", "#SBATCH --requeue"]);
+        let sbatch: Vec<&str> = lines
+            .iter()
+            .copied()
+            .filter(|l| l.starts_with("#SBATCH"))
+            .collect();
+        assert_eq!(
+            sbatch,
+            [
+                "#SBATCH --array=0-3%4",
+                "#SBATCH --time=00:10:00",
+                "#SBATCH --requeue"
+            ]
+        );
         // sbatch stops reading #SBATCH lines at the first command.
-        let first_command = lines.iter().position(|l| !l.is_empty() && !l.starts_with('#')).unwrap();
-        assert!(lines.iter().rposition(|l| l.starts_with("#SBATCH")).unwrap() < first_command);
+        let first_command = lines
+            .iter()
+            .position(|l| !l.is_empty() && !l.starts_with('#'))
+            .unwrap();
+        assert!(
+            lines
+                .iter()
+                .rposition(|l| l.starts_with("#SBATCH"))
+                .unwrap()
+                < first_command
+        );
         assert!(s.contains(r"BENCH=${BENCH:-'/opt/it'\''s/bench'}"), "{s}");
         assert!(s.ends_with("exec \"$BENCH\" run-job \"$RUN\" --index \"$SLURM_ARRAY_TASK_ID\"\n"));
     }

@@ -104,9 +104,9 @@ pub fn run(args: StatusArgs) -> Result<()> {
     for (i, job) in plan.jobs.iter().enumerate() {
         let s = job_status(&args.dir.join(&job.dir), total)?;
         steps += s.env_steps.min(total);
-        let resumes = s
-            .checkpoint_step
-            .map_or("no checkpoint".to_string(), |c| format!("checkpoint at {c}"));
+        let resumes = s.checkpoint_step.map_or("no checkpoint".to_string(), |c| {
+            format!("checkpoint at {c}")
+        });
         let (name, detail) = match &s.state {
             State::Done => {
                 done += 1;

@@ -29,13 +29,20 @@ fn output(cmd: &mut Command) -> (Output, String) {
 
 fn run_ok(cmd: &mut Command) -> String {
     let (out, text) = output(cmd);
-    assert!(out.status.success(), "{cmd:?} failed ({}):\n{text}", out.status);
+    assert!(
+        out.status.success(),
+        "{cmd:?} failed ({}):\n{text}",
+        out.status
+    );
     String::from_utf8_lossy(&out.stdout).into_owned()
 }
 
 fn run_err(cmd: &mut Command) -> String {
     let (out, text) = output(cmd);
-    assert!(!out.status.success(), "{cmd:?} succeeded but should not:\n{text}");
+    assert!(
+        !out.status.success(),
+        "{cmd:?} succeeded but should not:\n{text}"
+    );
     assert_eq!(out.status.code(), Some(1), "{cmd:?}: {text}");
     text
 }
@@ -44,7 +51,10 @@ fn run_err(cmd: &mut Command) -> String {
 fn short_ring(dir: &Path) -> PathBuf {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let text = read(&root.join("scenarios/ring.toml"));
-    assert!(text.contains("\nmax_steps"), "ring.toml has no max_steps line");
+    assert!(
+        text.contains("\nmax_steps"),
+        "ring.toml has no max_steps line"
+    );
     let short: Vec<String> = text
         .lines()
         .map(|l| match l.trim_start().starts_with("max_steps") {
@@ -66,7 +76,12 @@ fn smoke_plan(scenario: &Path, out: &Path, algo: &str, seeds: u32, steps: u32) -
         .arg(scenario)
         .arg("--out")
         .arg(out)
-        .args(["--set", "run.eval_every=100", "--set", "run.checkpoint_every=100"]);
+        .args([
+            "--set",
+            "run.eval_every=100",
+            "--set",
+            "run.checkpoint_every=100",
+        ]);
     c
 }
 
@@ -88,7 +103,10 @@ fn files_under(dir: &Path) -> Vec<String> {
 }
 
 fn sbatch_lines(script: &str) -> Vec<&str> {
-    script.lines().filter(|l| l.starts_with("#SBATCH")).collect()
+    script
+        .lines()
+        .filter(|l| l.starts_with("#SBATCH"))
+        .collect()
 }
 
 #[test]
@@ -99,7 +117,12 @@ fn emit_slurm_writes_the_run_and_an_array_script_and_trains_nothing() {
     let said = run_ok(
         smoke_plan(&scenario, &out, "lvm,dreamer", 2, 200)
             .args(["--emit", "slurm", "--jobs", "3"])
-            .args(["--slurm-opt", "partition=debug", "--slurm-opt", "time=00:20:00"]),
+            .args([
+                "--slurm-opt",
+                "partition=debug",
+                "--slurm-opt",
+                "time=00:20:00",
+            ]),
     );
     assert!(said.contains("sbatch"), "{said}");
     assert_eq!(
@@ -127,7 +150,13 @@ fn emit_slurm_writes_the_run_and_an_array_script_and_trains_nothing() {
     );
     assert!(script.contains("run-job"), "{script}");
     let readme = read(&out.join("slurm/README.md"));
-    for needle in ["sbatch", "--array=", "bench status", "bench report", "dreamer/seed-1"] {
+    for needle in [
+        "sbatch",
+        "--array=",
+        "bench status",
+        "bench report",
+        "dreamer/seed-1",
+    ] {
         assert!(readme.contains(needle), "slurm/README.md lacks `{needle}`");
     }
     let run: toml::Table = toml::from_str(&read(&out.join("run.toml"))).unwrap();
@@ -156,15 +185,20 @@ fn emit_slurm_refuses_an_existing_directory_and_bad_options_leaving_all_as_it_wa
     std::fs::create_dir(&out).unwrap();
     std::fs::write(out.join("notes.txt"), "mine").unwrap();
     let err = run_err(smoke_plan(&scenario, &out, "lvm", 1, 200).args(["--emit", "slurm"]));
-    assert!(err.contains("already exists") && err.contains("taken"), "{err}");
+    assert!(
+        err.contains("already exists") && err.contains("taken"),
+        "{err}"
+    );
     assert_eq!(files_under(&out), ["notes.txt"]);
     assert_eq!(read(&out.join("notes.txt")), "mine");
 
     let fresh = tmp.path().join("fresh");
-    let err = run_err(
-        smoke_plan(&scenario, &fresh, "lvm", 1, 200)
-            .args(["--emit", "slurm", "--slurm-opt", "comment=two words"]),
-    );
+    let err = run_err(smoke_plan(&scenario, &fresh, "lvm", 1, 200).args([
+        "--emit",
+        "slurm",
+        "--slurm-opt",
+        "comment=two words",
+    ]));
     assert!(err.contains("--slurm-opt `comment=two words`"), "{err}");
     assert!(!fresh.exists(), "a refused option must leave no directory");
     let err = run_err(smoke_plan(&scenario, &fresh, "lvm", 1, 200).args(["--slurm-opt", "qos=x"]));
@@ -180,17 +214,32 @@ fn run_job_refuses_an_index_out_of_range_and_a_directory_that_is_not_a_run() {
     run_ok(smoke_plan(&scenario, &out, "lvm,dreamer", 2, 200).args(["--emit", "slurm"]));
     let before = files_under(&out);
     let err = run_err(bench().arg("run-job").arg(&out).args(["--index", "4"]));
-    assert!(err.contains("--index 4 is out of range") && err.contains("4 jobs"), "{err}");
-    assert_eq!(files_under(&out), before, "a refused run-job writes nothing");
+    assert!(
+        err.contains("--index 4 is out of range") && err.contains("4 jobs"),
+        "{err}"
+    );
+    assert_eq!(
+        files_under(&out),
+        before,
+        "a refused run-job writes nothing"
+    );
 
     let empty = tmp.path().join("empty");
     std::fs::create_dir(&empty).unwrap();
     let err = run_err(bench().arg("run-job").arg(&empty).args(["--index", "0"]));
-    assert!(err.contains("is not a bench run") && err.contains("run.toml"), "{err}");
+    assert!(
+        err.contains("is not a bench run") && err.contains("run.toml"),
+        "{err}"
+    );
     assert!(files_under(&empty).is_empty());
     let err = run_err(bench().arg("status").arg(&empty));
     assert!(err.contains("is not a bench run"), "{err}");
-    let err = run_err(bench().arg("run-job").arg(tmp.path().join("nowhere")).args(["--index", "0"]));
+    let err = run_err(
+        bench()
+            .arg("run-job")
+            .arg(tmp.path().join("nowhere"))
+            .args(["--index", "0"]),
+    );
     assert!(err.contains("no such run directory"), "{err}");
 }
 
@@ -207,8 +256,14 @@ fn wait_for_state(run: &Path, index: usize, state: &str, child: &mut Child) -> S
         if line.contains(state) {
             return line;
         }
-        assert!(child.try_wait().unwrap().is_none(), "the job ended before it was `{state}`:\n{status}");
-        assert!(start.elapsed() < Duration::from_secs(120), "job {index} never `{state}`:\n{status}");
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "the job ended before it was `{state}`:\n{status}"
+        );
+        assert!(
+            start.elapsed() < Duration::from_secs(120),
+            "job {index} never `{state}`:\n{status}"
+        );
         std::thread::sleep(Duration::from_millis(100));
     }
 }
@@ -231,19 +286,44 @@ fn a_second_process_on_a_running_job_is_refused_and_the_first_ends_intact() {
     assert!(line.contains(&format!("pid {}", first.id())), "{line}");
 
     let err = run_err(bench().arg("run-job").arg(&out).args(["--index", "0"]));
-    assert!(err.contains("lvm/seed-0 is already running") && err.contains(&format!("pid {}", first.id())), "{err}");
+    assert!(
+        err.contains("lvm/seed-0 is already running")
+            && err.contains(&format!("pid {}", first.id())),
+        "{err}"
+    );
     let err = run_err(smoke_plan(&scenario, &out, "lvm", 1, 300).arg("--resume"));
-    assert!(err.contains("--resume: lvm/seed-0 is already running"), "{err}");
+    assert!(
+        err.contains("--resume: lvm/seed-0 is already running"),
+        "{err}"
+    );
 
     let done = first.wait_with_output().unwrap();
-    assert!(done.status.success(), "{}", String::from_utf8_lossy(&done.stderr));
+    assert!(
+        done.status.success(),
+        "{}",
+        String::from_utf8_lossy(&done.stderr)
+    );
     let status = run_ok(bench().arg("status").arg(&out));
-    assert!(status.contains("1 done, 0 running, 0 failed, 0 not started; 300 of 300 env steps (100.0 %)"), "{status}");
+    assert!(
+        status
+            .contains("1 done, 0 running, 0 failed, 0 not started; 300 of 300 env steps (100.0 %)"),
+        "{status}"
+    );
     let curve = read(&out.join("lvm/seed-0/curve.csv"));
-    let steps: Vec<u64> = curve.lines().skip(1).map(|l| l.split(',').next().unwrap().parse().unwrap()).collect();
-    assert!(steps.len() >= 4 && steps.windows(2).all(|w| w[0] < w[1]), "one writer: {steps:?}");
+    let steps: Vec<u64> = curve
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap().parse().unwrap())
+        .collect();
+    assert!(
+        steps.len() >= 4 && steps.windows(2).all(|w| w[0] < w[1]),
+        "one writer: {steps:?}"
+    );
     let again = run_ok(bench().arg("run-job").arg(&out).args(["--index", "0"]));
-    assert!(again.contains("job 0 (lvm/seed-0) is already finished: nothing to do"), "{again}");
+    assert!(
+        again.contains("job 0 (lvm/seed-0) is already finished: nothing to do"),
+        "{again}"
+    );
 }
 
 // ----------------------------------------------------------------------------------------
@@ -268,7 +348,12 @@ fn slurm_available() -> bool {
 }
 
 fn sbatch(args: &[&str], script: &Path) -> String {
-    let out = run_tool(Command::new("sbatch").arg("--parsable").args(args).arg(script));
+    let out = run_tool(
+        Command::new("sbatch")
+            .arg("--parsable")
+            .args(args)
+            .arg(script),
+    );
     out.trim().split(';').next().unwrap().to_string()
 }
 
@@ -286,7 +371,10 @@ fn wait_for_array(job: &str, limit: Duration) {
         if queue.trim().is_empty() {
             return;
         }
-        assert!(start.elapsed() < limit, "array {job} still queued after {limit:?}:\n{queue}");
+        assert!(
+            start.elapsed() < limit,
+            "array {job} still queued after {limit:?}:\n{queue}"
+        );
         std::thread::sleep(Duration::from_millis(500));
     }
 }
@@ -296,7 +384,11 @@ fn assert_same_csvs(a: &Path, b: &Path, jobs: &[&str]) {
         for csv in ["curve.csv", "eval.csv", "train.csv"] {
             let (x, y) = (read(&a.join(job).join(csv)), read(&b.join(job).join(csv)));
             assert!(x.lines().count() > 1, "{job}/{csv} has no rows");
-            assert_eq!(without_wall_clock(&x), without_wall_clock(&y), "{job}/{csv} differs");
+            assert_eq!(
+                without_wall_clock(&x),
+                without_wall_clock(&y),
+                "{job}/{csv} differs"
+            );
         }
     }
 }
@@ -309,11 +401,20 @@ fn a_slurm_array_ends_as_a_local_run_and_a_cancelled_task_resumes_from_its_check
     let tmp = tempfile::tempdir().unwrap();
     let scenario = short_ring(tmp.path());
     let (on_slurm, local) = (tmp.path().join("slurm-run"), tmp.path().join("local-run"));
-    let jobs = ["lvm/seed-0", "lvm/seed-1", "dreamer/seed-0", "dreamer/seed-1"];
+    let jobs = [
+        "lvm/seed-0",
+        "lvm/seed-1",
+        "dreamer/seed-0",
+        "dreamer/seed-1",
+    ];
     let steps = 600;
     run_ok(
-        smoke_plan(&scenario, &on_slurm, "lvm,dreamer", 2, steps)
-            .args(["--emit", "slurm", "--slurm-opt", "time=00:15:00"]),
+        smoke_plan(&scenario, &on_slurm, "lvm,dreamer", 2, steps).args([
+            "--emit",
+            "slurm",
+            "--slurm-opt",
+            "time=00:15:00",
+        ]),
     );
     let script = on_slurm.join("slurm/array.sbatch");
     let array = sbatch(&[], &script);
@@ -322,7 +423,10 @@ fn a_slurm_array_ends_as_a_local_run_and_a_cancelled_task_resumes_from_its_check
     let ckpt = on_slurm.join("lvm/seed-0/checkpoint/manifest.json");
     let start = Instant::now();
     while !ckpt.is_file() {
-        assert!(start.elapsed() < Duration::from_secs(300), "task 0 wrote no checkpoint in 5 minutes");
+        assert!(
+            start.elapsed() < Duration::from_secs(300),
+            "task 0 wrote no checkpoint in 5 minutes"
+        );
         std::thread::sleep(Duration::from_millis(100));
     }
     run_tool(Command::new("scancel").arg(format!("{array}_0")));
@@ -330,19 +434,43 @@ fn a_slurm_array_ends_as_a_local_run_and_a_cancelled_task_resumes_from_its_check
     let status = run_ok(bench().arg("status").arg(&on_slurm));
     let line0 = status.lines().find(|l| l.contains("lvm/seed-0")).unwrap();
     assert!(line0.contains("failed"), "task 0 should have been cut short by scancel (raise the steps if it finished first):\n{status}");
-    assert!(status.contains("3 done, 0 running, 1 failed, 0 not started"), "{status}");
+    assert!(
+        status.contains("3 done, 0 running, 1 failed, 0 not started"),
+        "{status}"
+    );
 
     let again = sbatch(&["--array=0"], &script);
     wait_for_array(&again, Duration::from_secs(300));
     let log = read(&on_slurm.join("slurm/logs/task-0.log"));
-    assert!(log.contains(&format!("== task {array}_0")) && log.contains(&format!("== task {again}_0")), "{log}");
-    assert!(log.contains("lvm/seed-0: stopped by SIGTERM at env step"), "scancel's SIGTERM must checkpoint and stop:\n{log}");
-    assert!(log.contains("lvm/seed-0: resuming at env step"), "the resubmitted task must resume:\n{log}");
+    assert!(
+        log.contains(&format!("== task {array}_0")) && log.contains(&format!("== task {again}_0")),
+        "{log}"
+    );
+    assert!(
+        log.contains("lvm/seed-0: stopped by SIGTERM at env step"),
+        "scancel's SIGTERM must checkpoint and stop:\n{log}"
+    );
+    assert!(
+        log.contains("lvm/seed-0: resuming at env step"),
+        "the resubmitted task must resume:\n{log}"
+    );
     let status = run_ok(bench().arg("status").arg(&on_slurm));
-    assert!(status.contains(&format!("4 done, 0 running, 0 failed, 0 not started; {0} of {0} env steps (100.0 %)", 4 * steps)), "{status}");
+    assert!(
+        status.contains(&format!(
+            "4 done, 0 running, 0 failed, 0 not started; {0} of {0} env steps (100.0 %)",
+            4 * steps
+        )),
+        "{status}"
+    );
 
     run_ok(smoke_plan(&scenario, &local, "lvm,dreamer", 2, steps).args(["--jobs", "2"]));
-    let plan = |dir: &Path| toml::from_str::<toml::Table>(&read(&dir.join("run.toml"))).unwrap()["plan"].clone();
-    assert_eq!(plan(&on_slurm), plan(&local), "--emit slurm writes the plan bench run writes");
+    let plan = |dir: &Path| {
+        toml::from_str::<toml::Table>(&read(&dir.join("run.toml"))).unwrap()["plan"].clone()
+    };
+    assert_eq!(
+        plan(&on_slurm),
+        plan(&local),
+        "--emit slurm writes the plan bench run writes"
+    );
     assert_same_csvs(&on_slurm, &local, &jobs);
 }

@@ -62,11 +62,7 @@ impl Interim {
 
     /// ` (interim)` after an algorithm's figures when any of its seeds is unfinished.
     pub fn group_mark(&self, scenario: &str, algo: &str) -> &'static str {
-        if self
-            .jobs
-            .iter()
-            .any(|(s, a, _)| s == scenario && a == algo)
-        {
+        if self.jobs.iter().any(|(s, a, _)| s == scenario && a == algo) {
             " (interim)"
         } else {
             ""

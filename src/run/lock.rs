@@ -65,8 +65,7 @@ fn holder_text(file: &mut File) -> String {
 /// Takes the lock of `job_dir` (created if missing) or says who holds it. A few short retries
 /// cover `bench status`, which probes the lock for an instant.
 pub fn acquire(job_dir: &Path, job_name: &str) -> Result<JobLock> {
-    std::fs::create_dir_all(job_dir)
-        .with_context(|| format!("creating {}", job_dir.display()))?;
+    std::fs::create_dir_all(job_dir).with_context(|| format!("creating {}", job_dir.display()))?;
     let mut file = open(job_dir)?;
     for attempt in 0..5 {
         match file.try_lock() {
@@ -87,9 +86,8 @@ pub fn acquire(job_dir: &Path, job_name: &str) -> Result<JobLock> {
                 holder_text(&mut file)
             ),
             Err(TryLockError::Error(e)) => {
-                return Err(e).with_context(|| {
-                    format!("locking {}", job_dir.join(LOCK_FILE).display())
-                })
+                return Err(e)
+                    .with_context(|| format!("locking {}", job_dir.join(LOCK_FILE).display()))
             }
         }
     }
@@ -107,7 +105,9 @@ pub fn holder(job_dir: &Path) -> Result<Option<String>> {
     match file.try_lock_shared() {
         Ok(()) => Ok(None),
         Err(TryLockError::WouldBlock) => Ok(Some(holder_text(&mut file))),
-        Err(TryLockError::Error(e)) => Err(e).with_context(|| format!("probing {}", path.display())),
+        Err(TryLockError::Error(e)) => {
+            Err(e).with_context(|| format!("probing {}", path.display()))
+        }
     }
 }
 
@@ -122,7 +122,10 @@ mod tests {
         assert_eq!(holder(&dir).unwrap(), None);
         let first = acquire(&dir, "lvm/seed-0").unwrap();
         let who = holder(&dir).unwrap().expect("held");
-        assert!(who.contains(&format!("pid {}", std::process::id())), "{who}");
+        assert!(
+            who.contains(&format!("pid {}", std::process::id())),
+            "{who}"
+        );
         let err = acquire(&dir, "lvm/seed-0").unwrap_err().to_string();
         assert!(err.contains("lvm/seed-0 is already running"), "{err}");
         assert!(err.contains(&who), "{err}");
