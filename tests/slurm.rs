@@ -173,7 +173,7 @@ fn emit_slurm_writes_the_run_and_an_array_script_and_trains_nothing() {
         .to_string();
     let parts: Vec<u64> = time.split(':').map(|p| p.parse().unwrap()).collect();
     let secs = parts[0] * 3600 + parts[1] * 60 + parts[2];
-    assert!(secs >= 300 && secs % 300 == 0, "--time={time}");
+    assert!(secs >= 300 && secs.is_multiple_of(300), "--time={time}");
     assert!(script.contains("#SBATCH --array=0-0%1"), "{script}");
 }
 
