@@ -474,3 +474,86 @@ fn a_slurm_array_ends_as_a_local_run_and_a_cancelled_task_resumes_from_its_check
     );
     assert_same_csvs(&on_slurm, &local, &jobs);
 }
+
+#[test]
+fn sigterm_stops_a_job_at_a_checkpoint_and_the_report_marks_it_interim_until_it_ends() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scenario = short_ring(tmp.path());
+    let out = tmp.path().join("run");
+    run_ok(smoke_plan(&scenario, &out, "lvm", 2, 600).args(["--emit", "slurm"]));
+    run_ok(bench().arg("run-job").arg(&out).args(["--index", "0"]));
+    let mut second = bench()
+        .arg("run-job")
+        .arg(&out)
+        .args(["--index", "1"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let ckpt = out.join("lvm/seed-1/checkpoint/manifest.json");
+    let start = Instant::now();
+    while !ckpt.is_file() {
+        assert!(
+            second.try_wait().unwrap().is_none(),
+            "job 1 ended before its first checkpoint"
+        );
+        assert!(
+            start.elapsed() < Duration::from_secs(120),
+            "no checkpoint in 2 minutes"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    run_tool(Command::new("kill").args(["-TERM", &second.id().to_string()]));
+    let stopped = second.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&stopped.stderr);
+    assert_eq!(stopped.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("lvm/seed-1: stopped by SIGTERM at env step"),
+        "{err}"
+    );
+    let status = run_ok(bench().arg("status").arg(&out));
+    let line = status.lines().find(|l| l.contains("lvm/seed-1")).unwrap();
+    assert!(
+        line.contains("failed") && line.contains("stopped by SIGTERM"),
+        "{status}"
+    );
+    assert!(
+        status.contains("1 done, 0 running, 1 failed, 0 not started"),
+        "{status}"
+    );
+
+    let (report, text) = output(bench().arg("report").arg(&out));
+    assert!(report.status.success(), "{text}");
+    assert!(
+        text.contains("warning: Partial run: 1 of 2 jobs are unfinished (lvm/seed-1)"),
+        "{text}"
+    );
+    let md = read(&out.join("summary.md"));
+    let notice = md
+        .lines()
+        .find(|l| !l.is_empty() && !l.starts_with("# "))
+        .unwrap();
+    assert!(
+        notice.starts_with("**Partial run: 1 of 2 jobs are unfinished**"),
+        "{md}"
+    );
+    assert!(md.contains("| lvm (interim) | 2 |"), "{md}");
+    assert!(
+        md.contains("| lvm | 1 (interim) |") && md.contains("| lvm | 0 |"),
+        "{md}"
+    );
+
+    let resumed = run_ok(bench().arg("run-job").arg(&out).args(["--index", "1"]));
+    drop(resumed);
+    assert!(read(&out.join("lvm/seed-1/job.log")).contains("lvm/seed-1: resuming at env step"));
+    let (report, text) = output(bench().arg("report").arg(&out));
+    assert!(
+        report.status.success() && !text.contains("Partial run"),
+        "{text}"
+    );
+    let md = read(&out.join("summary.md"));
+    assert!(
+        !md.contains("interim") && !md.contains("Partial run"),
+        "{md}"
+    );
+}
