@@ -26,8 +26,8 @@ const WARN_BEFORE_LIMIT_S: u64 = 120;
 /// Env steps per second of one job of the slowest algorithm at a preset's sizes, evaluations
 /// and checkpoints included, on one core of the 2-core development VM (Intel Xeon, no GPU).
 /// cpu: LVM's 9.7 in `results/reference/ring-cpu/summary.md`. smoke: the Slurm integration
-/// test's jobs (about 40 steps/s with 60-step episodes; longer episodes are faster). paper:
-/// not measured; its networks are several times the cpu preset's, so a guess well below it.
+/// test's jobs (60-step episodes) make 110 steps/s alone and 30 on a VM loaded ten times
+/// over. paper: not measured; its networks are several times the cpu preset's, so a guess.
 fn steps_per_s(preset: Preset) -> f64 {
     match preset {
         Preset::Smoke => 20.0,
