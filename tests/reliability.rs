@@ -512,7 +512,7 @@ fn adversarial_action(
     bad_at: usize,
     rng: &mut ChaCha8Rng,
 ) -> sim::env::Action {
-    let sign = |t: usize| if t % 2 == 0 { 1.0 } else { -1.0 };
+    let sign = |t: usize| if t.is_multiple_of(2) { 1.0 } else { -1.0 };
     let (accel, steer) = match pattern {
         0 => (rng.random_range(-20.0..20.0), rng.random_range(-2.0..2.0)),
         1 => (

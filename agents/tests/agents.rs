@@ -29,7 +29,7 @@ fn road_frame(offset: f32, heading: f32, light: f32, phase: usize) -> Vec<u8> {
                 let centre = 32.0 + (offset * 20.0 + heading * 30.0 * (1.0 - depth)) * depth;
                 let half = 4.0 + 26.0 * depth;
                 let dx = x as f32 - centre;
-                if dx.abs() < 1.0 && ((y + phase) / 4) % 2 == 0 {
+                if dx.abs() < 1.0 && ((y + phase) / 4).is_multiple_of(2) {
                     [240.0, 240.0, 240.0]
                 } else if dx.abs() < half {
                     [100.0, 100.0, 105.0]
