@@ -312,7 +312,8 @@ fn corrupt_checkpoints_run_files_results_and_csvs_give_clear_errors_or_documente
     );
     tried += 1;
 
-    // 3. run.toml edited to another algorithm: resume and eval refuse it.
+    // 3. run.toml edited to another algorithm: resume and eval refuse it (its LVM sections do
+    // not belong to a Dreamer config, which the typed configs refuse as they read the file).
     let run = tmp.path().join("edited");
     copy_run(&whole, &run);
     let toml_path = run.join("run.toml");
@@ -325,9 +326,9 @@ fn corrupt_checkpoints_run_files_results_and_csvs_give_clear_errors_or_documente
     .unwrap();
     fails_with(
         &mut smoke_run(&scenario, &run, &["--resume"]),
-        &["run.toml", "differs", "agent configs"],
+        &["run.toml", "unknown field `lvm`"],
     );
-    fails_with(&mut eval(&run), &["run.toml", "dreamer"]);
+    fails_with(&mut eval(&run), &["run.toml", "unknown field `lvm`"]);
     tried += 1;
     // ... or edited inside the algorithm's config: the checkpoint's own config disagrees.
     let run = tmp.path().join("edited-config");
