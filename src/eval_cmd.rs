@@ -1,11 +1,11 @@
 //! `bench eval --run DIR`: re-evaluates every job's saved checkpoint under the evaluation
-//! protocol (design §7) and writes `ALGO/seed-K/reeval.csv` (the `eval.csv` columns, one
+//! protocol (README, "Evaluation protocol") and writes `ALGO/seed-K/reeval.csv` (the `eval.csv` columns, one
 //! row: the checkpoint's env step) and `ALGO/seed-K/reeval-episodes.csv` (one row per
 //! episode: how it ended and under which light, to tell a policy that fails on some
 //! conditions from one that fails at random), printing a table.
 
+use crate::records::{self, EndedBy, EpisodeRow};
 use crate::run::actions::ActionMap;
-use crate::run::csv_log::EVAL_COLUMNS;
 use crate::run::episode::EpisodeStats;
 use crate::run::eval::evaluate;
 use crate::run::plan::RunFile;
@@ -19,7 +19,7 @@ pub struct EvalArgs {
     /// A `bench run` output directory.
     #[arg(long)]
     pub run: PathBuf,
-    /// Episodes per checkpoint (design §7: 20).
+    /// Episodes per checkpoint (the evaluation protocol's 20).
     #[arg(long, default_value_t = 20)]
     pub episodes: u32,
 }
@@ -65,22 +65,23 @@ pub fn run(args: EvalArgs) -> Result<()> {
             &mut TimeSplit::default(),
             st.counters.env_step,
         )?;
-        let mut row = vec![st.counters.env_step.to_string()];
-        row.extend(result.row());
-        let text = format!("{}\n{}\n", EVAL_COLUMNS.join(","), row.join(","));
-        crate::io::write_text_atomically(&dir.join("reeval.csv"), &text)?;
+        let row = result.record(st.counters.env_step);
+        crate::io::write_text_atomically(
+            &dir.join("reeval.csv"),
+            &records::text(std::slice::from_ref(&row))?,
+        )?;
         crate::io::write_text_atomically(
             &dir.join("reeval-episodes.csv"),
-            &episode_rows(&result.episodes),
+            &records::text(&episode_rows(&result.episodes))?,
         )?;
         println!(
             "{:<28} {:>9} {:>9} {:>12.3} {:>10.3} {:>14.4}",
             job.dir,
-            st.counters.env_step,
-            args.episodes,
-            row[2].parse::<f64>().unwrap_or(f64::NAN),
-            row[3].parse::<f64>().unwrap_or(f64::NAN),
-            row[4].parse::<f64>().unwrap_or(f64::NAN),
+            row.env_step,
+            row.episodes,
+            row.return_mean,
+            row.return_std,
+            row.lateral_error_mean_m,
         );
         evaluated += 1;
     }
@@ -94,25 +95,22 @@ pub fn run(args: EvalArgs) -> Result<()> {
 }
 
 /// `reeval-episodes.csv`: one row per evaluation episode, in evaluation-seed order.
-fn episode_rows(episodes: &[EpisodeStats]) -> String {
-    use crate::run::csv_log::num;
-    let mut text = String::from(
-        "episode,length,return,lateral_error_mean_m,speed_mean_mps,start_hour,ended_by\n",
-    );
-    for (i, e) in episodes.iter().enumerate() {
-        let ended_by = match (e.terminated, e.stalled) {
-            (false, _) => "time_limit",
-            (true, true) => "stall",
-            (true, false) => "road_edge_or_collision",
-        };
-        text.push_str(&format!(
-            "{i},{},{},{},{},{},{ended_by}\n",
-            e.length,
-            num(e.episode_return),
-            num(e.mean_abs_lateral_m()),
-            num(e.mean_speed_mps()),
-            num(e.start_hour),
-        ));
-    }
-    text
+fn episode_rows(episodes: &[EpisodeStats]) -> Vec<EpisodeRow> {
+    episodes
+        .iter()
+        .enumerate()
+        .map(|(i, e)| EpisodeRow {
+            episode: i as u64,
+            length: e.length,
+            episode_return: e.episode_return,
+            lateral_error_mean_m: e.mean_abs_lateral_m(),
+            speed_mean_mps: e.mean_speed_mps(),
+            start_hour: e.start_hour,
+            ended_by: match (e.terminated, e.stalled) {
+                (false, _) => EndedBy::TimeLimit,
+                (true, true) => EndedBy::Stall,
+                (true, false) => EndedBy::RoadEdgeOrCollision,
+            },
+        })
+        .collect()
 }

@@ -8,6 +8,7 @@ mod io;
 pub mod logging;
 mod perf_sim;
 mod perf_train;
+pub mod records;
 mod report;
 pub mod run;
 mod scenarios_cmd;

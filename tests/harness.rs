@@ -155,10 +155,10 @@ fn three_algorithms_two_seeds_write_every_file_and_column_then_eval_and_report()
             assert_eq!(eval_rows.len(), 2, "{algo}/{seed}: {eval}");
             assert_eq!(eval_rows[1][0], "200");
             assert_eq!(eval_rows[1][1], "2", "smoke evaluates 2 episodes");
-            let completed: u32 = eval_rows[1][6].parse().unwrap();
-            assert!(completed <= 2, "completed {completed} of 2 episodes");
-            let stalled: u32 = eval_rows[1][8].parse().unwrap();
-            assert!(completed + stalled <= 2, "{stalled} stalled of 2 episodes");
+            // The counts' meaning is checked against single episodes below (`bench eval`).
+            for k in [6, 8] {
+                eval_rows[1][k].parse::<u32>().unwrap();
+            }
             let train = read(&dir.join("train.csv"));
             assert_eq!(
                 train.lines().next().unwrap(),
@@ -193,24 +193,12 @@ fn three_algorithms_two_seeds_write_every_file_and_column_then_eval_and_report()
         }
     }
 
-    let eval = run_ok(bench().args(["eval", "--episodes", "1", "--run"]).arg(&out));
+    let eval = run_ok(bench().args(["eval", "--episodes", "2", "--run"]).arg(&out));
     let table = String::from_utf8_lossy(&eval.stdout);
     assert!(table.contains("slac/seed-1"), "{table}");
-    let reeval = read(&out.join("lvm/seed-0/reeval.csv"));
-    assert_eq!(rows(&reeval).len(), 1);
-    assert_eq!(rows(&reeval)[0][0], "200");
-    assert_eq!(rows(&reeval)[0][1], "1");
-    // One row per episode, saying how it ended; its return is the one reeval.csv averages.
-    let episodes = read(&out.join("lvm/seed-0/reeval-episodes.csv"));
-    let ep = rows(&episodes);
-    assert_eq!(ep.len(), 1, "{episodes}");
-    assert_eq!(ep[0][2], rows(&reeval)[0][2]);
-    assert!(
-        ["time_limit", "stall", "road_edge_or_collision"].contains(&ep[0][6].as_str()),
-        "{episodes}"
-    );
-    let hour: f64 = ep[0][5].parse().unwrap();
-    assert!((0.0..24.0).contains(&hour), "start hour {hour}");
+    for algo in ["lvm", "dreamer", "slac"] {
+        check_reeval_against_its_episodes(&out.join(format!("{algo}/seed-0")));
+    }
 
     run_ok(bench().arg("report").arg(&out));
     let summary = read(&out.join("summary.csv"));
@@ -227,10 +215,8 @@ fn three_algorithms_two_seeds_write_every_file_and_column_then_eval_and_report()
         );
     }
     let md = read(&out.join("summary.md"));
-    assert!(
-        md.contains("Evaluation protocol") && md.contains("Table II") && md.contains("0.196"),
-        "{md}"
-    );
+    assert!(md.contains("**Evaluation protocol.**"), "{md}");
+    check_table_ii(&md, &summary);
     let svg = read(&out.join("curves.svg"));
     assert!(
         svg.contains("evaluation return") && svg.contains("lvm"),
@@ -245,6 +231,88 @@ fn three_algorithms_two_seeds_write_every_file_and_column_then_eval_and_report()
     assert!(
         dark > 50,
         "no caption text in curves.png ({dark} dark pixels)"
+    );
+}
+
+/// `reeval.csv`'s one row is the aggregate of `reeval-episodes.csv`'s rows, computed here by
+/// hand: episodes, returns and lateral errors (mean, population std), episodes that reached
+/// the time limit (`completed`), stalls, mean speed.
+fn check_reeval_against_its_episodes(job: &Path) {
+    let reeval = read(&job.join("reeval.csv"));
+    let r = &rows(&reeval)[0];
+    assert_eq!(rows(&reeval).len(), 1, "{reeval}");
+    assert_eq!(r[0], "200");
+    let episodes = read(&job.join("reeval-episodes.csv"));
+    let ep = rows(&episodes);
+    assert_eq!(r[1], ep.len().to_string(), "{episodes}");
+    assert_eq!(ep.len(), 2, "{episodes}");
+    let col = |k: usize| -> Vec<f64> { ep.iter().map(|e| e[k].parse().unwrap()).collect() };
+    let mean = |x: &[f64]| x.iter().sum::<f64>() / x.len() as f64;
+    let std = |x: &[f64]| {
+        let m = mean(x);
+        (x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / x.len() as f64).sqrt()
+    };
+    let close = |field: &str, want: f64| {
+        let got: f64 = field.parse().unwrap();
+        assert!(
+            (got - want).abs() <= 1e-9 * want.abs().max(1.0),
+            "{}: {got} against {want} by hand\n{reeval}\n{episodes}",
+            job.display()
+        );
+    };
+    close(&r[2], mean(&col(2)));
+    close(&r[3], std(&col(2)));
+    close(&r[4], mean(&col(3)));
+    close(&r[5], std(&col(3)));
+    close(&r[7], mean(&col(4)));
+    let ended = |how: &str| ep.iter().filter(|e| e[6] == how).count().to_string();
+    assert_eq!(r[6], ended("time_limit"), "completed\n{reeval}\n{episodes}");
+    assert_eq!(r[8], ended("stall"), "stalled\n{reeval}\n{episodes}");
+    for e in &ep {
+        assert!(
+            ["time_limit", "stall", "road_edge_or_collision"].contains(&e[6].as_str()),
+            "{episodes}"
+        );
+        // The short ring's time limit is 60 steps: an episode it ended lasted them all.
+        if e[6] == "time_limit" {
+            assert_eq!(e[1], "60", "{episodes}");
+        }
+        let hour: f64 = e[5].parse().unwrap();
+        assert!((0.0..24.0).contains(&hour), "start hour {hour}");
+    }
+}
+
+/// The Table II block of `summary.md`: the paper's row verbatim, and ours holding the IQM of
+/// each algorithm's final lateral error from `summary.csv`, to 3 decimals.
+fn check_table_ii(md: &str, summary: &str) {
+    let header: Vec<&str> = summary.lines().next().unwrap().split(',').collect();
+    let iqm = header.iter().position(|h| *h == "iqm").unwrap();
+    let cell = |algo: &str| {
+        let row = summary
+            .lines()
+            .find(|l| l.starts_with(&format!("ring-short,{algo},final_lateral_error_m,")))
+            .unwrap_or_else(|| panic!("{algo} in {summary}"));
+        let x: f64 = row.split(',').nth(iqm).unwrap().parse().unwrap();
+        format!("{x:.3}")
+    };
+    let lines: Vec<&str> = md.lines().collect();
+    let at = lines
+        .iter()
+        .position(|l| *l == "| | LVM | Dreamer | SLAC |")
+        .unwrap_or_else(|| panic!("no Table II header in {md}"));
+    assert_eq!(lines[at + 1], "|---|---|---|---|");
+    assert_eq!(
+        lines[at + 2],
+        "| Error [m], paper (Webots ring) | 0.196 | 0.316 | 0.872 |"
+    );
+    assert_eq!(
+        lines[at + 3],
+        format!(
+            "| Error [m], this run (`ring-short`) | {} | {} | {} |",
+            cell("lvm"),
+            cell("dreamer"),
+            cell("slac")
+        )
     );
 }
 
@@ -305,6 +373,47 @@ fn report_statistics_match_hand_computed_values() {
     assert!(
         md.contains("| lvm | 1 | 200 | 100.0 | 0.500 | – | – | – |"),
         "{md}"
+    );
+}
+
+/// Issue 17: a job without `eval.csv` and a NaN in another's are named in `summary.md`
+/// and on stderr (file and column), instead of a silently shorter table and a bare "–".
+#[test]
+fn report_names_jobs_left_out_and_non_finite_values() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scenario = short_ring(tmp.path());
+    let out = tmp.path().join("left-out");
+    run_ok(&mut smoke_run(&scenario, &out, "lvm", 2, 1, &[]));
+    std::fs::remove_file(out.join("lvm/seed-1/eval.csv")).unwrap();
+    let eval = out.join("lvm/seed-0/eval.csv");
+    let text = read(&eval);
+    let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
+    let mut fields: Vec<&str> = lines[1].split(',').collect();
+    fields[2] = "NaN";
+    lines[1] = fields.join(",");
+    std::fs::write(&eval, format!("{}\n", lines.join("\n"))).unwrap();
+
+    let report = run_ok(bench().arg("report").arg(&out));
+    let stderr = String::from_utf8_lossy(&report.stderr);
+    assert!(
+        stderr.contains("lvm/seed-1") && stderr.contains("no eval.csv"),
+        "{stderr}"
+    );
+    assert!(
+        stderr.contains("seed-0/eval.csv: column `return_mean` is not a finite number"),
+        "{stderr}"
+    );
+    let md = read(&out.join("summary.md"));
+    assert!(md.contains("- `lvm/seed-1`: no eval.csv"), "{md}");
+    assert!(
+        md.contains(
+            "seed-0/eval.csv: column `return_mean` is not a finite number (NaN or ±inf) on line 2"
+        ),
+        "{md}"
+    );
+    assert!(
+        md.contains("| lvm | 0 | "),
+        "seed 0 is still reported: {md}"
     );
 }
 

@@ -6,70 +6,7 @@ use crate::error::Result;
 use crate::spec::{Action, Mode, Observation, Transition};
 use std::path::Path;
 
-/// Losses and statistics of a `train` call, averaged over its updates. Names match the
-/// columns of `train.csv`; an algorithm leaves out what it does not have (`None`).
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct Metrics {
-    pub updates: usize,
-    pub loss_model: Option<f64>,
-    pub loss_recon: Option<f64>,
-    pub loss_reward: Option<f64>,
-    pub loss_kl: Option<f64>,
-    pub loss_actor: Option<f64>,
-    pub loss_critic1: Option<f64>,
-    pub loss_critic2: Option<f64>,
-    pub value_mean: Option<f64>,
-    pub entropy: Option<f64>,
-}
-
-impl Metrics {
-    /// The `train.csv` columns, in order.
-    pub const COLUMNS: [&'static str; 9] = [
-        "loss_model",
-        "loss_recon",
-        "loss_reward",
-        "loss_kl",
-        "loss_actor",
-        "loss_critic1",
-        "loss_critic2",
-        "value_mean",
-        "entropy",
-    ];
-
-    pub fn values(&self) -> [Option<f64>; 9] {
-        [
-            self.loss_model,
-            self.loss_recon,
-            self.loss_reward,
-            self.loss_kl,
-            self.loss_actor,
-            self.loss_critic1,
-            self.loss_critic2,
-            self.value_mean,
-            self.entropy,
-        ]
-    }
-
-    /// Running mean: folds one update's metrics into `self` (which holds `self.updates`).
-    pub fn accumulate(&mut self, one: &Metrics) {
-        let n = self.updates as f64;
-        let mix = |acc: &mut Option<f64>, x: Option<f64>| {
-            if let Some(x) = x {
-                *acc = Some(acc.map_or(x, |a| (a * n + x) / (n + 1.0)));
-            }
-        };
-        mix(&mut self.loss_model, one.loss_model);
-        mix(&mut self.loss_recon, one.loss_recon);
-        mix(&mut self.loss_reward, one.loss_reward);
-        mix(&mut self.loss_kl, one.loss_kl);
-        mix(&mut self.loss_actor, one.loss_actor);
-        mix(&mut self.loss_critic1, one.loss_critic1);
-        mix(&mut self.loss_critic2, one.loss_critic2);
-        mix(&mut self.value_mean, one.value_mean);
-        mix(&mut self.entropy, one.entropy);
-        self.updates += 1;
-    }
-}
+pub use crate::metrics::Metrics;
 
 pub trait Agent {
     /// The action for `obs`. The agent keeps its own recurrent state between calls and resets

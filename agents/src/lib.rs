@@ -13,6 +13,7 @@ pub mod error;
 pub mod factory;
 pub mod guard;
 pub mod imagination;
+pub mod metrics;
 pub mod nets;
 pub mod optim;
 pub mod overrides;

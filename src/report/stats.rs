@@ -74,8 +74,21 @@ pub fn stratified_bootstrap_ci(
     )
 }
 
-/// rliable's default number of bootstrap resamples.
+/// Bootstrap resamples behind each CI of `summary.md`/`summary.csv` (rliable's default);
+/// `summary.md` quotes this figure.
 pub const BOOTSTRAP_REPS: usize = 50_000;
+
+/// Bootstrap resamples behind each point of the curves' CI bands: one bootstrap per
+/// evaluation point and per curve, so fewer than [`BOOTSTRAP_REPS`]; `summary.md` quotes
+/// this figure too.
+pub const CURVE_BOOTSTRAP_REPS: usize = 2_000;
+
+/// 1 − the CIs' level (95 %).
+pub const ALPHA: f64 = 0.05;
+
+/// The mean's CI is drawn from `seed ^ MEAN_CI_SEED_XOR`, the IQM's from `seed`, so the two
+/// intervals of one metric do not reuse one stream of resamples.
+pub const MEAN_CI_SEED_XOR: u64 = 1;
 
 /// Everything the report says about one metric across runs.
 #[derive(Clone, Debug, PartialEq)]
@@ -90,6 +103,7 @@ pub struct Summary {
     pub mean_ci: (f64, f64),
 }
 
+/// The [`Summary`] of the pooled strata; the CIs from [`BOOTSTRAP_REPS`] resamples each.
 pub fn summarise(strata: &[Vec<f64>], seed: u64) -> Summary {
     let pooled: Vec<f64> = strata.iter().flatten().copied().collect();
     Summary {
@@ -97,8 +111,14 @@ pub fn summarise(strata: &[Vec<f64>], seed: u64) -> Summary {
         mean: mean(&pooled),
         std: std(&pooled),
         iqm: iqm(&pooled),
-        iqm_ci: stratified_bootstrap_ci(strata, iqm, BOOTSTRAP_REPS, 0.05, seed),
-        mean_ci: stratified_bootstrap_ci(strata, mean, BOOTSTRAP_REPS, 0.05, seed ^ 1),
+        iqm_ci: stratified_bootstrap_ci(strata, iqm, BOOTSTRAP_REPS, ALPHA, seed),
+        mean_ci: stratified_bootstrap_ci(
+            strata,
+            mean,
+            BOOTSTRAP_REPS,
+            ALPHA,
+            seed ^ MEAN_CI_SEED_XOR,
+        ),
     }
 }
 

@@ -1,12 +1,13 @@
-//! The evaluation protocol (design §7): `eval_episodes` episodes with fixed seeds disjoint
-//! from the training seeds ([`super::plan::scenario_eval_seed`]), noise off (`Mode::Eval`),
-//! the same action repeat as training; reported as the mean and the population standard
+//! The evaluation protocol (README, "Evaluation protocol"): `eval_episodes` episodes with
+//! fixed seeds disjoint from the training seeds ([`super::plan::scenario_eval_seed`]), noise
+//! off (`Mode::Eval`), the same action repeat as training; reported as the mean and the population standard
 //! deviation (ddof 0) over episodes of the return and of the mean absolute lateral error.
 
 use super::actions::ActionMap;
 use super::episode::{observation, step_repeated, EpisodeStats};
 use super::plan::scenario_eval_seed;
 use super::state::TimeSplit;
+use crate::records::EvalRow;
 use anyhow::{Context, Result};
 use sim::env::Env;
 use std::time::Instant;
@@ -37,7 +38,6 @@ impl EvalResult {
             .collect()
     }
 
-    /// `eval.csv` fields after `env_step`.
     /// Episodes that ended at the time limit, not by leaving the road or a collision.
     pub fn completed(&self) -> usize {
         self.episodes.iter().filter(|e| !e.terminated).count()
@@ -48,21 +48,22 @@ impl EvalResult {
         self.episodes.iter().filter(|e| e.stalled).count()
     }
 
-    pub fn row(&self) -> [String; 8] {
-        use super::csv_log::num;
-        let (rm, rs) = mean_std(&self.returns());
-        let (lm, ls) = mean_std(&self.lateral_errors());
+    /// The `eval.csv` row of this evaluation, taken at `env_step`.
+    pub fn record(&self, env_step: u64) -> EvalRow {
+        let (return_mean, return_std) = mean_std(&self.returns());
+        let (lateral_error_mean_m, lateral_error_std_m) = mean_std(&self.lateral_errors());
         let speeds: Vec<f64> = self.episodes.iter().map(|e| e.mean_speed_mps()).collect();
-        [
-            self.episodes.len().to_string(),
-            num(rm),
-            num(rs),
-            num(lm),
-            num(ls),
-            self.completed().to_string(),
-            num(mean_std(&speeds).0),
-            self.stalled().to_string(),
-        ]
+        EvalRow {
+            env_step,
+            episodes: self.episodes.len() as u64,
+            return_mean,
+            return_std,
+            lateral_error_mean_m,
+            lateral_error_std_m,
+            completed: Some(self.completed() as u64),
+            speed_mean_mps: Some(mean_std(&speeds).0),
+            stalled: Some(self.stalled() as u64),
+        }
     }
 }
 
@@ -154,11 +155,13 @@ mod tests {
             ],
             recording: Recording::default(),
         };
+        let row = result.record(300);
+        assert_eq!((row.env_step, row.episodes), (300, 4));
         assert_eq!(result.completed(), 2);
-        assert_eq!(result.row()[5], "2");
+        assert_eq!(row.completed, Some(2));
         assert_eq!(result.stalled(), 1);
-        assert_eq!(result.row()[7], "1");
+        assert_eq!(row.stalled, Some(1));
         // Mean speeds 8, 2, 8, 2 m/s (speed sums 80, 20, 80, 20 over 10 steps): mean 5.
-        assert_eq!(result.row()[6], "5");
+        assert_eq!(row.speed_mean_mps, Some(5.0));
     }
 }

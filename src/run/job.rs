@@ -14,12 +14,13 @@
 //! Evaluation and checkpoints happen at episode boundaries (see [`super::state`]).
 
 use super::actions::{ActionMap, GaussianPolicy};
-use super::csv_log::{self, num, opt, CsvLog};
+use super::csv_log::CsvLog;
 use super::episode::{observation, step_repeated, EpisodeStats};
 use super::eval::{evaluate, EvalResult};
 use super::plan::{scenario_train_seed, HarnessConfig, Job, OnNonFinite, Plan};
 use super::progress::{Report, Reporter};
 use super::state::{self, HarnessState};
+use crate::records::{CurveRow, EvalRow, TrainRow};
 use anyhow::{Context, Result};
 use sim::env::Env;
 use sim::DrivingEnv;
@@ -27,12 +28,18 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 struct Logs {
-    curve: CsvLog,
-    eval: CsvLog,
-    train: CsvLog,
+    curve: CsvLog<CurveRow>,
+    eval: CsvLog<EvalRow>,
+    train: CsvLog<TrainRow>,
 }
 
 impl Logs {
+    fn sync(&self) -> Result<()> {
+        self.curve.sync()?;
+        self.eval.sync()?;
+        self.train.sync()
+    }
+
     fn lengths(&self) -> state::CsvLengths {
         state::CsvLengths {
             curve: self.curve.len_bytes(),
@@ -117,17 +124,9 @@ pub fn run(run_dir: &Path, plan: &Plan, index: usize) -> Result<()> {
         return Ok(());
     }
     let logs = Logs {
-        curve: CsvLog::open(
-            &dir.join("curve.csv"),
-            &csv_log::CURVE_COLUMNS,
-            st.csv.curve,
-        )?,
-        eval: CsvLog::open(&dir.join("eval.csv"), &csv_log::EVAL_COLUMNS, st.csv.eval)?,
-        train: CsvLog::open(
-            &dir.join("train.csv"),
-            &csv_log::train_columns(),
-            st.csv.train,
-        )?,
+        curve: CsvLog::open(&dir.join("curve.csv"), st.csv.curve)?,
+        eval: CsvLog::open(&dir.join("eval.csv"), st.csv.eval)?,
+        train: CsvLog::open(&dir.join("train.csv"), st.csv.train)?,
     };
     let mut runner = Runner {
         dir,
@@ -224,15 +223,15 @@ impl Runner {
             self.report(phase, false);
             if r.terminated || r.truncated {
                 let c = &mut self.st.counters;
-                self.logs.curve.row(&[
-                    c.env_step.to_string(),
-                    num(self.wall_at_start + self.started.elapsed().as_secs_f64()),
-                    c.episode.to_string(),
-                    num(stats.episode_return),
-                    stats.length.to_string(),
-                    num(stats.mean_abs_lateral_m()),
-                    u8::from(stats.terminated).to_string(),
-                ])?;
+                self.logs.curve.append(&CurveRow {
+                    env_step: c.env_step,
+                    wall_time_s: self.wall_at_start + self.started.elapsed().as_secs_f64(),
+                    episode: c.episode,
+                    episode_return: stats.episode_return,
+                    length: stats.length,
+                    mean_abs_lateral_error_m: stats.mean_abs_lateral_m(),
+                    terminated: stats.terminated,
+                })?;
                 c.episode += 1;
                 self.last_return = Some(stats.episode_return);
                 return Ok(());
@@ -361,10 +360,9 @@ impl Runner {
         if c.pending.updates == 0 {
             return Ok(());
         }
-        let mut row = vec![c.updates.to_string(), c.env_step.to_string()];
-        row.extend(c.pending.means().map(opt));
+        let row = TrainRow::new(c.updates, c.env_step, c.pending.means());
         c.pending = Default::default();
-        self.logs.train.row(&row)
+        self.logs.train.append(&row)
     }
 
     fn at_episode_boundary(&mut self) -> Result<()> {
@@ -427,17 +425,16 @@ impl Runner {
             self.st.counters.env_step,
         )
         .context("evaluation")?;
-        let mut row = vec![self.st.counters.env_step.to_string()];
-        row.extend(result.row());
-        self.logs.eval.row(&row)?;
+        let row = result.record(self.st.counters.env_step);
+        self.logs.eval.append(&row)?;
         log::info!(
             "{}: eval at env step {}: return {} lateral error {} m, {}/{} episodes completed",
             self.job.dir,
-            self.st.counters.env_step,
-            row[2],
-            row[4],
-            row[6],
-            row[1]
+            row.env_step,
+            row.return_mean,
+            row.lateral_error_mean_m,
+            row.completed.unwrap_or_default(),
+            row.episodes
         );
         Ok(result)
     }
@@ -445,9 +442,7 @@ impl Runner {
     fn checkpoint(&mut self) -> Result<()> {
         self.report("checkpoint", true);
         let t0 = Instant::now();
-        for log in [&self.logs.curve, &self.logs.eval, &self.logs.train] {
-            log.sync()?;
-        }
+        self.logs.sync()?;
         self.st.csv = self.logs.lengths();
         self.st.wall_time_s = self.wall_time_s();
         self.st.time.total_s = self.total_at_start + self.started.elapsed().as_secs_f64();

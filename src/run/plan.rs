@@ -21,7 +21,7 @@ pub struct HarnessConfig {
     /// Evaluate at the first episode end after every multiple of this many env steps, and at
     /// the end.
     pub eval_every: u64,
-    /// Episodes per evaluation (design §7: 20).
+    /// Episodes per evaluation (the README's evaluation protocol: 20).
     pub eval_episodes: u32,
     /// Checkpoint at the first episode end after every multiple of this many env steps.
     pub checkpoint_every: u64,
@@ -246,15 +246,10 @@ impl Plan {
     }
 }
 
-/// Seeds of training episodes and of evaluation episodes never meet: training episode `k` of
-/// job seed `s` uses `s·2³² + k`; evaluation episode `i` uses `2⁶³ + i`, the same for every
-/// job and every evaluation point, so evaluations are comparable across algorithms and time.
+/// The stream index of training episode `k` of job seed `s`: `s·2³² + k`, distinct across
+/// jobs and episodes; [`scenario_train_seed`] maps it into the scenario's training seeds.
 pub fn train_episode_seed(job_seed: u64, episode: u64) -> u64 {
     (job_seed << 32) | (episode & 0xffff_ffff)
-}
-
-pub fn eval_episode_seed(i: u64) -> u64 {
-    (1u64 << 63) | i
 }
 
 /// The env seed of a training episode on `scenario`: the stream index above, mapped into the
@@ -307,7 +302,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn training_and_evaluation_seeds_are_disjoint() {
+    fn training_episode_streams_differ_between_jobs() {
         for s in 0..5 {
             for k in [0, 1, 1000] {
                 let t = train_episode_seed(s, k);
@@ -315,7 +310,6 @@ mod tests {
                 assert_ne!(t, train_episode_seed(s + 1, k));
             }
         }
-        assert!(eval_episode_seed(0) >= 1 << 63);
     }
 
     #[test]

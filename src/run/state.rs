@@ -44,7 +44,7 @@ pub struct Counters {
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct PendingMetrics {
     pub updates: u64,
-    pub sums: [Option<f64>; 9],
+    pub sums: [Option<f64>; agents::metrics::COUNT],
 }
 
 impl PendingMetrics {
@@ -59,7 +59,7 @@ impl PendingMetrics {
     }
 
     /// Means per column; empty where no update produced the value.
-    pub fn means(&self) -> [Option<f64>; 9] {
+    pub fn means(&self) -> [Option<f64>; agents::metrics::COUNT] {
         self.sums.map(|s| s.map(|s| s / self.updates.max(1) as f64))
     }
 }
