@@ -251,6 +251,7 @@ mod tests {
             None,
             600,
         );
-        assert_eq!(again, out);
+        // (Debug text: the NaNs of seeds without late evaluations compare unequal.)
+        assert_eq!(format!("{again:?}"), format!("{out:?}"));
     }
 }

@@ -382,13 +382,14 @@ mod tests {
         assert_eq!(legend.references, ["lane-follow controller"]);
     }
 
-    /// Reads `<text ... y="Y" ...>LABEL</text>` positions out of an SVG.
-    fn text_ys(svg: &str, label: &str) -> Vec<f64> {
+    /// Every `<text ... y="Y" ...>CONTENT</text>` of an SVG: (y, trimmed content).
+    fn texts(svg: &str) -> Vec<(f64, String)> {
         svg.split("<text")
-            .filter(|t| t.contains(&format!(">{label}</text>")))
+            .skip(1)
             .filter_map(|t| {
-                let y = t.split(" y=\"").nth(1)?.split('"').next()?;
-                y.parse().ok()
+                let y = t.split(" y=\"").nth(1)?.split('"').next()?.parse().ok()?;
+                let content = t.split_once('>')?.1.split("</text>").next()?.trim();
+                Some((y, content.to_string()))
             })
             .collect()
     }
@@ -407,13 +408,20 @@ mod tests {
         )
         .unwrap();
         let svg = std::fs::read_to_string(&path).unwrap();
-        let axis = text_ys(&svg, "env steps");
-        let entry = text_ys(&svg, "lvm");
-        assert!(!axis.is_empty() && !entry.is_empty(), "{svg}");
+        let texts = texts(&svg);
+        let ys = |label: &str| -> Vec<f64> {
+            texts.iter().filter(|t| t.1 == label).map(|t| t.0).collect()
+        };
+        let (axis, entry) = (ys("env steps"), ys("lvm"));
+        assert!(axis.len() == 1 && entry.len() == 1, "{texts:?}");
         // Below the x axis's own description, so outside every panel's data.
-        assert!(entry.iter().all(|y| *y > axis[0]), "{entry:?} vs {axis:?}");
-        assert!(svg.contains(">2000</text>"), "x ticks");
-        assert!(!svg.contains(">2000.0</text>"), "needless decimals");
-        assert!(!svg.contains(".0</text>"), "a tick with a trailing .0");
+        assert!(entry[0] > axis[0], "{entry:?} vs {axis:?}");
+        let labels: Vec<&str> = texts.iter().map(|t| t.1.as_str()).collect();
+        assert!(labels.contains(&"2000"), "x ticks: {labels:?}");
+        assert!(labels.contains(&"1000"), "y ticks: {labels:?}");
+        assert!(
+            !labels.iter().any(|l| l.ends_with(".0")),
+            "needless decimals: {labels:?}"
+        );
     }
 }
