@@ -27,6 +27,9 @@ pub const PAPER_TABLE_II: [(Algo, f64); 3] = [
     (Algo::Slac, 0.872),
 ];
 
+/// A curve over evaluation indices: (x, mean, CI low, CI high).
+pub type Curve = Vec<(f64, f64, f64, f64)>;
+
 /// Everything the report says about one (scenario, algorithm).
 #[derive(Clone, Debug, PartialEq)]
 pub struct AlgoStats {
@@ -48,8 +51,8 @@ pub struct AlgoStats {
     pub updates_per_s: f64,
     pub wall_h: f64,
     /// (x, mean, CI low, CI high) per evaluation index.
-    pub return_curve: Vec<(f64, f64, f64, f64)>,
-    pub lateral_curve: Vec<(f64, f64, f64, f64)>,
+    pub return_curve: Curve,
+    pub lateral_curve: Curve,
 }
 
 #[derive(Clone, Debug, PartialEq)]

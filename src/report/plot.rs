@@ -5,7 +5,7 @@
 //! labels carry the decimals their step needs (`2000`, not `2000.0`). Text is drawn with an
 //! embedded font (DejaVu Sans through ab_glyph), so no system fonts are needed.
 
-use super::analysis::ScenarioStats;
+use super::analysis::{Curve, ScenarioStats};
 use plotters::coord::ranged1d::Ranged;
 use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
@@ -72,7 +72,7 @@ pub fn write_svg(path: &Path, panels: &[Panel]) -> anyhow::Result<()> {
 pub fn panels(scenarios: &[ScenarioStats]) -> Vec<Panel> {
     let mut panels = Vec::new();
     for sc in scenarios.iter().filter(|sc| !sc.algos.is_empty()) {
-        let series = |f: fn(&super::analysis::AlgoStats) -> &Vec<(f64, f64, f64, f64)>| {
+        let series = |f: fn(&super::analysis::AlgoStats) -> &Curve| {
             sc.algos
                 .iter()
                 .map(|a| Series {
