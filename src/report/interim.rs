@@ -8,7 +8,7 @@ use anyhow::Result;
 use std::collections::BTreeSet;
 use std::path::Path;
 
-#[derive(Debug, Default)]
+#[derive(Debug)]
 pub struct Interim {
     /// (scenario, algorithm, seed) of each unfinished job.
     jobs: BTreeSet<(String, String, u64)>,
@@ -18,10 +18,19 @@ pub struct Interim {
 }
 
 impl Interim {
+    /// A run whose jobs have all finished.
+    pub const fn none() -> Interim {
+        Interim {
+            jobs: BTreeSet::new(),
+            dirs: Vec::new(),
+            total: 0,
+        }
+    }
+
     pub fn of_run(dir: &Path, plan: &Plan) -> Result<Interim> {
         let mut out = Interim {
             total: plan.jobs.len(),
-            ..Interim::default()
+            ..Interim::none()
         };
         for job in &plan.jobs {
             if !crate::run_job::finished(&dir.join(&job.dir))? {
