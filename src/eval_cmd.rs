@@ -24,22 +24,46 @@ pub struct EvalArgs {
     pub episodes: u32,
 }
 
-pub fn run(args: EvalArgs) -> Result<()> {
+pub fn run(args: EvalArgs, adapter: Option<sim::render::AdapterChoice>) -> Result<()> {
     if args.episodes == 0 {
         bail!("--episodes must be >= 1");
     }
     let file = RunFile::read(&args.run)?;
     let plan = &file.plan;
+    // The run's own adapter, so that the policies see the pixels they were trained on.
+    sim::render::set_adapter_choice(adapter.unwrap_or(plan.harness.render_adapter))?;
     println!(
         "{:<28} {:>9} {:>9} {:>12} {:>10} {:>14}",
         "job", "env_step", "episodes", "return_mean", "return_std", "lateral_mean_m"
     );
+    for (name, entry) in &plan.scenarios {
+        let sc = sim::Scenario::from_toml(&entry.text, &entry.source)
+            .with_context(|| format!("scenario `{name}` in run.toml"))?;
+        let seeds = sc.seeds.eval_seeds.count();
+        if seeds < args.episodes as u64 {
+            bail!(
+                "--episodes {}: scenario `{name}` has {seeds} evaluation seed(s) \
+                 (`[seeds] eval_seeds`); more episodes would repeat them",
+                args.episodes
+            );
+        }
+    }
     let mut evaluated = 0;
+    // A damaged job is reported and skipped: the healthy ones are still evaluated.
+    let mut damaged = Vec::new();
     for job in &plan.jobs {
         let dir = args.run.join(&job.dir);
-        let Some(ckpt) = state::find(&dir)? else {
-            log::warn!("{}: no checkpoint yet; skipped", job.dir);
-            continue;
+        let ckpt = match state::find(&dir) {
+            Ok(Some(c)) => c,
+            Ok(None) => {
+                log::warn!("{}: no checkpoint yet; skipped", job.dir);
+                continue;
+            }
+            Err(e) => {
+                log::error!("{}: {e:#}", job.dir);
+                damaged.push(format!("{}: {e:#}", job.dir));
+                continue;
+            }
         };
         let st = state::read(&ckpt)?;
         let cfg = plan.agent_config(job)?;
@@ -51,9 +75,12 @@ pub fn run(args: EvalArgs) -> Result<()> {
             &agents::ObsSpec::default(),
             &agents::ActionSpec::default(),
         )?;
-        agent
-            .load(&state::agent_dir(&ckpt))
-            .with_context(|| format!("loading {}", ckpt.display()))?;
+        if let Err(e) = agent.load(&state::agent_dir(&ckpt)) {
+            let why = format!("{}: loading {}: {e}", job.dir, ckpt.display());
+            log::error!("{why}");
+            damaged.push(why);
+            continue;
+        }
         let result = evaluate(
             &mut env,
             &scenario,
@@ -83,6 +110,14 @@ pub fn run(args: EvalArgs) -> Result<()> {
             row[4].parse::<f64>().unwrap_or(f64::NAN),
         );
         evaluated += 1;
+    }
+    if !damaged.is_empty() {
+        bail!(
+            "{} of {} jobs could not be evaluated ({evaluated} were):\n  {}",
+            damaged.len(),
+            plan.jobs.len(),
+            damaged.join("\n  ")
+        );
     }
     if evaluated == 0 {
         bail!(

@@ -6,8 +6,10 @@ mod config_cmd;
 mod eval_cmd;
 mod io;
 pub mod logging;
+pub mod machine;
 mod perf_sim;
 mod perf_train;
+pub mod process;
 mod report;
 pub mod run;
 mod scenarios_cmd;
@@ -25,6 +27,11 @@ pub struct Cli {
     /// How much to log on stderr.
     #[arg(long, global = true, value_enum, default_value_t = logging::LogLevel::Info)]
     pub log_level: logging::LogLevel,
+    /// Which adapter draws the camera: `software` (Mesa lavapipe, the default: the same
+    /// pixels on every machine) or `hardware` (a GPU where there is one: other pixels). Also
+    /// BENCH_RENDER_ADAPTER; a run records its choice as `run.render_adapter`.
+    #[arg(long, global = true)]
+    pub render_adapter: Option<sim::render::AdapterChoice>,
     #[command(subcommand)]
     pub command: Command,
 }
@@ -69,11 +76,33 @@ pub enum PerfCmd {
     Train(perf_train::PerfTrainArgs),
 }
 
+/// The environment variable that chooses the render adapter when `--render-adapter` is not given.
+pub const RENDER_ADAPTER_VAR: &str = "BENCH_RENDER_ADAPTER";
+
+/// `--render-adapter`, else `BENCH_RENDER_ADAPTER`, else none (the command's own default).
+fn requested_adapter(cli: &Cli) -> anyhow::Result<Option<sim::render::AdapterChoice>> {
+    if cli.render_adapter.is_some() {
+        return Ok(cli.render_adapter);
+    }
+    match std::env::var(RENDER_ADAPTER_VAR) {
+        Ok(v) if !v.trim().is_empty() => v
+            .parse()
+            .map(Some)
+            .map_err(|e| anyhow::anyhow!("{RENDER_ADAPTER_VAR}: {e}")),
+        _ => Ok(None),
+    }
+}
+
 /// Runs one parsed command line.
 pub fn execute(cli: Cli) -> anyhow::Result<()> {
+    let adapter = requested_adapter(&cli)?;
+    if !matches!(cli.command, Command::Worker(_) | Command::Run(_) | Command::Eval(_)) {
+        // Run and eval take the run's own choice (`run.render_adapter`).
+        sim::render::set_adapter_choice(adapter.unwrap_or_default())?;
+    }
     match cli.command {
-        Command::Run(args) => run::run(args, cli.log_level),
-        Command::Eval(args) => eval_cmd::run(args),
+        Command::Run(args) => run::run(args, adapter, cli.log_level),
+        Command::Eval(args) => eval_cmd::run(args, adapter),
         Command::Report(args) => report::run(args),
         Command::Worker(args) => run::worker(args),
         Command::Sim(args) => sim_cmd::run(args),

@@ -17,9 +17,15 @@ impl log::Log for StderrLogger {
             return;
         }
         let line = format!("{:<5} {}", record.level(), record.args());
+        // Never `eprintln!`: it panics when stderr is a closed pipe, as it is for a worker
+        // whose parent died; a lost log line is better than a panic.
+        let write = || {
+            use std::io::Write;
+            let _ = writeln!(std::io::stderr(), "{line}");
+        };
         match BARS.get() {
-            Some(bars) => bars.suspend(|| eprintln!("{line}")),
-            None => eprintln!("{line}"),
+            Some(bars) => bars.suspend(write),
+            None => write(),
         }
     }
 

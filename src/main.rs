@@ -6,6 +6,9 @@ use clap::Parser;
 fn main() {
     sim::render::prepare_headless_environment();
     let cli = bench::Cli::parse();
+    if !matches!(cli.command, bench::Command::Worker(_)) {
+        bench::process::default_sigpipe();
+    }
     bench::logging::init(cli.log_level);
     if let Err(err) = bench::execute(cli) {
         eprintln!("error: {err:#}");

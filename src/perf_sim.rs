@@ -11,13 +11,22 @@ pub struct PerfSimArgs {
     #[arg(long, default_value = scenario::DEFAULT_SCENARIO)]
     pub scenario: String,
     /// Env steps per measurement (each of the three).
-    #[arg(long, default_value_t = 4000)]
+    #[arg(long, default_value_t = 4000, value_parser = clap::value_parser!(u64).range(1..))]
     pub steps: u64,
     /// Size of the batched env.
-    #[arg(long, default_value_t = 16)]
+    #[arg(long, default_value_t = 16, value_parser = positive)]
     pub vec: usize,
     #[arg(long)]
     pub json: bool,
+}
+
+/// A count of at least 1 (clap's ranged parsers stop at u64).
+pub fn positive(raw: &str) -> Result<usize, String> {
+    match raw.trim().parse::<usize>() {
+        Ok(n) if n >= 1 => Ok(n),
+        Ok(_) => Err("must be at least 1".into()),
+        Err(e) => Err(format!("`{raw}`: {e}")),
+    }
 }
 
 pub fn run(args: PerfSimArgs) -> Result<()> {
@@ -79,6 +88,7 @@ pub fn run(args: PerfSimArgs) -> Result<()> {
                 "physics_steps_per_s": physics,
                 "substeps": sc.vehicle.substeps,
                 "dynamics": format!("{:?}", sc.vehicle.model).to_lowercase(),
+                "machine": crate::machine::Machine::probe(0, "none", true).to_json(),
             })
         );
     } else {

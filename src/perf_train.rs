@@ -8,16 +8,16 @@ use agents::perf::{baseline_imagination, baseline_model, run as run_workload, Pe
 #[derive(clap::Args, Debug)]
 pub struct PerfTrainArgs {
     /// Sequences per batch (the paper's size is 50).
-    #[arg(long = "B", default_value_t = 16)]
+    #[arg(long = "B", default_value_t = 16, value_parser = crate::perf_sim::positive)]
     pub batch: usize,
     /// Steps per sequence.
-    #[arg(long = "T", default_value_t = 50)]
+    #[arg(long = "T", default_value_t = 50, value_parser = crate::perf_sim::positive)]
     pub seq_len: usize,
     /// Imagination horizon.
-    #[arg(long = "H", default_value_t = 15)]
+    #[arg(long = "H", default_value_t = 15, value_parser = crate::perf_sim::positive)]
     pub horizon: usize,
     /// Timed repetitions (the median is reported) and untimed warm-up updates.
-    #[arg(long, default_value_t = 5)]
+    #[arg(long, default_value_t = 5, value_parser = crate::perf_sim::positive)]
     pub reps: usize,
     #[arg(long, default_value_t = 2)]
     pub warmup: usize,
@@ -25,7 +25,7 @@ pub struct PerfTrainArgs {
     #[arg(long, default_value_t = 20)]
     pub sanity: usize,
     /// libtorch intra-op threads (the baseline uses 2).
-    #[arg(long, default_value_t = 2)]
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(i32).range(1..))]
     pub threads: i32,
     #[arg(long, default_value = "cpu")]
     pub device: DeviceChoice,
@@ -86,6 +86,11 @@ pub fn run(args: PerfTrainArgs) -> anyhow::Result<()> {
         device: args.device.resolve()?,
         precision,
     };
+    let machine = crate::machine::Machine::probe(
+        args.threads,
+        &format!("{:?}", setup.device).to_lowercase(),
+        true,
+    );
     let r = run_workload(&setup, args.sanity.max(1));
     let wm_gflops = r.wm_flops / r.wm_update_s / 1e9;
     let imag_gflops = r.imag_flops / r.imag_update_s / 1e9;
@@ -105,6 +110,7 @@ pub fn run(args: PerfTrainArgs) -> anyhow::Result<()> {
             "peak_rss_mib": r.peak_rss_mib,
             "sanity_loss_first": r.sanity_loss.0,
             "sanity_loss_last": r.sanity_loss.1,
+            "machine": machine.to_json(),
         });
         println!("{line}");
     } else {
@@ -146,6 +152,7 @@ pub fn run(args: PerfTrainArgs) -> anyhow::Result<()> {
             "FLOPs: convs and matmuls counted analytically; world model forward × 3 for \
              forward + backward, imagination forward × 2 (frozen model and critics)."
         );
+        println!("machine: {}", machine.describe_cpu());
     }
     Ok(())
 }

@@ -188,12 +188,15 @@ fn write_filmstrip(path: &Path, frames: &[Vec<u8>]) -> Result<()> {
 
 /// `bench doctor`: opens the headless device and renders one frame.
 pub fn doctor() -> Result<()> {
-    let gpu = sim::render::gpu().context("opening the graphics device")?;
-    let info = &gpu.adapter_info;
+    let machine = crate::machine::Machine::probe(0, "cpu", false);
+    println!("cpu: {}", machine.describe_cpu());
     println!(
-        "renderer: {} ({:?}, {:?} backend, driver {} {})",
-        info.name, info.device_type, info.backend, info.driver, info.driver_info
+        "render adapter asked for: {} (--render-adapter or BENCH_RENDER_ADAPTER; the default, \
+         software, is Mesa lavapipe: the same pixels on every machine)",
+        sim::render::adapter_choice()
     );
+    let gpu = sim::render::gpu().context("opening the graphics device")?;
+    println!("renderer: {}", gpu.record.describe());
     let mut env = DrivingEnv::new(&sim::Scenario::ring())?;
     let (obs, _) = env.reset(0)?;
     let mean = obs.image.iter().map(|&b| b as f64).sum::<f64>() / obs.image.len() as f64;

@@ -3,6 +3,7 @@
 //! a return threshold, the reference policies, and the paper's Table II beside ours;
 //! `summary.csv`, `summary.md`, `curves.png`, `curves.svg`.
 
+mod adapters;
 mod load;
 mod plot;
 mod reference;
@@ -219,6 +220,10 @@ pub fn run(args: ReportArgs) -> Result<()> {
     let mut md = String::new();
     let p = &plan.harness;
     writeln!(md, "# Benchmark summary: {}\n", dir.display())?;
+    if let Some(warning) = adapters::adapter_warning(dir, &file) {
+        log::warn!("{warning}");
+        writeln!(md, "**Warning:** {warning}.\n")?;
+    }
     writeln!(
         md,
         "**Evaluation protocol.** Every {} env steps (at the first episode end after each \

@@ -60,6 +60,15 @@ struct Runner {
     started: Instant,
     wall_at_start: f64,
     total_at_start: f64,
+    /// The whole job's schedule, for the ETA in progress reports.
+    work: super::estimate::Work,
+}
+
+fn job_of(plan: &Plan, index: usize) -> Result<Job> {
+    plan.jobs
+        .get(index)
+        .cloned()
+        .with_context(|| format!("run.toml has {} jobs, no job {index}", plan.jobs.len()))
 }
 
 /// Runs job `index` of the plan in `run_dir`.
@@ -73,9 +82,13 @@ pub fn run(run_dir: &Path, plan: &Plan, index: usize) -> Result<()> {
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     let cfg = plan.agent_config(&job)?;
     let scenario = plan.scenario(&job)?;
+    sim::render::set_adapter_choice(plan.harness.render_adapter)?;
     let built = Instant::now();
     let env = DrivingEnv::new(&scenario).context("creating the env")?;
     let build_s = built.elapsed().as_secs_f64();
+    let machine =
+        crate::machine::Machine::probe(plan.threads_per_job, &plan.torch_device(), true);
+    crate::machine::JobMachines::record(&dir, &job.dir, &machine)?;
     let map = ActionMap::new(&env.spec());
     let mut agent = agents::build(
         &cfg,
@@ -145,6 +158,7 @@ pub fn run(run_dir: &Path, plan: &Plan, index: usize) -> Result<()> {
         st,
         last_return: None,
         started: Instant::now(),
+        work: super::estimate::work(plan, &job_of(plan, index)?)?,
     };
     runner.run()
 }
@@ -164,6 +178,14 @@ impl Runner {
 
     fn report(&mut self, phase: &str, force: bool) {
         let c = &self.st.counters;
+        let mut time = self.st.time.clone();
+        time.total_s = self.total_at_start + self.started.elapsed().as_secs_f64();
+        let eta_s = super::estimate::Costs::measured(&time, c.env_step, c.updates).map(|k| {
+            let w = &self.work;
+            let steps_left = w.env_steps.saturating_sub(c.env_step) as f64;
+            let updates_left = (w.pretrain_updates + w.updates).saturating_sub(c.updates) as f64;
+            steps_left * k.env_step_s + updates_left * k.update_s
+        });
         let r = Report {
             env_step: c.env_step,
             total_steps: self.harness.steps,
@@ -171,6 +193,8 @@ impl Runner {
             episodes_per_s: 0.0,
             last_return: self.last_return,
             phase: phase.to_string(),
+            eta_s: if phase == "done" { Some(0.0) } else { eta_s },
+            elapsed_s: time.total_s,
         };
         self.reporter.send(r, force);
     }

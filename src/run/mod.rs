@@ -3,7 +3,9 @@
 
 pub mod actions;
 pub mod csv_log;
+mod dry_run;
 pub mod episode;
+pub mod estimate;
 pub mod eval;
 pub mod fault;
 pub mod job;
@@ -11,10 +13,13 @@ pub mod plan;
 mod pool;
 pub mod progress;
 pub mod recon;
+pub mod resume;
 pub mod state;
 
 use crate::logging::LogLevel;
+use crate::machine::Machine;
 use agents::config::{AgentConfig, Algo, Preset};
+use sim::render::AdapterChoice;
 use anyhow::{bail, Context, Result};
 use plan::{HarnessConfig, Plan, Provenance, RunFile, ScenarioEntry};
 use std::collections::BTreeMap;
@@ -51,9 +56,17 @@ pub struct RunArgs {
     /// Continue the unfinished jobs of an existing output directory from their checkpoints.
     #[arg(long)]
     pub resume: bool,
-    /// List the jobs and exit without writing anything.
+    /// With --resume: rerun these jobs (`ALGO/seed-K`, as --dry-run lists them) from scratch,
+    /// deleting what they wrote. Comma-separated or repeated.
+    #[arg(long, value_delimiter = ',', requires = "resume")]
+    pub restart: Vec<String>,
+    /// List the jobs with time estimates (from a short calibration here) and exit without
+    /// writing anything.
     #[arg(long)]
     pub dry_run: bool,
+    /// Without a terminal, log a progress line (jobs done, ETA) every this many seconds.
+    #[arg(long, default_value_t = 300, value_parser = clap::value_parser!(u64).range(1..))]
+    pub progress_every: u64,
     /// cpu or cuda (same as `--set device=...`).
     #[arg(long)]
     pub device: Option<String>,
@@ -139,6 +152,18 @@ pub fn resolve_plan(args: &RunArgs) -> Result<Plan> {
                 loaded.scenario.id
             );
         }
+        let eval_seeds = loaded.scenario.seeds.eval_seeds.count();
+        if eval_seeds < harness.eval_episodes as u64 {
+            // Episodes beyond the range would repeat its seeds: the same episode counted
+            // twice, and a spread of 0 from one seed.
+            bail!(
+                "--scenario {name}: `[seeds] eval_seeds` of {} holds {eval_seeds} seed(s), fewer \
+                 than the {} evaluation episodes (`run.eval_episodes`); widen the range or \
+                 lower `--set run.eval_episodes`",
+                loaded.source,
+                harness.eval_episodes
+            );
+        }
         keys.push(key.clone());
         scenarios.insert(
             key,
@@ -215,7 +240,43 @@ fn default_out(args: &RunArgs) -> PathBuf {
     PathBuf::from("results").join(format!("{}-{}", algos.join("-"), args.preset))
 }
 
-pub fn run(args: RunArgs, log_level: LogLevel) -> Result<()> {
+/// `--render-adapter` (or BENCH_RENDER_ADAPTER) as the run's `run.render_adapter`.
+fn apply_adapter_flag(args: &mut RunArgs, adapter: Option<AdapterChoice>) -> Result<()> {
+    let Some(adapter) = adapter else {
+        return Ok(());
+    };
+    let (harness_sets, _) = plan::split_overrides(&args.overrides);
+    let given = harness_sets.iter().filter_map(|o| o.split_once('=')).find(|(k, _)| {
+        k.trim() == "run.render_adapter"
+    });
+    if let Some((_, v)) = given {
+        let v = v.trim().trim_matches('"');
+        if v.parse::<AdapterChoice>().ok() != Some(adapter) {
+            bail!("--render-adapter {adapter} contradicts --set run.render_adapter={v}");
+        }
+    }
+    args.overrides.push(format!("run.render_adapter={adapter}"));
+    Ok(())
+}
+
+/// What can be checked before the output directory is made: the device the networks run on
+/// and the adapter that draws the camera. Returns the machine, for run.toml.
+fn preflight(plan: &Plan) -> Result<Machine> {
+    if let Some(cfg) = plan.agents.values().next() {
+        cfg.device
+            .resolve()
+            .map_err(|e| anyhow::anyhow!("--device {}: {e}", plan.torch_device()))?;
+    }
+    sim::render::set_adapter_choice(plan.harness.render_adapter)?;
+    let machine = Machine::probe(plan.threads_per_job, &plan.torch_device(), true);
+    if let Some(e) = &machine.render_error {
+        bail!("the camera cannot be drawn: {e}");
+    }
+    Ok(machine)
+}
+
+pub fn run(mut args: RunArgs, adapter: Option<AdapterChoice>, log_level: LogLevel) -> Result<()> {
+    apply_adapter_flag(&mut args, adapter)?;
     let plan = resolve_plan(&args)?;
     let out = args.out.clone().unwrap_or_else(|| default_out(&args));
     let fit = (cores() / plan.threads_per_job.max(1) as usize).max(1);
@@ -224,21 +285,7 @@ pub fn run(args: RunArgs, log_level: LogLevel) -> Result<()> {
         bail!("--jobs must be >= 1");
     }
     if args.dry_run {
-        println!(
-            "{} jobs into {} ({} at a time, {} libtorch threads each; {} env steps each):",
-            plan.jobs.len(),
-            out.display(),
-            workers,
-            plan.threads_per_job,
-            plan.harness.steps
-        );
-        for (i, j) in plan.jobs.iter().enumerate() {
-            println!(
-                "  {i:>3}  {:<8} seed {:<3} {:<12} -> {}",
-                j.algo, j.seed, j.scenario, j.dir
-            );
-        }
-        return Ok(());
+        return dry_run::print(&plan, &out, workers);
     }
     if workers * plan.threads_per_job as usize > cores() {
         log::warn!(
@@ -247,19 +294,22 @@ pub fn run(args: RunArgs, log_level: LogLevel) -> Result<()> {
             cores()
         );
     }
-    let pending = if args.resume {
-        prepare_resume(&out, &plan)?
+    let machine = preflight(&plan)?;
+    let (pending, refused) = if args.resume {
+        prepare_resume(&out, &plan, &args.restart)?
     } else {
         if out.exists() {
             bail!(
                 "output directory {} already exists: pass --resume to continue it, or choose \
-                 another --out (it is never overwritten)",
-                out.display()
+                 another --out (it is never overwritten){}",
+                out.display(),
+                start_over_hint(&out)
             );
         }
         std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
         let written = RunFile {
             provenance: provenance(),
+            machine: Some(machine),
             plan: plan.clone(),
         }
         .write(&out);
@@ -269,19 +319,84 @@ pub fn run(args: RunArgs, log_level: LogLevel) -> Result<()> {
             let _ = std::fs::remove_dir_all(&out);
             return Err(e.context(format!("starting the run in {}", out.display())));
         }
-        (0..plan.jobs.len()).collect()
+        ((0..plan.jobs.len()).collect(), Vec::new())
     };
+    for why in &refused {
+        log::error!("not resumed: {why}");
+    }
     log::info!(
         "{} of {} jobs to run into {}, {workers} at a time",
         pending.len(),
         plan.jobs.len(),
         out.display()
     );
-    pool::run_all(&out, &plan, &pending, workers, log_level)
+    let settings = pool::PoolSettings {
+        workers,
+        log_level,
+        progress_every: std::time::Duration::from_secs(args.progress_every),
+    };
+    let result = pool::run_all(&out, &plan, &pending, &settings);
+    if let Err(e) = result {
+        if !args.resume && resume::no_progress(&out, &plan) {
+            // Nothing in the folder would survive a resume: remove it, so that the corrected
+            // command is accepted as it is.
+            let removed = std::fs::remove_dir_all(&out).is_ok();
+            if removed {
+                bail!(
+                    "{e:#}\nNo job got as far as its first checkpoint, so nothing was kept: {} \
+                     was removed. Fix the cause and run the corrected command again (without \
+                     --resume).",
+                    out.display()
+                );
+            }
+        }
+        return Err(with_refused(e, &refused));
+    }
+    if !refused.is_empty() {
+        bail!(
+            "{} of {} jobs were not resumed (the others ran):\n  {}",
+            refused.len(),
+            plan.jobs.len(),
+            refused.join("\n  ")
+        );
+    }
+    Ok(())
 }
 
-/// The jobs of `out` still to run, after checking that `plan` is the one in its run.toml.
-fn prepare_resume(out: &Path, plan: &Plan) -> Result<Vec<usize>> {
+fn with_refused(e: anyhow::Error, refused: &[String]) -> anyhow::Error {
+    if refused.is_empty() {
+        return e;
+    }
+    anyhow::anyhow!(
+        "{e:#}\nand {} job(s) were not resumed:\n  {}",
+        refused.len(),
+        refused.join("\n  ")
+    )
+}
+
+/// For an existing output folder whose jobs never reached a checkpoint: how to start over.
+fn start_over_hint(out: &Path) -> String {
+    let Ok(saved) = RunFile::read(out) else {
+        return String::new();
+    };
+    if resume::no_progress(out, &saved.plan) {
+        format!(
+            ". No job in it has written a checkpoint, so it holds nothing a resume would keep: \
+             delete it (`rm -r {}`) and run the corrected command again",
+            out.display()
+        )
+    } else {
+        String::new()
+    }
+}
+
+/// The jobs of `out` still to run, after checking that `plan` is the one in its run.toml
+/// and restarting the `restart` jobs; and the jobs refused, each with its reason and fix.
+fn prepare_resume(
+    out: &Path,
+    plan: &Plan,
+    restart: &[String],
+) -> Result<(Vec<usize>, Vec<String>)> {
     if !out.join(plan::RUN_FILE).is_file() {
         bail!(
             "--resume: {} has no {}: nothing to resume",
@@ -312,22 +427,22 @@ fn prepare_resume(out: &Path, plan: &Plan) -> Result<Vec<usize>> {
         .join(", ");
         bail!(
             "--resume: this command's plan differs from {}/run.toml in: {what}; repeat the \
-             original command with --resume",
-            out.display()
+             original command with --resume{}",
+            out.display(),
+            start_over_hint(out)
         );
     }
+    resume::restart(out, plan, restart)?;
     let mut pending = Vec::new();
+    let mut refused = Vec::new();
     for (i, job) in plan.jobs.iter().enumerate() {
-        let dir = out.join(&job.dir);
-        let finished = state::find(&dir)?
-            .map(|c| state::read(&c))
-            .transpose()?
-            .is_some_and(|s| s.counters.finished);
-        if !finished {
-            pending.push(i);
+        match resume::standing(out, job) {
+            resume::Standing::Finished => {}
+            resume::Standing::Pending => pending.push(i),
+            resume::Standing::Refused(why) => refused.push(why),
         }
     }
-    Ok(pending)
+    Ok((pending, refused))
 }
 
 /// `bench worker`: one job, in its own process.

@@ -30,6 +30,10 @@ pub struct HarnessConfig {
     /// What a NaN or ±inf in a loss or gradient does (see [`OnNonFinite`]).
     #[serde(default)]
     pub on_nonfinite: OnNonFinite,
+    /// Which adapter draws the camera (`software`, Mesa lavapipe, unless chosen): pixels, and
+    /// so results, are only identical for one adapter and driver.
+    #[serde(default)]
+    pub render_adapter: sim::render::AdapterChoice,
     /// Test hook: a NaN in the loss of `inject_nan_into` at the N-th update (from 1,
     /// pretraining counted), to exercise `on_nonfinite`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -63,6 +67,7 @@ impl HarnessConfig {
         checkpoint_every: 0,
         log_every: 0,
         on_nonfinite: OnNonFinite::Stop,
+        render_adapter: sim::render::AdapterChoice::Software,
         inject_nan_at_update: None,
         inject_nan_into: None,
     };
@@ -205,6 +210,10 @@ pub struct Provenance {
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct RunFile {
     pub provenance: Provenance,
+    /// The machine that started the run (each job's own is in `JOB/machine.toml`); absent in
+    /// runs made before it was recorded.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub machine: Option<crate::machine::Machine>,
     pub plan: Plan,
 }
 
@@ -225,6 +234,15 @@ impl RunFile {
 }
 
 impl Plan {
+    /// The libtorch device of the jobs, as `machine.toml` records it (`cpu`, `cuda:0`).
+    pub fn torch_device(&self) -> String {
+        let cuda = self
+            .agents
+            .values()
+            .any(|c| c.device == agents::device::DeviceChoice::Cuda);
+        if cuda { "cuda:0" } else { "cpu" }.to_string()
+    }
+
     /// The agent config of `job`: its algorithm's config with the job's seed.
     pub fn agent_config(&self, job: &Job) -> Result<AgentConfig> {
         let mut cfg = self

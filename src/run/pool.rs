@@ -12,7 +12,8 @@ use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::io::{BufRead, BufReader, IsTerminal, Read};
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
-use std::time::Duration;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
 
 struct Running {
     index: usize,
@@ -20,15 +21,23 @@ struct Running {
     reader: std::thread::JoinHandle<()>,
 }
 
+pub struct PoolSettings {
+    pub workers: usize,
+    pub log_level: LogLevel,
+    /// Without a terminal: a progress line in the log this often.
+    pub progress_every: Duration,
+}
+
 pub fn run_all(
     run_dir: &Path,
     plan: &Plan,
     pending: &[usize],
-    workers: usize,
-    log_level: LogLevel,
+    settings: &PoolSettings,
 ) -> Result<()> {
+    let (workers, log_level) = (settings.workers, settings.log_level);
+    let terminal = std::io::stderr().is_terminal();
     let exe = std::env::current_exe().context("finding the bench executable")?;
-    let bars = MultiProgress::with_draw_target(if std::io::stderr().is_terminal() {
+    let bars = MultiProgress::with_draw_target(if terminal {
         ProgressDrawTarget::stderr()
     } else {
         ProgressDrawTarget::hidden()
@@ -40,6 +49,10 @@ pub fn run_all(
     .expect("valid template")
     .progress_chars("=> ");
 
+    let overall_bar = bars.add(ProgressBar::new_spinner());
+    overall_bar.set_style(ProgressStyle::with_template("{msg}").expect("valid template"));
+    let mut overall = Overall::new(plan, pending.len(), workers);
+    let mut last_line = Instant::now();
     let mut queue: std::collections::VecDeque<usize> = pending.iter().copied().collect();
     let mut running: Vec<Running> = Vec::new();
     let mut failed: Vec<String> = Vec::new();
@@ -72,7 +85,8 @@ pub fn run_all(
                 .spawn()
                 .with_context(|| format!("starting the worker of {}", job.dir))?;
             let stdout = child.stdout.take().expect("piped");
-            let reader = std::thread::spawn(move || follow(stdout, bar));
+            let latest = overall.watch(index);
+            let reader = std::thread::spawn(move || follow(stdout, bar, latest));
             running.push(Running {
                 index,
                 child,
@@ -86,8 +100,9 @@ pub fn run_all(
                 Ok(Some(status)) => {
                     let _ = r.reader.join();
                     let dir = &plan.jobs[r.index].dir;
+                    overall.ended(r.index);
                     if status.success() {
-                        log::info!("{dir}: finished");
+                        log::info!("{dir}: finished; {}", overall.line(queue.len()));
                     } else {
                         failed.push(format!("{dir} ({status})"));
                         log::error!("{dir}: worker failed ({status}); its error is above");
@@ -98,7 +113,14 @@ pub fn run_all(
             }
         }
         running = still;
+        let line = overall.line(queue.len());
+        overall_bar.set_message(line.clone());
+        if !terminal && last_line.elapsed() >= settings.progress_every {
+            log::info!("{line}");
+            last_line = Instant::now();
+        }
     }
+    overall_bar.finish_and_clear();
     if !failed.is_empty() {
         bail!(
             "{} of {} jobs failed: {}; fix the cause and rerun with --resume",
@@ -110,11 +132,13 @@ pub fn run_all(
     Ok(())
 }
 
-/// Reads a worker's progress lines into its bar until the worker closes stdout.
-fn follow(stdout: impl Read, bar: ProgressBar) {
+/// Reads a worker's progress lines into its bar (and the latest into `latest`) until the
+/// worker closes stdout.
+fn follow(stdout: impl Read, bar: ProgressBar, latest: Arc<Mutex<Option<Report>>>) {
     for line in BufReader::new(stdout).lines() {
         let Ok(line) = line else { break };
         if let Some(r) = Report::parse(&line) {
+            *latest.lock().unwrap_or_else(|e| e.into_inner()) = Some(r.clone());
             bar.set_length(r.total_steps);
             bar.set_position(r.env_step.min(r.total_steps));
             let last = r
@@ -138,10 +162,103 @@ pub fn exit_when_parent_dies() {
             match stdin.read(&mut buf) {
                 Ok(0) | Err(_) => {
                     log::warn!("bench run has gone: stopping this worker");
-                    std::process::exit(3);
+                    crate::process::exit_now(3);
                 }
                 Ok(_) => {}
             }
         }
     });
+}
+
+/// The overall line: jobs done k of N and the ETA of the whole run, from the running jobs' own
+/// ETAs and, for the jobs still queued, the durations of the jobs of the same algorithm seen
+/// so far (finished, or elapsed + ETA).
+struct Overall<'a> {
+    plan: &'a Plan,
+    total: usize,
+    done: usize,
+    workers: usize,
+    started: Instant,
+    /// Latest report per running job.
+    running: Vec<(usize, Arc<Mutex<Option<Report>>>)>,
+    /// Whole-job durations seen so far, by algorithm name.
+    durations: std::collections::BTreeMap<String, Vec<f64>>,
+}
+
+impl<'a> Overall<'a> {
+    fn new(plan: &'a Plan, total: usize, workers: usize) -> Overall<'a> {
+        Overall {
+            plan,
+            total,
+            done: 0,
+            workers,
+            started: Instant::now(),
+            running: Vec::new(),
+            durations: Default::default(),
+        }
+    }
+
+    fn watch(&mut self, index: usize) -> Arc<Mutex<Option<Report>>> {
+        let cell = Arc::new(Mutex::new(None));
+        self.running.push((index, cell.clone()));
+        cell
+    }
+
+    fn latest(cell: &Arc<Mutex<Option<Report>>>) -> Option<Report> {
+        cell.lock().unwrap_or_else(|e| e.into_inner()).clone()
+    }
+
+    fn ended(&mut self, index: usize) {
+        if let Some(pos) = self.running.iter().position(|(i, _)| *i == index) {
+            let (_, cell) = self.running.remove(pos);
+            if let Some(r) = Self::latest(&cell).filter(|r| r.phase == "done") {
+                let algo = self.plan.jobs[index].algo.to_string();
+                self.durations.entry(algo).or_default().push(r.elapsed_s);
+            }
+        }
+        self.done += 1;
+    }
+
+    /// `overall: 3 of 15 jobs done, 2 running, 10 queued; ETA 1 h 05 min (...)`.
+    fn line(&self, queued: usize) -> String {
+        let mut left = Vec::new();
+        let mut typical = self.durations.clone();
+        for (i, cell) in &self.running {
+            let eta = Self::latest(cell).and_then(|r| r.eta_s.map(|e| (e, r.elapsed_s)));
+            if let Some((eta, elapsed)) = eta {
+                left.push(eta);
+                let algo = self.plan.jobs[*i].algo.to_string();
+                typical.entry(algo).or_default().push(elapsed + eta);
+            } else {
+                left.push(f64::NAN);
+            }
+        }
+        // A queued job is taken to last as long as the mean job seen so far.
+        let all: Vec<f64> = typical.values().flatten().copied().collect();
+        let per_queued = if all.is_empty() {
+            f64::NAN
+        } else {
+            all.iter().sum::<f64>() / all.len() as f64
+        };
+        let queued_s = if queued == 0 { 0.0 } else { queued as f64 * per_queued };
+        let running_s: f64 = left.iter().sum();
+        let longest = left.iter().copied().fold(0.0, f64::max);
+        let eta = if queued == 0 {
+            longest
+        } else {
+            ((running_s + queued_s) / self.workers.max(1) as f64).max(longest)
+        };
+        format!(
+            "overall: {} of {} jobs done, {} running, {queued} queued; elapsed {}, ETA {}",
+            self.done,
+            self.total,
+            self.running.len(),
+            super::estimate::human(self.started.elapsed().as_secs_f64()),
+            if eta.is_finite() {
+                super::estimate::human(eta)
+            } else {
+                "unknown until every running job has made updates".into()
+            }
+        )
+    }
 }

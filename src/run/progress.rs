@@ -16,6 +16,13 @@ pub struct Report {
     pub last_return: Option<f64>,
     /// What the job is doing now (prefill, pretrain, train, eval, checkpoint, done).
     pub phase: String,
+    /// Seconds still to go, from the job's own measured costs (`estimate::Costs::measured`);
+    /// absent until it has made updates.
+    #[serde(default)]
+    pub eta_s: Option<f64>,
+    /// Seconds this job has run so far, across resumes.
+    #[serde(default)]
+    pub elapsed_s: f64,
 }
 
 impl Report {

@@ -146,6 +146,15 @@ const AGENT_DIR: &str = "agent";
 const MANIFEST_FILE: &str = "manifest.json";
 /// Checkpoint folders of a job, newest first.
 const SLOTS: [&str; 2] = ["checkpoint", "checkpoint.old"];
+/// Left in the job folder (beside, not inside, the checkpoints) once the job has written a
+/// checkpoint: a job folder with it and no checkpoint lost its checkpoint after making
+/// progress, and `--resume` refuses to restart it from scratch over its results.
+pub const MADE_FILE: &str = "checkpoint.made";
+
+/// Whether the job in `job_dir` has ever written a checkpoint (one present, or the marker).
+pub fn made_progress(job_dir: &Path) -> bool {
+    job_dir.join(MADE_FILE).is_file() || SLOTS.iter().any(|s| job_dir.join(s).exists())
+}
 
 #[derive(Debug, PartialEq, Serialize, Deserialize)]
 struct Manifest {
@@ -355,6 +364,15 @@ pub fn write(job_dir: &Path, agent: &mut dyn agents::Agent, state: &HarnessState
     std::fs::rename(&tmp, &live).with_context(|| format!("renaming into {}", live.display()))?;
     if old.exists() {
         std::fs::remove_dir_all(&old).with_context(|| format!("removing {}", old.display()))?;
+    }
+    let made = job_dir.join(MADE_FILE);
+    if !made.is_file() {
+        crate::io::write_text_atomically(
+            &made,
+            "This job has written a checkpoint. Without checkpoint/ (or checkpoint.old/) its \
+             results cannot be continued, and `bench run ... --resume` refuses to overwrite \
+             them; `bench run ... --resume --restart JOB` reruns the job from scratch.\n",
+        )?;
     }
     Ok(())
 }

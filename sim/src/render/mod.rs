@@ -1,11 +1,14 @@
 //! Off-screen wgpu renderer for the 64×64 front camera.
 //!
 //! All cameras of a batch render into one atlas texture (one 64×64 tile each) in a single
-//! render pass and come back in one readback. Headless: no window, no display; on machines
-//! without a GPU Mesa's software Vulkan driver (lavapipe) serves. `WGPU_BACKEND=gl|vulkan`
-//! picks a backend.
+//! render pass and come back in one readback. Headless: no window, no display. Mesa's
+//! software Vulkan driver (lavapipe) draws by default, GPU or not, so that pixels are the same
+//! on every machine; a hardware adapter is an explicit choice (see [`adapter`]).
 
+pub mod adapter;
 pub mod mesh;
+
+pub use adapter::{adapter_choice, set_adapter_choice, AdapterChoice, AdapterRecord};
 
 use crate::lighting::Light;
 use crate::scenario::CameraConfig;
@@ -28,6 +31,15 @@ pub enum RenderError {
         "no graphics adapter: {0} (run scripts/setup to install Mesa's software Vulkan driver)"
     )]
     NoAdapter(String),
+    #[error(
+        "no software Vulkan adapter (Mesa lavapipe): {found}. Frames are drawn by lavapipe by \
+         default so that pixels are identical across machines, and the renderer does not fall \
+         back to another adapter or to OpenGL, which draw other pixels. Install lavapipe \
+         (scripts/setup; Debian: mesa-vulkan-drivers libvulkan1), or choose another adapter \
+         explicitly with `--render-adapter hardware` (or BENCH_RENDER_ADAPTER=hardware; in a \
+         run, `--set run.render_adapter=hardware`)"
+    )]
+    NoSoftwareAdapter { found: String },
     #[error("cannot open the graphics device: {0}")]
     Device(String),
     #[error("reading the frame back failed: {0}")]
@@ -39,6 +51,8 @@ pub struct Gpu {
     pub device: wgpu::Device,
     pub queue: wgpu::Queue,
     pub adapter_info: wgpu::AdapterInfo,
+    /// The adapter as the run records it.
+    pub record: AdapterRecord,
 }
 
 /// Mesa's drivers complain on stderr when `XDG_RUNTIME_DIR` is unset, as it is on servers and
@@ -60,34 +74,29 @@ pub fn prepare_headless_environment() {
 
 static GPU: OnceLock<Result<Arc<Gpu>, RenderError>> = OnceLock::new();
 
-/// Opens (once) and returns the shared headless device.
+/// Opens (once, with [`adapter_choice`]) and returns the shared headless device.
 pub fn gpu() -> Result<Arc<Gpu>, RenderError> {
-    GPU.get_or_init(open_gpu).clone()
+    GPU.get_or_init(|| open_gpu(adapter_choice())).clone()
 }
 
-fn open_gpu() -> Result<Arc<Gpu>, RenderError> {
-    let mut desc = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
-    if std::env::var_os("WGPU_BACKEND").is_none() {
-        desc.backends = wgpu::Backends::VULKAN | wgpu::Backends::GL;
-    }
-    let instance = wgpu::Instance::new(desc);
-    let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
-        power_preference: wgpu::PowerPreference::HighPerformance,
-        force_fallback_adapter: false,
-        compatible_surface: None,
-        ..Default::default()
-    }))
-    .map_err(|e| RenderError::NoAdapter(e.to_string()))?;
+fn gpu_opened() -> bool {
+    GPU.get().is_some()
+}
+
+fn open_gpu(choice: AdapterChoice) -> Result<Arc<Gpu>, RenderError> {
+    let adapter = adapter::pick(choice)?;
     let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
         label: Some("sim"),
         required_limits: wgpu::Limits::downlevel_defaults().using_resolution(adapter.limits()),
         ..Default::default()
     }))
     .map_err(|e| RenderError::Device(e.to_string()))?;
+    let info = adapter.get_info();
     Ok(Arc::new(Gpu {
         device,
         queue,
-        adapter_info: adapter.get_info(),
+        record: AdapterRecord::from_info(choice, &info),
+        adapter_info: info,
     }))
 }
 

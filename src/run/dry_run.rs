@@ -1,0 +1,68 @@
+//! `bench run --dry-run`: the jobs, and how long they will take, from a short calibration of
+//! each algorithm on this machine (`estimate.rs`); nothing is written.
+
+use super::estimate::{self, human};
+use super::plan::Plan;
+use anyhow::Result;
+use std::path::Path;
+
+pub fn print(plan: &Plan, out: &Path, workers: usize) -> Result<()> {
+    eprintln!(
+        "calibrating: timing a few env steps and updates of each algorithm here (seconds per \
+         algorithm; about a minute at paper sizes)..."
+    );
+    let calibration = estimate::calibrate(plan);
+    let per_job: Option<Vec<f64>> = calibration.as_ref().ok().and_then(|cal| {
+        plan.jobs
+            .iter()
+            .map(|j| estimate::estimate_job_seconds(plan, j, cal).ok())
+            .collect()
+    });
+    println!(
+        "{} jobs into {} ({} at a time, {} libtorch threads each; {} env steps each):",
+        plan.jobs.len(),
+        out.display(),
+        workers,
+        plan.threads_per_job,
+        plan.harness.steps
+    );
+    for (i, j) in plan.jobs.iter().enumerate() {
+        let est = per_job
+            .as_ref()
+            .map_or_else(String::new, |s| format!("  ~{}", human(s[i])));
+        println!(
+            "  {i:>3}  {:<8} seed {:<3} {:<12} -> {}{est}",
+            j.algo, j.seed, j.scenario, j.dir
+        );
+    }
+    match (&calibration, &per_job) {
+        (Ok(cal), Some(secs)) => {
+            let total: f64 = secs.iter().sum();
+            println!(
+                "estimated time: {} of work in all; about {} wall time at {} job(s) at a time",
+                human(total),
+                human(estimate::makespan(secs, workers)),
+                workers
+            );
+            println!(
+                "how: each job's schedule (env steps, decisions, pretraining and training \
+                 updates, evaluation episodes counted at their full length) times costs \
+                 measured just now on this machine ({}, adapter {}), each job alone:",
+                crate::machine::cpu().0,
+                plan.harness.render_adapter
+            );
+            for line in &cal.method {
+                println!("  {line}");
+            }
+            if workers > 1 {
+                println!(
+                    "  jobs running side by side share the cores, memory bandwidth and caches: \
+                     expect them to be slower than this"
+                );
+            }
+        }
+        (Err(e), _) => println!("estimated time: unknown (calibration failed: {e:#})"),
+        (Ok(_), None) => println!("estimated time: unknown (a job's schedule did not resolve)"),
+    }
+    Ok(())
+}

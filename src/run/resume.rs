@@ -1,0 +1,116 @@
+//! What `--resume` does with each job of an existing run: continue it, leave it (finished), or
+//! refuse it with the reason and the fix, so that one damaged job never stops the others and
+//! no job with results is ever restarted from scratch without being asked (`--restart`).
+
+use super::plan::{Job, Plan};
+use super::state;
+use anyhow::{bail, Context, Result};
+use std::path::Path;
+
+/// Where one job stands on `--resume`.
+#[derive(Debug, PartialEq)]
+pub enum Standing {
+    Finished,
+    /// To run: from its checkpoint, or from scratch when it never wrote one.
+    Pending,
+    /// Not run, with the reason and what to do (the job is named in the text).
+    Refused(String),
+}
+
+const CSVS: [&str; 3] = ["curve.csv", "eval.csv", "train.csv"];
+
+/// The standing of `job` in the run folder `out`.
+pub fn standing(out: &Path, job: &Job) -> Standing {
+    let dir = out.join(&job.dir);
+    let restart = format!("`--restart {}` reruns it from scratch", job.dir);
+    let ckpt = match state::find(&dir) {
+        Ok(Some(c)) => c,
+        Ok(None) if state::made_progress(&dir) => {
+            return Standing::Refused(format!(
+                "{}: its checkpoint is gone ({} exists, so the job had written one), and \
+                 restarting it from scratch would overwrite its results; {restart}",
+                job.dir,
+                state::MADE_FILE
+            ))
+        }
+        Ok(None) => return Standing::Pending,
+        Err(e) => return Standing::Refused(format!("{}: {e:#}, or {restart}", job.dir)),
+    };
+    let st = match state::read(&ckpt) {
+        Ok(st) => st,
+        Err(e) => return Standing::Refused(format!("{}: {e:#}; {restart}", job.dir)),
+    };
+    if !st.counters.finished {
+        return Standing::Pending;
+    }
+    match repair_finished_csvs(&dir, &st.csv) {
+        Ok(()) => Standing::Finished,
+        Err(e) => Standing::Refused(format!("{}: {e:#}; {restart}", job.dir)),
+    }
+}
+
+/// A finished job's CSVs against the lengths its last checkpoint recorded: bytes past them (a
+/// torn or extra line) are cut off; a file shorter than recorded lost rows, which only a
+/// rerun brings back.
+fn repair_finished_csvs(dir: &Path, lengths: &state::CsvLengths) -> Result<()> {
+    for (name, want) in CSVS.iter().zip([lengths.curve, lengths.eval, lengths.train]) {
+        let path = dir.join(name);
+        let have = std::fs::metadata(&path)
+            .with_context(|| format!("{} (of a finished job)", path.display()))?
+            .len();
+        if have < want {
+            bail!(
+                "{} has {have} bytes but the job's final checkpoint recorded {want}: it was \
+                 cut or damaged after the job finished",
+                path.display()
+            );
+        }
+        if have > want {
+            std::fs::OpenOptions::new()
+                .write(true)
+                .open(&path)
+                .and_then(|f| f.set_len(want))
+                .with_context(|| format!("cutting back {}", path.display()))?;
+            log::warn!(
+                "{}: cut back from {have} to the {want} bytes the job's final checkpoint \
+                 recorded (a torn or extra line after the job finished)",
+                path.display()
+            );
+        }
+    }
+    Ok(())
+}
+
+/// `--restart JOB,...`: checks that every name is a job of the plan, then deletes those job
+/// folders so that the jobs run from scratch.
+pub fn restart(out: &Path, plan: &Plan, names: &[String]) -> Result<()> {
+    for name in names {
+        let name = name.trim().trim_end_matches('/');
+        if !plan.jobs.iter().any(|j| j.dir == name) {
+            let known: Vec<&str> = plan.jobs.iter().take(12).map(|j| j.dir.as_str()).collect();
+            bail!(
+                "--restart `{name}`: no such job in {}; its jobs are {}{}",
+                out.display(),
+                known.join(", "),
+                if plan.jobs.len() > known.len() { ", ..." } else { "" }
+            );
+        }
+    }
+    for name in names {
+        let dir = out.join(name.trim().trim_end_matches('/'));
+        if dir.exists() {
+            std::fs::remove_dir_all(&dir)
+                .with_context(|| format!("--restart: removing {}", dir.display()))?;
+        }
+        log::warn!("{}: restarted from scratch (--restart)", name.trim());
+    }
+    Ok(())
+}
+
+/// Whether no job of `plan` in `out` has written a checkpoint: then the folder holds nothing
+/// a resume would keep, and the corrected command can start over.
+pub fn no_progress(out: &Path, plan: &Plan) -> bool {
+    plan.jobs
+        .iter()
+        .all(|j| !state::made_progress(&out.join(&j.dir)))
+}
