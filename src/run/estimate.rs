@@ -116,10 +116,11 @@ pub fn calibrate(plan: &Plan) -> Result<Calibration> {
         .with_context(|| format!("building the {name} agent"))?;
         let needed = (cfg.train.batch * (cfg.train.seq_len + 1)).max(4 * cfg.train.seq_len);
         fill_replay(agent.as_mut(), &frame, needed)?;
+        // The untimed first decision starts an episode (SLAC fills its history there).
+        let mut first = true;
         let act_s = time_each(Duration::from_millis(300), 50, || {
-            agent
-                .act(&observation(&frame, false), Mode::Explore)
-                .map(|_| ())
+            let obs = observation(&frame, std::mem::take(&mut first));
+            agent.act(&obs, Mode::Explore).map(|_| ())
         })?;
         let budget = Duration::from_secs(1);
         let model_update_s = time_each(budget, 3, || agent.train_model(1).map(|_| ()))?;
