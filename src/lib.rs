@@ -96,7 +96,10 @@ fn requested_adapter(cli: &Cli) -> anyhow::Result<Option<sim::render::AdapterCho
 /// Runs one parsed command line.
 pub fn execute(cli: Cli) -> anyhow::Result<()> {
     let adapter = requested_adapter(&cli)?;
-    if !matches!(cli.command, Command::Worker(_) | Command::Run(_) | Command::Eval(_)) {
+    if !matches!(
+        cli.command,
+        Command::Worker(_) | Command::Run(_) | Command::Eval(_)
+    ) {
         // Run and eval take the run's own choice (`run.render_adapter`).
         sim::render::set_adapter_choice(adapter.unwrap_or_default())?;
     }

@@ -163,7 +163,10 @@ fn software_vulkan_is_the_default_adapter_and_never_falls_back_silently() {
         text.contains("Cpu") && text.contains("vulkan") && text.contains("software"),
         "doctor did not pick lavapipe on Vulkan:\n{text}"
     );
-    assert!(text.contains("AMX-BF16"), "doctor names no CPU flags:\n{text}");
+    assert!(
+        text.contains("AMX-BF16"),
+        "doctor names no CPU flags:\n{text}"
+    );
     // Without Vulkan: a clear error naming the problem and the setting, no OpenGL frames.
     for args in [
         &["sim", "--steps", "5", "--json"][..],
@@ -191,7 +194,14 @@ fn software_vulkan_is_the_default_adapter_and_never_falls_back_silently() {
     assert!(!out_dir.exists());
     // Another adapter only when asked for; an unknown choice is refused.
     let hw = bench()
-        .args(["--render-adapter", "hardware", "sim", "--steps", "5", "--json"])
+        .args([
+            "--render-adapter",
+            "hardware",
+            "sim",
+            "--steps",
+            "5",
+            "--json",
+        ])
         .env("VK_ICD_FILENAMES", "/nonexistent.json")
         .output()
         .unwrap();
@@ -234,8 +244,23 @@ fn run_toml_job_records_and_perf_json_record_the_machine() {
 
     let sim = run_ok(bench().args(["perf", "sim", "--steps", "20", "--vec", "2", "--json"]));
     let train = run_ok(bench().args([
-        "perf", "train", "--B", "2", "--T", "4", "--H", "2", "--reps", "1", "--warmup", "0",
-        "--sanity", "1", "--threads", "1", "--json",
+        "perf",
+        "train",
+        "--B",
+        "2",
+        "--T",
+        "4",
+        "--H",
+        "2",
+        "--reps",
+        "1",
+        "--warmup",
+        "0",
+        "--sanity",
+        "1",
+        "--threads",
+        "1",
+        "--json",
     ]));
     for out in [sim, train] {
         let v: serde_json::Value = serde_json::from_str(stdout(&out).trim()).unwrap();
@@ -287,14 +312,28 @@ fn a_deleted_checkpoint_is_refused_by_resume_and_restart_reruns_the_job() {
         &mut smoke_run(&f.scenario, &run, 2, &["--resume"]),
         &["lvm/seed-0", "checkpoint is gone", "--restart lvm/seed-0"],
     );
-    assert_eq!(csvs(&run, "lvm/seed-0"), before, "resume touched the results");
+    assert_eq!(
+        csvs(&run, "lvm/seed-0"),
+        before,
+        "resume touched the results"
+    );
     // An unknown job is refused; --restart needs --resume.
     fails_with(
-        &mut smoke_run(&f.scenario, &run, 2, &["--resume", "--restart", "lvm/seed-7"]),
+        &mut smoke_run(
+            &f.scenario,
+            &run,
+            2,
+            &["--resume", "--restart", "lvm/seed-7"],
+        ),
         &["lvm/seed-7", "lvm/seed-0, lvm/seed-1"],
     );
     fails_with(
-        &mut smoke_run(&f.scenario, &tmp.path().join("x"), 2, &["--restart", "lvm/seed-0"]),
+        &mut smoke_run(
+            &f.scenario,
+            &tmp.path().join("x"),
+            2,
+            &["--restart", "lvm/seed-0"],
+        ),
         &["--resume"],
     );
     run_ok(&mut smoke_run(
@@ -324,12 +363,18 @@ fn the_torn_line_advice_works_on_a_finished_run() {
     truncate(&eval0, len - 7);
     let report = bench().arg("report").arg(&run).output().unwrap();
     let advice = stderr(&report);
-    assert!(!report.status.success() && advice.contains("--resume"), "{advice}");
+    assert!(
+        !report.status.success() && advice.contains("--resume"),
+        "{advice}"
+    );
     fails_with(
         &mut smoke_run(&f.scenario, &run, 2, &["--resume"]),
         &["lvm/seed-0", "eval.csv", "--restart lvm/seed-0"],
     );
-    assert!(read(&eval1).ends_with('\n'), "seed-1's extra line was not cut back");
+    assert!(
+        read(&eval1).ends_with('\n'),
+        "seed-1's extra line was not cut back"
+    );
     run_ok(&mut smoke_run(
         &f.scenario,
         &run,
@@ -352,7 +397,11 @@ fn one_damaged_checkpoint_does_not_stop_resume_or_eval_of_the_healthy_jobs() {
     // bench eval evaluates seed-1 after seed-0 fails, then exits non-zero naming seed-0.
     fails_with(
         bench().args(["eval", "--episodes", "1", "--run"]).arg(&run),
-        &["lvm/seed-0", "corrupted", "1 of 2 jobs could not be evaluated"],
+        &[
+            "lvm/seed-0",
+            "corrupted",
+            "1 of 2 jobs could not be evaluated",
+        ],
     );
     assert!(run.join("lvm/seed-1/reeval.csv").is_file());
     assert!(!run.join("lvm/seed-0/reeval.csv").exists());
@@ -433,7 +482,9 @@ fn a_worker_whose_parent_is_killed_stops_without_a_panic() {
                 if n == 0 {
                     break;
                 }
-                sink.lock().unwrap().push_str(&String::from_utf8_lossy(&buf[..n]));
+                sink.lock()
+                    .unwrap()
+                    .push_str(&String::from_utf8_lossy(&buf[..n]));
             }
         });
         let deadline = std::time::Instant::now() + Duration::from_secs(120);
@@ -489,7 +540,10 @@ fn zero_sizes_and_a_closed_pipe_are_errors_not_panics() {
         .output()
         .unwrap();
     let err = stderr(&out);
-    assert!(!err.contains("panicked") && !err.contains("Broken pipe"), "{err}");
+    assert!(
+        !err.contains("panicked") && !err.contains("Broken pipe"),
+        "{err}"
+    );
     assert!(stdout(&out).contains("2000 jobs"), "{}", stdout(&out));
 }
 
@@ -498,22 +552,42 @@ fn zero_sizes_and_a_closed_pipe_are_errors_not_panics() {
 #[test]
 fn dry_run_estimates_each_job_and_the_total_and_says_how() {
     let out = run_ok(bench().args([
-        "run", "--algo", "lvm,dreamer,slac", "--seeds", "5", "--preset", "cpu", "--dry-run",
+        "run",
+        "--algo",
+        "lvm,dreamer,slac",
+        "--seeds",
+        "5",
+        "--preset",
+        "cpu",
+        "--dry-run",
     ]));
     let text = stdout(&out);
     let job_lines: Vec<&str> = text.lines().filter(|l| l.contains(" -> ")).collect();
     assert_eq!(job_lines.len(), 15, "{text}");
     for l in &job_lines {
-        assert!(l.contains("  ~") && (l.contains(" min") || l.contains(" h")), "{l}");
+        assert!(
+            l.contains("  ~") && (l.contains(" min") || l.contains(" h")),
+            "{l}"
+        );
     }
-    assert!(text.contains("estimated time:") && text.contains("wall time"), "{text}");
+    assert!(
+        text.contains("estimated time:") && text.contains("wall time"),
+        "{text}"
+    );
     assert!(
         text.contains("measured just now") && text.contains("per update"),
         "{text}"
     );
     // The paper preset: days per job on a CPU, and it says so.
     let out = run_ok(bench().args([
-        "run", "--algo", "lvm", "--seeds", "1", "--preset", "paper", "--dry-run",
+        "run",
+        "--algo",
+        "lvm",
+        "--seeds",
+        "1",
+        "--preset",
+        "paper",
+        "--dry-run",
     ]));
     let text = stdout(&out);
     assert!(text.contains("estimated time:"), "{text}");
@@ -526,7 +600,9 @@ fn a_run_without_a_terminal_logs_overall_progress_with_an_eta() {
     let log = &fixture().log;
     let lines: Vec<&str> = log.lines().filter(|l| l.contains("overall:")).collect();
     assert!(
-        lines.iter().any(|l| l.contains("1 of 2 jobs done") && l.contains("ETA")),
+        lines
+            .iter()
+            .any(|l| l.contains("1 of 2 jobs done") && l.contains("ETA")),
         "{log}"
     );
     // While jobs train, the ETA is a duration, not unknown.
@@ -573,7 +649,11 @@ fn recon_png_labels_its_rows_and_marks_where_the_prediction_starts() {
     let mark = image::Rgb([220u8, 20, 60]);
     let bar = (0..w).find(|&x| {
         let run = (0..h).fold((0u32, 0u32), |(best, cur), y| {
-            let cur = if *img.get_pixel(x, y) == mark { cur + 1 } else { 0 };
+            let cur = if *img.get_pixel(x, y) == mark {
+                cur + 1
+            } else {
+                0
+            };
             (best.max(cur), cur)
         });
         run.0 >= 64

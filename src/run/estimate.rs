@@ -206,11 +206,7 @@ fn fill_replay(agent: &mut dyn Agent, frame: &[u8], steps: usize) -> Result<()> 
 
 /// Mean seconds per call of `f` after one untimed call: at least one timed call, more until
 /// `budget` is spent or `max` calls are made.
-fn time_each(
-    budget: Duration,
-    max: u32,
-    mut f: impl FnMut() -> agents::Result<()>,
-) -> Result<f64> {
+fn time_each(budget: Duration, max: u32, mut f: impl FnMut() -> agents::Result<()>) -> Result<f64> {
     f()?;
     let t0 = Instant::now();
     let mut n = 0;

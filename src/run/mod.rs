@@ -19,9 +19,9 @@ pub mod state;
 use crate::logging::LogLevel;
 use crate::machine::Machine;
 use agents::config::{AgentConfig, Algo, Preset};
-use sim::render::AdapterChoice;
 use anyhow::{bail, Context, Result};
 use plan::{HarnessConfig, Plan, Provenance, RunFile, ScenarioEntry};
+use sim::render::AdapterChoice;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 

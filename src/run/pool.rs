@@ -240,7 +240,11 @@ impl<'a> Overall<'a> {
         } else {
             all.iter().sum::<f64>() / all.len() as f64
         };
-        let queued_s = if queued == 0 { 0.0 } else { queued as f64 * per_queued };
+        let queued_s = if queued == 0 {
+            0.0
+        } else {
+            queued as f64 * per_queued
+        };
         let running_s: f64 = left.iter().sum();
         let longest = left.iter().copied().fold(0.0, f64::max);
         let eta = if queued == 0 {

@@ -1,7 +1,7 @@
 //! `recon.png`, like the paper's Fig. 5: real camera frames of an evaluation episode (top
 //! row), the world model's reconstructions of them (middle), and its open-loop predictions
 //! from the first `CONTEXT` frames and the actions alone (bottom). Each row is labelled on
-//! the left, each column with its frame index `t`, and a red bar (with "prediction starts")
+//! the left, each column with its frame index `t`, and a red bar (with "open loop from t=5")
 //! stands before the first column the bottom row predicts without seeing the frame.
 
 use super::eval::Recording;
@@ -74,7 +74,13 @@ fn compose(rows: &[(&[u8], &str)], picks: &[usize], predicted: bool) -> Result<i
     let (w, h) = (column_x(picks.len()) - GAP, row_y(rows.len()) - GAP);
     let mut buf = vec![255u8; (w * h * 3) as usize];
     let first_open = picks.iter().position(|&t| t >= CONTEXT);
-    draw_labels(&mut buf, (w, h), rows, picks, predicted.then_some(first_open).flatten())?;
+    draw_labels(
+        &mut buf,
+        (w, h),
+        rows,
+        picks,
+        predicted.then_some(first_open).flatten(),
+    )?;
     let mut img = image::RgbImage::from_raw(w, h, buf).context("recon.png buffer")?;
     for (r, (frames, _)) in rows.iter().enumerate() {
         for (c, &t) in picks.iter().enumerate() {
@@ -128,11 +134,17 @@ fn draw_labels(
         }
     }
     for (c, &t) in picks.iter().enumerate() {
-        text(&format!("t={t}"), column_x(c) + 14, HEADER_H - 16, BLACK, 13)?;
+        text(
+            &format!("t={t}"),
+            column_x(c) + 14,
+            HEADER_H - 16,
+            BLACK,
+            13,
+        )?;
     }
     if let Some(c) = first_open {
         let red = RGBColor(MARK[0], MARK[1], MARK[2]);
-        text("prediction starts", column_x(c) + 2, 2, red, 13)?;
+        text(&format!("open loop from t={CONTEXT}"), column_x(c) + 2, 2, red, 13)?;
     }
     root.present()
         .map_err(|e| anyhow::anyhow!("drawing recon.png labels: {e}"))

@@ -53,7 +53,10 @@ pub fn standing(out: &Path, job: &Job) -> Standing {
 /// torn or extra line) are cut off; a file shorter than recorded lost rows, which only a
 /// rerun brings back.
 fn repair_finished_csvs(dir: &Path, lengths: &state::CsvLengths) -> Result<()> {
-    for (name, want) in CSVS.iter().zip([lengths.curve, lengths.eval, lengths.train]) {
+    for (name, want) in CSVS
+        .iter()
+        .zip([lengths.curve, lengths.eval, lengths.train])
+    {
         let path = dir.join(name);
         let have = std::fs::metadata(&path)
             .with_context(|| format!("{} (of a finished job)", path.display()))?
@@ -92,7 +95,11 @@ pub fn restart(out: &Path, plan: &Plan, names: &[String]) -> Result<()> {
                 "--restart `{name}`: no such job in {}; its jobs are {}{}",
                 out.display(),
                 known.join(", "),
-                if plan.jobs.len() > known.len() { ", ..." } else { "" }
+                if plan.jobs.len() > known.len() {
+                    ", ..."
+                } else {
+                    ""
+                }
             );
         }
     }

@@ -172,7 +172,10 @@ mod tests {
         for c in [AdapterChoice::Software, AdapterChoice::Hardware] {
             assert_eq!(c.name().parse::<AdapterChoice>(), Ok(c));
         }
-        assert!("gpu".parse::<AdapterChoice>().unwrap_err().contains("software"));
+        assert!("gpu"
+            .parse::<AdapterChoice>()
+            .unwrap_err()
+            .contains("software"));
         assert_eq!(AdapterChoice::default(), AdapterChoice::Software);
     }
 }
