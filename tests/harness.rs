@@ -184,10 +184,12 @@ fn three_algorithms_two_seeds_write_every_file_and_column_then_eval_and_report()
             assert!(time["total_s"].as_f64().unwrap() >= build, "{time}");
             assert!(dir.join("checkpoint/agent/config.toml").is_file());
             let recon = image::open(dir.join("recon.png")).unwrap().to_rgb8();
-            assert_eq!(recon.width(), 10 * 66 - 2);
+            // A 150-pixel label margin, then 10 frames 6 pixels apart; a 34-pixel header of
+            // frame indices, then the rows (issue 17: labelled rows).
+            assert_eq!(recon.width(), 150 + 10 * 70 - 6);
             assert_eq!(
                 recon.height(),
-                3 * 66 - 2,
+                34 + 3 * 70 - 6,
                 "real, reconstruction, open loop"
             );
         }
