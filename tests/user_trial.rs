@@ -431,8 +431,8 @@ fn a_run_that_fails_before_any_checkpoint_can_be_rerun_corrected() {
     } else {
         println!("SKIPPED (--device cuda without CUDA): this machine has CUDA");
     }
-    // A setting refused once training starts (the first update): the folder is removed and
-    // the message says so; the corrected command is then accepted.
+    // A setting refused once training starts (the first update): the message says how to
+    // go on, and the corrected command is accepted in place of the failed run.
     let out = tmp.path().join("refused");
     fails_with(
         &mut smoke_run(
@@ -446,10 +446,16 @@ fn a_run_that_fails_before_any_checkpoint_can_be_rerun_corrected() {
                 "run.inject_nan_into=decoder",
             ],
         ),
-        &["decoder", "was removed", "run the corrected command again"],
+        &["decoder", "run the corrected command again", "replaces the folder"],
     );
-    assert!(!out.exists());
-    run_ok(&mut smoke_run(&f.scenario, &out, 1, &[]));
+    assert!(out.join("run.toml").is_file());
+    // --resume with the corrected settings is told the same.
+    fails_with(
+        &mut smoke_run(&f.scenario, &out, 1, &["--resume"]),
+        &["differs", "run the corrected command without --resume"],
+    );
+    let rerun = run_ok(&mut smoke_run(&f.scenario, &out, 1, &[]));
+    assert!(stderr(&rerun).contains("replacing it"), "{}", stderr(&rerun));
     assert!(finished(&out, "lvm/seed-0"));
 }
 

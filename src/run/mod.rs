@@ -298,12 +298,21 @@ pub fn run(mut args: RunArgs, adapter: Option<AdapterChoice>, log_level: LogLeve
     let (pending, refused) = if args.resume {
         prepare_resume(&out, &plan, &args.restart)?
     } else {
+        if out.exists() && replaceable(&out) {
+            // A run none of whose jobs wrote a checkpoint (it failed at start): a resume
+            // would restart every job anyway, so the corrected command takes its place.
+            log::warn!(
+                "{}: no job of the run there wrote a checkpoint; replacing it with this run",
+                out.display()
+            );
+            std::fs::remove_dir_all(&out)
+                .with_context(|| format!("removing {}", out.display()))?;
+        }
         if out.exists() {
             bail!(
                 "output directory {} already exists: pass --resume to continue it, or choose \
-                 another --out (it is never overwritten){}",
-                out.display(),
-                start_over_hint(&out)
+                 another --out (it is never overwritten)",
+                out.display()
             );
         }
         std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
@@ -337,18 +346,13 @@ pub fn run(mut args: RunArgs, adapter: Option<AdapterChoice>, log_level: LogLeve
     };
     let result = pool::run_all(&out, &plan, &pending, &settings);
     if let Err(e) = result {
-        if !args.resume && resume::no_progress(&out, &plan) {
-            // Nothing in the folder would survive a resume: remove it, so that the corrected
-            // command is accepted as it is.
-            let removed = std::fs::remove_dir_all(&out).is_ok();
-            if removed {
-                bail!(
-                    "{e:#}\nNo job got as far as its first checkpoint, so nothing was kept: {} \
-                     was removed. Fix the cause and run the corrected command again (without \
-                     --resume).",
-                    out.display()
-                );
-            }
+        if resume::no_progress(&out, &plan) {
+            bail!(
+                "{e:#}\nNo job got as far as its first checkpoint, so nothing in {} would be \
+                 kept: fix the cause and run the corrected command again (without --resume: it \
+                 replaces the folder), or this one with --resume.",
+                out.display()
+            );
         }
         return Err(with_refused(e, &refused));
     }
@@ -374,17 +378,17 @@ fn with_refused(e: anyhow::Error, refused: &[String]) -> anyhow::Error {
     )
 }
 
+/// Whether `out` holds a run (its run.toml readable) of which no job wrote a checkpoint.
+fn replaceable(out: &Path) -> bool {
+    RunFile::read(out).is_ok_and(|saved| resume::no_progress(out, &saved.plan))
+}
+
 /// For an existing output folder whose jobs never reached a checkpoint: how to start over.
 fn start_over_hint(out: &Path) -> String {
-    let Ok(saved) = RunFile::read(out) else {
-        return String::new();
-    };
-    if resume::no_progress(out, &saved.plan) {
-        format!(
-            ". No job in it has written a checkpoint, so it holds nothing a resume would keep: \
-             delete it (`rm -r {}`) and run the corrected command again",
-            out.display()
-        )
+    if replaceable(out) {
+        ". No job in it has written a checkpoint, so it holds nothing a resume would keep: \
+         run the corrected command without --resume, which replaces it"
+            .to_string()
     } else {
         String::new()
     }
