@@ -446,7 +446,11 @@ fn a_run_that_fails_before_any_checkpoint_can_be_rerun_corrected() {
                 "run.inject_nan_into=decoder",
             ],
         ),
-        &["decoder", "run the corrected command again", "replaces the folder"],
+        &[
+            "decoder",
+            "run the corrected command again",
+            "replaces the folder",
+        ],
     );
     assert!(out.join("run.toml").is_file());
     // --resume with the corrected settings is told the same.
@@ -455,7 +459,11 @@ fn a_run_that_fails_before_any_checkpoint_can_be_rerun_corrected() {
         &["differs", "run the corrected command without --resume"],
     );
     let rerun = run_ok(&mut smoke_run(&f.scenario, &out, 1, &[]));
-    assert!(stderr(&rerun).contains("replacing it"), "{}", stderr(&rerun));
+    assert!(
+        stderr(&rerun).contains("replacing it"),
+        "{}",
+        stderr(&rerun)
+    );
     assert!(finished(&out, "lvm/seed-0"));
 }
 

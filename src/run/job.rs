@@ -86,8 +86,7 @@ pub fn run(run_dir: &Path, plan: &Plan, index: usize) -> Result<()> {
     let built = Instant::now();
     let env = DrivingEnv::new(&scenario).context("creating the env")?;
     let build_s = built.elapsed().as_secs_f64();
-    let machine =
-        crate::machine::Machine::probe(plan.threads_per_job, &plan.torch_device(), true);
+    let machine = crate::machine::Machine::probe(plan.threads_per_job, &plan.torch_device(), true);
     crate::machine::JobMachines::record(&dir, &job.dir, &machine)?;
     let map = ActionMap::new(&env.spec());
     let mut agent = agents::build(

@@ -246,9 +246,10 @@ fn apply_adapter_flag(args: &mut RunArgs, adapter: Option<AdapterChoice>) -> Res
         return Ok(());
     };
     let (harness_sets, _) = plan::split_overrides(&args.overrides);
-    let given = harness_sets.iter().filter_map(|o| o.split_once('=')).find(|(k, _)| {
-        k.trim() == "run.render_adapter"
-    });
+    let given = harness_sets
+        .iter()
+        .filter_map(|o| o.split_once('='))
+        .find(|(k, _)| k.trim() == "run.render_adapter");
     if let Some((_, v)) = given {
         let v = v.trim().trim_matches('"');
         if v.parse::<AdapterChoice>().ok() != Some(adapter) {
@@ -305,8 +306,7 @@ pub fn run(mut args: RunArgs, adapter: Option<AdapterChoice>, log_level: LogLeve
                 "{}: no job of the run there wrote a checkpoint; replacing it with this run",
                 out.display()
             );
-            std::fs::remove_dir_all(&out)
-                .with_context(|| format!("removing {}", out.display()))?;
+            std::fs::remove_dir_all(&out).with_context(|| format!("removing {}", out.display()))?;
         }
         if out.exists() {
             bail!(

@@ -144,7 +144,13 @@ fn draw_labels(
     }
     if let Some(c) = first_open {
         let red = RGBColor(MARK[0], MARK[1], MARK[2]);
-        text(&format!("open loop from t={CONTEXT}"), column_x(c) + 2, 2, red, 13)?;
+        text(
+            &format!("open loop from t={CONTEXT}"),
+            column_x(c) + 2,
+            2,
+            red,
+            13,
+        )?;
     }
     root.present()
         .map_err(|e| anyhow::anyhow!("drawing recon.png labels: {e}"))
