@@ -251,7 +251,7 @@ pub fn emit(_: Emit, args: &RunArgs, plan: &Plan, out: &Path) -> Result<()> {
     let bench = std::env::current_exe()
         .and_then(|p| p.canonicalize())
         .context("finding the bench executable")?;
-    crate::run::create_run_dir(out, plan)?;
+    crate::run::create_run_dir(out, plan, None)?;
     let written = write_slurm_dir(args, plan, out, at_once, &bench);
     if let Err(e) = written {
         let _ = std::fs::remove_dir_all(out);

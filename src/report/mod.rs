@@ -7,6 +7,7 @@
 //! algorithm) → [`analysis`] (the statistics) → [`summary`] (`summary.csv`, `summary.md`)
 //! → [`plot`] (the curves).
 
+mod adapters;
 mod analysis;
 mod group;
 mod interim;
@@ -58,6 +59,10 @@ pub fn run(args: ReportArgs) -> Result<()> {
         args.threshold,
         plan.harness.steps,
     );
+    let adapter_warning = adapters::adapter_warning(dir, &file);
+    if let Some(warning) = &adapter_warning {
+        log::warn!("{warning}");
+    }
     let cx = summary::Context {
         dir: &dir.display().to_string(),
         preset: plan.preset.to_string(),
@@ -68,6 +73,7 @@ pub fn run(args: ReportArgs) -> Result<()> {
         missing: &loaded.missing,
         non_finite: &loaded.non_finite,
         interim: &interim,
+        adapter_warning: adapter_warning.as_deref(),
     };
     crate::io::write_text_atomically(&dir.join("summary.csv"), &summary::csv(&stats)?)?;
     crate::io::write_text_atomically(&dir.join("summary.md"), &summary::markdown(&stats, &cx))?;

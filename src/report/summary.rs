@@ -20,6 +20,8 @@ pub struct Context<'a> {
     pub non_finite: &'a [NonFinite],
     /// The jobs not yet finished, whose figures are marked interim.
     pub interim: &'a super::interim::Interim,
+    /// Set when the jobs were drawn by different render adapters (`adapters.rs`).
+    pub adapter_warning: Option<&'a str>,
 }
 
 pub fn csv(scenarios: &[ScenarioStats]) -> anyhow::Result<String> {
@@ -127,6 +129,9 @@ pub fn markdown(scenarios: &[ScenarioStats], cx: &Context) -> String {
 fn write_markdown(md: &mut String, scenarios: &[ScenarioStats], cx: &Context) -> std::fmt::Result {
     writeln!(md, "# Benchmark summary: {}\n", cx.dir)?;
     md.push_str(&cx.interim.notice());
+    if let Some(warning) = cx.adapter_warning {
+        writeln!(md, "**Warning:** {warning}.\n")?;
+    }
     writeln!(
         md,
         "**Evaluation protocol.** Every {} env steps (at the first episode end after each \
@@ -439,6 +444,7 @@ mod tests {
             missing,
             non_finite: bad,
             interim: &NO_INTERIM,
+            adapter_warning: None,
         }
     }
 

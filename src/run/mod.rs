@@ -3,7 +3,9 @@
 
 pub mod actions;
 pub mod csv_log;
+mod dry_run;
 pub mod episode;
+pub mod estimate;
 pub mod eval;
 pub mod fault;
 pub mod job;
@@ -12,13 +14,16 @@ pub mod plan;
 mod pool;
 pub mod progress;
 pub mod recon;
+pub mod resume;
 pub mod state;
 pub mod stop;
 
 use crate::logging::LogLevel;
+use crate::machine::Machine;
 use agents::config::{AgentConfig, Algo, Preset};
 use anyhow::{bail, Context, Result};
 use plan::{HarnessConfig, Plan, Provenance, RunFile, ScenarioEntry};
+use sim::render::AdapterChoice;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -53,9 +58,17 @@ pub struct RunArgs {
     /// Continue the unfinished jobs of an existing output directory from their checkpoints.
     #[arg(long)]
     pub resume: bool,
-    /// List the jobs and exit without writing anything.
+    /// With --resume: rerun these jobs (`ALGO/seed-K`, as --dry-run lists them) from scratch,
+    /// deleting what they wrote. Comma-separated or repeated.
+    #[arg(long, value_delimiter = ',', requires = "resume")]
+    pub restart: Vec<String>,
+    /// List the jobs with time estimates (from a short calibration here) and exit without
+    /// writing anything.
     #[arg(long)]
     pub dry_run: bool,
+    /// Without a terminal, log a progress line (jobs done, ETA) every this many seconds.
+    #[arg(long, default_value_t = 300, value_parser = clap::value_parser!(u64).range(1..))]
+    pub progress_every: u64,
     /// cpu or cuda (same as `--set device=...`).
     #[arg(long)]
     pub device: Option<String>,
@@ -150,6 +163,18 @@ pub fn resolve_plan(args: &RunArgs) -> Result<Plan> {
                 loaded.scenario.id
             );
         }
+        let eval_seeds = loaded.scenario.seeds.eval_seeds.count();
+        if eval_seeds < harness.eval_episodes as u64 {
+            // Episodes beyond the range would repeat its seeds: the same episode counted
+            // twice, and a spread of 0 from one seed.
+            bail!(
+                "--scenario {name}: `[seeds] eval_seeds` of {} holds {eval_seeds} seed(s), fewer \
+                 than the {} evaluation episodes (`run.eval_episodes`); widen the range or \
+                 lower `--set run.eval_episodes`",
+                loaded.source,
+                harness.eval_episodes
+            );
+        }
         keys.push(key.clone());
         scenarios.insert(
             key,
@@ -226,7 +251,44 @@ fn default_out(args: &RunArgs) -> PathBuf {
     PathBuf::from("results").join(format!("{}-{}", algos.join("-"), args.preset))
 }
 
-pub fn run(args: RunArgs, log_level: LogLevel) -> Result<()> {
+/// `--render-adapter` (or BENCH_RENDER_ADAPTER) as the run's `run.render_adapter`.
+fn apply_adapter_flag(args: &mut RunArgs, adapter: Option<AdapterChoice>) -> Result<()> {
+    let Some(adapter) = adapter else {
+        return Ok(());
+    };
+    let (harness_sets, _) = plan::split_overrides(&args.overrides);
+    let given = harness_sets
+        .iter()
+        .filter_map(|o| o.split_once('='))
+        .find(|(k, _)| k.trim() == "run.render_adapter");
+    if let Some((_, v)) = given {
+        let v = v.trim().trim_matches('"');
+        if v.parse::<AdapterChoice>().ok() != Some(adapter) {
+            bail!("--render-adapter {adapter} contradicts --set run.render_adapter={v}");
+        }
+    }
+    args.overrides.push(format!("run.render_adapter={adapter}"));
+    Ok(())
+}
+
+/// What can be checked before the output directory is made: the device the networks run on
+/// and the adapter that draws the camera. Returns the machine, for run.toml.
+fn preflight(plan: &Plan) -> Result<Machine> {
+    if let Some(cfg) = plan.agents.values().next() {
+        cfg.device
+            .resolve()
+            .map_err(|e| anyhow::anyhow!("--device {}: {e}", plan.torch_device()))?;
+    }
+    sim::render::set_adapter_choice(plan.harness.render_adapter)?;
+    let machine = Machine::probe(plan.threads_per_job, &plan.torch_device(), true);
+    if let Some(e) = &machine.render_error {
+        bail!("the camera cannot be drawn: {e}");
+    }
+    Ok(machine)
+}
+
+pub fn run(mut args: RunArgs, adapter: Option<AdapterChoice>, log_level: LogLevel) -> Result<()> {
+    apply_adapter_flag(&mut args, adapter)?;
     let plan = resolve_plan(&args)?;
     let out = args.out.clone().unwrap_or_else(|| default_out(&args));
     let fit = (cores() / plan.threads_per_job.max(1) as usize).max(1);
@@ -238,21 +300,7 @@ pub fn run(args: RunArgs, log_level: LogLevel) -> Result<()> {
         bail!("--slurm-opt only applies with --emit slurm");
     }
     if args.dry_run {
-        println!(
-            "{} jobs into {} ({} at a time, {} libtorch threads each; {} env steps each):",
-            plan.jobs.len(),
-            out.display(),
-            workers,
-            plan.threads_per_job,
-            plan.harness.steps
-        );
-        for (i, j) in plan.jobs.iter().enumerate() {
-            println!(
-                "  {i:>3}  {:<8} seed {:<3} {:<12} -> {}",
-                j.algo, j.seed, j.scenario, j.dir
-            );
-        }
-        return Ok(());
+        return dry_run::print(&plan, &out, workers);
     }
     if let Some(emit) = args.emit {
         return crate::slurm::emit(emit, &args, &plan, &out);
@@ -264,9 +312,19 @@ pub fn run(args: RunArgs, log_level: LogLevel) -> Result<()> {
             cores()
         );
     }
-    let pending = if args.resume {
-        prepare_resume(&out, &plan)?
+    let machine = preflight(&plan)?;
+    let (pending, refused) = if args.resume {
+        prepare_resume(&out, &plan, &args.restart)?
     } else {
+        if out.exists() && replaceable(&out) {
+            // A run none of whose jobs wrote a checkpoint (it failed at start): a resume
+            // would restart every job anyway, so the corrected command takes its place.
+            log::warn!(
+                "{}: no job of the run there wrote a checkpoint; replacing it with this run",
+                out.display()
+            );
+            std::fs::remove_dir_all(&out).with_context(|| format!("removing {}", out.display()))?;
+        }
         if out.exists() {
             bail!(
                 "output directory {} already exists: pass --resume to continue it, or choose \
@@ -274,23 +332,52 @@ pub fn run(args: RunArgs, log_level: LogLevel) -> Result<()> {
                 out.display()
             );
         }
-        create_run_dir(&out, &plan)?;
-        (0..plan.jobs.len()).collect()
+        create_run_dir(&out, &plan, Some(machine))?;
+        ((0..plan.jobs.len()).collect(), Vec::new())
     };
+    for why in &refused {
+        log::error!("not resumed: {why}");
+    }
     log::info!(
         "{} of {} jobs to run into {}, {workers} at a time",
         pending.len(),
         plan.jobs.len(),
         out.display()
     );
-    pool::run_all(&out, &plan, &pending, workers, log_level)
+    let settings = pool::PoolSettings {
+        workers,
+        log_level,
+        progress_every: std::time::Duration::from_secs(args.progress_every),
+    };
+    let result = pool::run_all(&out, &plan, &pending, &settings);
+    if let Err(e) = result {
+        if resume::no_progress(&out, &plan) {
+            bail!(
+                "{e:#}\nNo job got as far as its first checkpoint, so nothing in {} would be \
+                 kept: fix the cause and run the corrected command again (without --resume: it \
+                 replaces the folder), or this one with --resume.",
+                out.display()
+            );
+        }
+        return Err(with_refused(e, &refused));
+    }
+    if !refused.is_empty() {
+        bail!(
+            "{} of {} jobs were not resumed (the others ran):\n  {}",
+            refused.len(),
+            plan.jobs.len(),
+            refused.join("\n  ")
+        );
+    }
+    Ok(())
 }
 
 /// Makes the new run directory `out` with its `run.toml` (`bench run` and `--emit slurm`).
-pub(crate) fn create_run_dir(out: &Path, plan: &Plan) -> Result<()> {
+pub(crate) fn create_run_dir(out: &Path, plan: &Plan, machine: Option<Machine>) -> Result<()> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let written = RunFile {
         provenance: provenance(),
+        machine,
         plan: plan.clone(),
     }
     .write(out);
@@ -303,8 +390,40 @@ pub(crate) fn create_run_dir(out: &Path, plan: &Plan) -> Result<()> {
     Ok(())
 }
 
-/// The jobs of `out` still to run, after checking that `plan` is the one in its run.toml.
-fn prepare_resume(out: &Path, plan: &Plan) -> Result<Vec<usize>> {
+fn with_refused(e: anyhow::Error, refused: &[String]) -> anyhow::Error {
+    if refused.is_empty() {
+        return e;
+    }
+    anyhow::anyhow!(
+        "{e:#}\nand {} job(s) were not resumed:\n  {}",
+        refused.len(),
+        refused.join("\n  ")
+    )
+}
+
+/// Whether `out` holds a run (its run.toml readable) of which no job wrote a checkpoint.
+fn replaceable(out: &Path) -> bool {
+    RunFile::read(out).is_ok_and(|saved| resume::no_progress(out, &saved.plan))
+}
+
+/// For an existing output folder whose jobs never reached a checkpoint: how to start over.
+fn start_over_hint(out: &Path) -> String {
+    if replaceable(out) {
+        ". No job in it has written a checkpoint, so it holds nothing a resume would keep: \
+         run the corrected command without --resume, which replaces it"
+            .to_string()
+    } else {
+        String::new()
+    }
+}
+
+/// The jobs of `out` still to run, after checking that `plan` is the one in its run.toml
+/// and restarting the `restart` jobs; and the jobs refused, each with its reason and fix.
+fn prepare_resume(
+    out: &Path,
+    plan: &Plan,
+    restart: &[String],
+) -> Result<(Vec<usize>, Vec<String>)> {
     if !out.join(plan::RUN_FILE).is_file() {
         bail!(
             "--resume: {} has no {}: nothing to resume",
@@ -335,30 +454,32 @@ fn prepare_resume(out: &Path, plan: &Plan) -> Result<Vec<usize>> {
         .join(", ");
         bail!(
             "--resume: this command's plan differs from {}/run.toml in: {what}; repeat the \
-             original command with --resume",
-            out.display()
+             original command with --resume{}",
+            out.display(),
+            start_over_hint(out)
         );
     }
+    resume::restart(out, plan, restart)?;
     let mut pending = Vec::new();
+    let mut refused = Vec::new();
     for (i, job) in plan.jobs.iter().enumerate() {
-        let dir = out.join(&job.dir);
-        let finished = state::find(&dir)?
-            .map(|c| state::read(&c))
-            .transpose()?
-            .is_some_and(|s| s.counters.finished);
-        if !finished {
-            // Refused here, before any worker starts, for one clear message; the lock each
-            // worker takes (`lock::acquire`) is what guarantees it.
-            if let Some(who) = lock::holder(&dir)? {
-                bail!(
-                    "--resume: {} is already running ({who}); one process per job at a time",
-                    job.dir
-                );
+        match resume::standing(out, job) {
+            resume::Standing::Finished => {}
+            resume::Standing::Pending => {
+                // Refused here, before any worker starts, for one clear message; the lock
+                // each worker takes (`lock::acquire`) is what guarantees it.
+                if let Some(who) = lock::holder(&out.join(&job.dir))? {
+                    bail!(
+                        "--resume: {} is already running ({who}); one process per job at a time",
+                        job.dir
+                    );
+                }
+                pending.push(i)
             }
-            pending.push(i);
+            resume::Standing::Refused(why) => refused.push(why),
         }
     }
-    Ok(pending)
+    Ok((pending, refused))
 }
 
 /// `bench worker`: one job, in its own process.
