@@ -1,0 +1,63 @@
+"""Observation and action spaces, and the checks on constructor arguments, shared by the single
+env and the vector env."""
+
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+
+from lvmdrive._core import IMAGE_SHAPE, STATE_NAMES
+
+OBS_MODES = ("image", "state", "both")
+ACTION_UNITS = ("physical", "normalised")
+RENDER_MODES = ["rgb_array"]
+MAX_SEED = 2**63
+
+
+def observation_space(obs_mode: str) -> spaces.Space:
+    """``image``: Box(0, 255, (64, 64, 3), uint8); ``state``: Box(-inf, inf, (8,), float32)
+    named by ``STATE_NAMES``; ``both``: a Dict of the two."""
+    image = spaces.Box(0, 255, shape=IMAGE_SHAPE, dtype=np.uint8)
+    state = spaces.Box(-np.inf, np.inf, shape=(len(STATE_NAMES),), dtype=np.float32)
+    if obs_mode == "image":
+        return image
+    if obs_mode == "state":
+        return state
+    if obs_mode == "both":
+        return spaces.Dict({"image": image, "state": state})
+    raise ValueError(f"obs_mode must be one of {OBS_MODES}, not {obs_mode!r}")
+
+
+def action_space(scenario: dict[str, Any], actions: str) -> spaces.Box:
+    """``physical``: [accel m/s², steer rad] within the scenario's bounds; ``normalised``:
+    [-1, 1]² mapped as the harness maps its agents' actions (0 is no throttle, no brake, no
+    steering; each half of [-1, 1] spans its own side of the bounds)."""
+    if actions == "physical":
+        low = np.asarray(scenario["action_low"], dtype=np.float32)
+        high = np.asarray(scenario["action_high"], dtype=np.float32)
+        return spaces.Box(low, high, dtype=np.float32)
+    if actions in ("normalised", "normalized"):
+        return spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+    raise ValueError(f"actions must be one of {ACTION_UNITS}, not {actions!r}")
+
+
+def check_render(render_mode: str | None, render_scale: int) -> None:
+    if render_mode is not None and render_mode not in RENDER_MODES:
+        raise ValueError(f"render_mode must be None or one of {RENDER_MODES}, not {render_mode!r}")
+    if not isinstance(render_scale, int) or not 1 <= render_scale <= 16:
+        raise ValueError(f"render_scale must be an int from 1 to 16, not {render_scale!r}")
+
+
+def check_seed(seed: Any) -> int:
+    """A seed is an int in [0, 2^63) (the simulator's seeds are u64; info reports int64)."""
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer):
+        raise TypeError(f"seed must be an int, not {type(seed).__name__}")
+    seed = int(seed)
+    if not 0 <= seed < MAX_SEED:
+        raise ValueError(f"seed must be in [0, 2**63), not {seed}")
+    return seed
+
+
+def check_options(options: dict[str, Any] | None) -> None:
+    if options:
+        raise ValueError(f"reset() takes no options, got {sorted(options)}")

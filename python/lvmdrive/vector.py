@@ -1,0 +1,105 @@
+"""The Gymnasium vector env on the Rust ``sim::VecEnv``."""
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from lvmdrive import spaces as sp
+from lvmdrive._core import CoreVecEnv, scenario_info
+
+
+class DrivingVectorEnv(VectorEnv):
+    """``num_envs`` cars of one scenario stepped together in Rust, every camera rendered in one
+    submission and read back once.
+
+    Arguments as :class:`lvmdrive.DrivingEnv`. Auto-reset is Gymnasium's next-step mode (the
+    Rust VecEnv's): the step that ends an episode returns its last observation; the next
+    ``step`` of that env ignores its action and returns the first observation of a new episode
+    with reward 0. ``reset(seed=s)`` seeds env ``i`` with ``s + i`` and its k-th later episode
+    with ``s + i + k·num_envs``; a list of seeds must be ``[s, s + 1, ...]``. ``reset()``
+    without a seed draws a new base seed from ``np_random``.
+
+    ``info`` holds the single env's keys, each as an array over the envs with its ``_key``
+    mask, as ``SyncVectorEnv`` builds it. ``render()`` returns a tuple of frames, one per env.
+    """
+
+    metadata = {
+        "autoreset_mode": AutoresetMode.NEXT_STEP,
+        "render_modes": sp.RENDER_MODES,
+        "render_fps": 20,
+    }
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        scenario: str = "ring",
+        obs_mode: str = "image",
+        actions: str = "physical",
+        render_mode: str | None = None,
+        render_scale: int = 4,
+    ):
+        sp.check_render(render_mode, render_scale)
+        if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
+            raise ValueError(f"num_envs must be a positive int, not {num_envs!r}")
+        self.scenario = scenario_info(scenario)
+        self.num_envs = num_envs
+        self.obs_mode = obs_mode
+        self.single_observation_space = sp.observation_space(obs_mode)
+        self.single_action_space = sp.action_space(self.scenario, actions)
+        self.observation_space = batch_space(self.single_observation_space, num_envs)
+        self.action_space = batch_space(self.single_action_space, num_envs)
+        self.render_mode = render_mode
+        self.render_scale = render_scale
+        self.metadata = {**self.metadata, "render_fps": round(1.0 / self.scenario["dt_s"])}
+        self._core: CoreVecEnv | None = CoreVecEnv(
+            scenario,
+            num_envs,
+            obs_mode=obs_mode,
+            actions=actions,
+            keep_frames=render_mode is not None,
+        )
+
+    def reset(
+        self,
+        *,
+        seed: int | list[int] | None = None,
+        options: dict[str, Any] | None = None,
+    ) -> tuple[Any, dict[str, Any]]:
+        sp.check_options(options)
+        if isinstance(seed, list | tuple):
+            seeds = [sp.check_seed(s) for s in seed]
+            if len(seeds) != self.num_envs or seeds != list(range(seeds[0], seeds[0] + self.num_envs)):
+                raise ValueError(
+                    "the Rust VecEnv seeds env i with base + i: pass one int, or "
+                    f"[s, s + 1, ..., s + {self.num_envs - 1}], not {seed}"
+                )
+            seed = seeds[0]
+        elif seed is not None:
+            seed = sp.check_seed(seed)
+        super().reset(seed=seed)
+        base = seed if seed is not None else int(self.np_random.integers(sp.MAX_SEED - self.num_envs))
+        return self._live().reset(base)
+
+    def step(
+        self, actions: Any
+    ) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        return self._live().step(actions)
+
+    def render(self) -> tuple[np.ndarray, ...] | None:
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode: pass render_mode=\"rgb_array\"")
+            return None
+        return tuple(self._live().render(self.render_scale))
+
+    def close_extras(self, **kwargs: Any) -> None:
+        if self._core is not None:
+            self._core.close()
+            self._core = None
+
+    def _live(self) -> CoreVecEnv:
+        if self._core is None:
+            raise RuntimeError("the vector environment is closed")
+        return self._core

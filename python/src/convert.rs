@@ -1,0 +1,313 @@
+//! Observations and `info` as Python objects: new arrays and dicts on every call.
+//!
+//! A single env's `info` and a batch's hold the same keys; the batch's follow Gymnasium's
+//! vector convention (an array per key, and a `_key` mask, here always all true), so a
+//! `SyncVectorEnv` of single envs and the Rust batch give equal dicts.
+
+use numpy::ndarray::{Array1, Array2, Array3, Array4, ShapeError};
+use numpy::{IntoPyArray, PyArray1};
+use pyo3::exceptions::{PyKeyError, PyRuntimeError};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyString};
+use sim::render::IMAGE_SIZE;
+use sim::Info;
+
+/// Which observations an env returns.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ObsMode {
+    Image,
+    State,
+    Both,
+}
+
+impl ObsMode {
+    pub fn parse(s: &str) -> PyResult<ObsMode> {
+        match s {
+            "image" => Ok(ObsMode::Image),
+            "state" => Ok(ObsMode::State),
+            "both" => Ok(ObsMode::Both),
+            other => Err(pyo3::exceptions::PyValueError::new_err(format!(
+                "obs_mode must be \"image\", \"state\" or \"both\", not {other:?}"
+            ))),
+        }
+    }
+
+    pub fn needs_image(self) -> bool {
+        self != ObsMode::State
+    }
+}
+
+/// `info` keys with float values, in [`Info`]'s order, with how to read and write each.
+type FloatField = (&'static str, fn(&Info) -> f64, fn(&mut Info, f64));
+const FLOATS: [FloatField; 11] = [
+    (
+        "lateral_error_m",
+        |i| i.lateral_error_m,
+        |i, x| i.lateral_error_m = x,
+    ),
+    (
+        "heading_error_rad",
+        |i| i.heading_error_rad,
+        |i, x| i.heading_error_rad = x,
+    ),
+    ("speed_mps", |i| i.speed_mps, |i, x| i.speed_mps = x),
+    (
+        "yaw_rate_radps",
+        |i| i.yaw_rate_radps,
+        |i, x| i.yaw_rate_radps = x,
+    ),
+    ("slip_rad", |i| i.slip_rad, |i, x| i.slip_rad = x),
+    (
+        "curvature_per_m",
+        |i| i.curvature_per_m,
+        |i, x| i.curvature_per_m = x,
+    ),
+    (
+        "arc_length_m",
+        |i| i.arc_length_m,
+        |i, x| i.arc_length_m = x,
+    ),
+    (
+        "edge_distance_m",
+        |i| i.edge_distance_m,
+        |i, x| i.edge_distance_m = x,
+    ),
+    (
+        "applied_accel_mps2",
+        |i| i.applied_accel_mps2,
+        |i, x| i.applied_accel_mps2 = x,
+    ),
+    (
+        "applied_steer_rad",
+        |i| i.applied_steer_rad,
+        |i, x| i.applied_steer_rad = x,
+    ),
+    ("hour", |i| i.hour, |i, x| i.hour = x),
+];
+
+/// `info` keys with boolean values.
+type FlagField = (&'static str, fn(&Info) -> bool);
+const FLAGS: [FlagField; 5] = [
+    ("accel_clipped", |i| i.accel_clipped),
+    ("steer_clipped", |i| i.steer_clipped),
+    ("off_road", |i| i.off_road),
+    ("collision", |i| i.collision),
+    ("stalled", |i| i.stalled),
+];
+
+/// How an episode ended, for `info["ended"]`: `None` while it runs.
+pub fn ended(info: &Info, terminated: bool, truncated: bool) -> Option<&'static str> {
+    if terminated {
+        Some(if info.collision {
+            "collision"
+        } else if info.off_road {
+            "off_road"
+        } else {
+            "stalled"
+        })
+    } else if truncated {
+        Some("time_limit")
+    } else {
+        None
+    }
+}
+
+/// One env's `info`: the diagnostics, `reward_terms` (a dict of the named terms, each a
+/// positive penalty except `alive`), `step`, `seed` and `ended`.
+pub fn info_dict<'py>(
+    py: Python<'py>,
+    info: &Info,
+    ended: Option<&str>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("step", info.step as i64)?;
+    d.set_item("seed", info.seed as i64)?;
+    for (name, get, _) in FLOATS {
+        d.set_item(name, get(info))?;
+    }
+    for (name, get) in FLAGS {
+        d.set_item(name, get(info))?;
+    }
+    let terms = PyDict::new(py);
+    for (name, x) in info.reward_terms.named() {
+        terms.set_item(name, x)?;
+    }
+    d.set_item("reward_terms", terms)?;
+    d.set_item("ended", ended)?;
+    Ok(d)
+}
+
+fn mask<'py>(py: Python<'py>, n: usize) -> Bound<'py, PyArray1<bool>> {
+    Array1::from_elem(n, true).into_pyarray(py)
+}
+
+fn column<'py, T: numpy::Element>(
+    py: Python<'py>,
+    d: &Bound<'py, PyDict>,
+    name: &str,
+    values: Vec<T>,
+) -> PyResult<()> {
+    let n = values.len();
+    d.set_item(name, Array1::from_vec(values).into_pyarray(py))?;
+    d.set_item(format!("_{name}"), mask(py, n))
+}
+
+/// A batch's `info`: the keys of [`info_dict`], each an array over the envs with its mask.
+pub fn batch_info_dict<'py>(
+    py: Python<'py>,
+    infos: &[Info],
+    ended: &[Option<&str>],
+) -> PyResult<Bound<'py, PyDict>> {
+    let n = infos.len();
+    let d = PyDict::new(py);
+    column(
+        py,
+        &d,
+        "step",
+        infos.iter().map(|i| i.step as i64).collect(),
+    )?;
+    column(
+        py,
+        &d,
+        "seed",
+        infos.iter().map(|i| i.seed as i64).collect(),
+    )?;
+    for (name, get, _) in FLOATS {
+        column(py, &d, name, infos.iter().map(get).collect())?;
+    }
+    for (name, get) in FLAGS {
+        column(py, &d, name, infos.iter().map(get).collect())?;
+    }
+    let terms = PyDict::new(py);
+    for (k, (name, _)) in Info::default().reward_terms.named().iter().enumerate() {
+        let values = infos.iter().map(|i| i.reward_terms.named()[k].1).collect();
+        column(py, &terms, name, values)?;
+    }
+    d.set_item("reward_terms", terms)?;
+    d.set_item("_reward_terms", mask(py, n))?;
+    let ended: Vec<Py<PyAny>> = ended
+        .iter()
+        .map(|e| match e {
+            Some(s) => PyString::new(py, s).into_any().unbind(),
+            None => py.None(),
+        })
+        .collect();
+    d.set_item("ended", PyArray1::from_vec(py, ended))?;
+    d.set_item("_ended", mask(py, n))?;
+    Ok(d)
+}
+
+/// Reads back what the scripted policies need from an `info` (one env's, or entry `index` of
+/// a batch's): step, seed and the float fields; flags and `reward_terms` are left unset.
+pub fn info_from_dict(d: &Bound<'_, PyDict>, index: Option<usize>) -> PyResult<Info> {
+    let get = |name: &str| -> PyResult<Bound<'_, PyAny>> {
+        let v = d.get_item(name)?.ok_or_else(|| {
+            PyKeyError::new_err(format!(
+                "info has no `{name}`: pass the info dict that reset() or step() returned"
+            ))
+        })?;
+        match index {
+            None => Ok(v),
+            Some(i) => v.get_item(i),
+        }
+    };
+    let mut info = Info {
+        step: get("step")?.extract::<u32>()?,
+        seed: get("seed")?.extract::<u64>()?,
+        ..Info::default()
+    };
+    for (name, _, set) in FLOATS {
+        set(&mut info, get(name)?.extract::<f64>()?);
+    }
+    Ok(info)
+}
+
+/// One observation: the image `(64, 64, 3)` u8, the state `(8,)` f32, or a dict of both.
+pub fn obs<'py>(
+    py: Python<'py>,
+    mode: ObsMode,
+    image: Option<Vec<u8>>,
+    state: Vec<f32>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let s = IMAGE_SIZE as usize;
+    let image = || -> PyResult<Bound<'py, PyAny>> {
+        let v = image.expect("an image-observing env renders every step");
+        let a = Array3::from_shape_vec((s, s, 3), v).map_err(shape_error)?;
+        Ok(a.into_pyarray(py).into_any())
+    };
+    let state = Array1::from_vec(state).into_pyarray(py).into_any();
+    match mode {
+        ObsMode::Image => image(),
+        ObsMode::State => Ok(state),
+        ObsMode::Both => {
+            let d = PyDict::new(py);
+            d.set_item("image", image()?)?;
+            d.set_item("state", state)?;
+            Ok(d.into_any())
+        }
+    }
+}
+
+/// A batch of observations: images `(n, 64, 64, 3)` u8 and states `(n, 8)` f32, each in
+/// one contiguous buffer.
+pub fn batch_obs<'py>(
+    py: Python<'py>,
+    mode: ObsMode,
+    n: usize,
+    images: Vec<u8>,
+    states: Vec<f32>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let s = IMAGE_SIZE as usize;
+    let dim = states.len() / n.max(1);
+    let image = || -> PyResult<Bound<'py, PyAny>> {
+        Ok(Array4::from_shape_vec((n, s, s, 3), images)
+            .map_err(shape_error)?
+            .into_pyarray(py)
+            .into_any())
+    };
+    let state = Array2::from_shape_vec((n, dim), states)
+        .map_err(shape_error)?
+        .into_pyarray(py)
+        .into_any();
+    match mode {
+        ObsMode::Image => image(),
+        ObsMode::State => Ok(state),
+        ObsMode::Both => {
+            let d = PyDict::new(py);
+            d.set_item("image", image()?)?;
+            d.set_item("state", state)?;
+            Ok(d.into_any())
+        }
+    }
+}
+
+/// `frame` (64×64×3) scaled up `scale` times by repeating pixels: `(64·scale, 64·scale, 3)`.
+pub fn upscale(frame: &[u8], scale: usize) -> Vec<u8> {
+    let s = IMAGE_SIZE as usize;
+    let big = s * scale;
+    let mut out = Vec::with_capacity(big * big * 3);
+    for y in 0..big {
+        let row = &frame[(y / scale) * s * 3..][..s * 3];
+        for px in row.chunks_exact(3) {
+            for _ in 0..scale {
+                out.extend_from_slice(px);
+            }
+        }
+    }
+    out
+}
+
+/// A frame from [`upscale`] as a `(h, w, 3)` u8 array.
+pub fn frame_array<'py>(py: Python<'py>, frame: Vec<u8>) -> PyResult<Bound<'py, PyAny>> {
+    let side = ((frame.len() / 3) as f64).sqrt() as usize;
+    Ok(Array3::from_shape_vec((side, side, 3), frame)
+        .map_err(shape_error)?
+        .into_pyarray(py)
+        .into_any())
+}
+
+fn shape_error(e: ShapeError) -> PyErr {
+    PyRuntimeError::new_err(format!(
+        "internal error: observation buffer of the wrong size: {e}"
+    ))
+}

@@ -1,0 +1,228 @@
+//! A batch on `sim::VecEnv`: N cars, one renderer, every camera in one submission, and the
+//! VecEnv's next-step auto-reset (env `i` seeded `base + i`, then `base + i + k·N`).
+
+use crate::actions::{read_actions, ActionMap, Units};
+use crate::convert::{self, ObsMode};
+use crate::errors::{self, CoreError, CoreResult};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::PyTuple;
+use sim::env::{Obs, Step};
+use sim::{Action, Info, VecEnv};
+use std::sync::Mutex;
+
+struct Inner {
+    venv: VecEnv,
+    /// The last batch of camera images, kept for `render()` when it was asked for.
+    frames: Option<Vec<u8>>,
+}
+
+/// What one batch reset or step hands back to Python, gathered without the GIL.
+struct Batch {
+    images: Vec<u8>,
+    states: Vec<f32>,
+    infos: Vec<Info>,
+    rewards: Vec<f64>,
+    terminated: Vec<bool>,
+    truncated: Vec<bool>,
+}
+
+impl Batch {
+    fn gather<'a>(
+        n: usize,
+        items: impl Iterator<Item = (&'a Obs, &'a Info, f64, bool, bool)>,
+        images: bool,
+    ) -> Batch {
+        let mut b = Batch {
+            images: Vec::with_capacity(if images {
+                n * sim::render::IMAGE_BYTES
+            } else {
+                0
+            }),
+            states: Vec::with_capacity(n * sim::env::STATE_NAMES.len()),
+            infos: Vec::with_capacity(n),
+            rewards: Vec::with_capacity(n),
+            terminated: Vec::with_capacity(n),
+            truncated: Vec::with_capacity(n),
+        };
+        for (obs, info, reward, terminated, truncated) in items {
+            if images {
+                b.images.extend_from_slice(&obs.image);
+            }
+            b.states.extend_from_slice(&obs.state);
+            b.infos.push(*info);
+            b.rewards.push(reward);
+            b.terminated.push(terminated);
+            b.truncated.push(truncated);
+        }
+        b
+    }
+}
+
+/// N envs of one scenario stepped together. The GIL is released while they run.
+#[pyclass(frozen, module = "lvmdrive._core")]
+pub struct CoreVecEnv {
+    inner: Mutex<Option<Inner>>,
+    n: usize,
+    mode: ObsMode,
+    map: ActionMap,
+    /// Keep each batch's images for `render()`.
+    keep_frames: bool,
+}
+
+impl CoreVecEnv {
+    fn with_inner<T: Send>(
+        &self,
+        py: Python<'_>,
+        f: impl FnOnce(&mut Inner) -> CoreResult<T> + Send,
+    ) -> PyResult<T> {
+        py.detach(|| {
+            let mut guard = errors::lock(&self.inner)?;
+            f(guard.as_mut().expect("lock() refuses a closed env"))
+        })
+        .map_err(|e| e.into_py(py))
+    }
+
+    fn keep(&self, inner: &mut Inner, batch: &Batch) {
+        if self.keep_frames {
+            inner.frames = Some(batch.images.clone());
+        }
+    }
+
+    fn images_needed(&self) -> bool {
+        self.mode.needs_image() || self.keep_frames
+    }
+
+    fn to_python<'py>(
+        &self,
+        py: Python<'py>,
+        batch: Batch,
+        ended: Vec<Option<&'static str>>,
+    ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, pyo3::types::PyDict>)> {
+        let images = if self.mode.needs_image() {
+            batch.images
+        } else {
+            Vec::new()
+        };
+        let obs = convert::batch_obs(py, self.mode, self.n, images, batch.states)?;
+        let info = convert::batch_info_dict(py, &batch.infos, &ended)?;
+        Ok((obs, info))
+    }
+}
+
+#[pymethods]
+impl CoreVecEnv {
+    /// `num_envs` envs of `scenario`; `obs_mode` and `actions` as for `CoreEnv`; `keep_frames`
+    /// keeps each batch's camera images for `render()`.
+    #[new]
+    #[pyo3(signature = (scenario, num_envs, obs_mode = "image", actions = "physical", keep_frames = false))]
+    fn new(
+        py: Python<'_>,
+        scenario: &str,
+        num_envs: usize,
+        obs_mode: &str,
+        actions: &str,
+        keep_frames: bool,
+    ) -> PyResult<CoreVecEnv> {
+        if num_envs == 0 {
+            return Err(PyValueError::new_err("num_envs must be at least 1"));
+        }
+        let mode = ObsMode::parse(obs_mode)?;
+        let units = Units::parse(actions)?;
+        let loaded = errors::load_scenario(scenario)?;
+        let venv = py
+            .detach(move || VecEnv::new(&loaded.scenario, num_envs))
+            .map_err(|e| CoreError::Env(e).into_py(py))?;
+        let map = ActionMap::new(units, &venv.spec());
+        Ok(CoreVecEnv {
+            inner: Mutex::new(Some(Inner { venv, frames: None })),
+            n: num_envs,
+            mode,
+            map,
+            keep_frames,
+        })
+    }
+
+    /// Resets every env, env `i` with seed `base_seed + i`: `(obs, info)`.
+    fn reset<'py>(&self, py: Python<'py>, base_seed: u64) -> PyResult<Bound<'py, PyTuple>> {
+        let images = self.images_needed();
+        let batch = self.with_inner(py, |inner| {
+            let out = inner.venv.reset(base_seed)?;
+            let items = out.iter().map(|(o, i)| (o, i, 0.0, false, false));
+            let batch = Batch::gather(self.n, items, images);
+            self.keep(inner, &batch);
+            Ok(batch)
+        })?;
+        let (obs, info) = self.to_python(py, batch, vec![None; self.n])?;
+        PyTuple::new(py, [obs, info.into_any()])
+    }
+
+    /// One step of every env, `actions` of shape `(num_envs, 2)`; an env whose episode ended
+    /// on the previous step ignores its action and starts its next episode (reward 0).
+    /// `(obs, rewards, terminated, truncated, info)`.
+    fn step<'py>(
+        &self,
+        py: Python<'py>,
+        actions: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyTuple>> {
+        let actions: Vec<Action> = read_actions(actions, Some(self.n))?
+            .into_iter()
+            .map(|a| self.map.to_physical(a))
+            .collect();
+        let images = self.images_needed();
+        let batch = self.with_inner(py, |inner| {
+            let steps: Vec<Step> = inner.venv.step(&actions)?;
+            let items = steps
+                .iter()
+                .map(|s| (&s.obs, &s.info, s.reward, s.terminated, s.truncated));
+            let batch = Batch::gather(self.n, items, images);
+            self.keep(inner, &batch);
+            Ok(batch)
+        })?;
+        let ended: Vec<_> = (0..self.n)
+            .map(|i| convert::ended(&batch.infos[i], batch.terminated[i], batch.truncated[i]))
+            .collect();
+        let rewards = numpy::PyArray1::from_slice(py, &batch.rewards);
+        let terminated = numpy::PyArray1::from_slice(py, &batch.terminated);
+        let truncated = numpy::PyArray1::from_slice(py, &batch.truncated);
+        let (obs, info) = self.to_python(py, batch, ended)?;
+        (obs, rewards, terminated, truncated, info).into_pyobject(py)
+    }
+
+    /// Each env's last camera image scaled up `scale` times: a list of `(64·scale,
+    /// 64·scale, 3)` u8 arrays.
+    #[pyo3(signature = (scale = 4))]
+    fn render<'py>(&self, py: Python<'py>, scale: usize) -> PyResult<Vec<Bound<'py, PyAny>>> {
+        if !(1..=16).contains(&scale) {
+            return Err(PyValueError::new_err(format!(
+                "render scale must be 1 to 16, not {scale}"
+            )));
+        }
+        if !self.keep_frames {
+            return Err(PyValueError::new_err(
+                "this vector env keeps no frames: pass render_mode=\"rgb_array\"",
+            ));
+        }
+        let frames = self.with_inner(py, |inner| {
+            let all = inner
+                .frames
+                .as_ref()
+                .ok_or(CoreError::Env(sim::EnvError::NotReset))?;
+            Ok(all
+                .chunks_exact(sim::render::IMAGE_BYTES)
+                .map(|f| convert::upscale(f, scale))
+                .collect::<Vec<_>>())
+        })?;
+        frames
+            .into_iter()
+            .map(|f| convert::frame_array(py, f))
+            .collect()
+    }
+
+    /// Drops the simulators and the renderer; later calls raise `RuntimeError`.
+    fn close(&self) {
+        if let Ok(mut guard) = self.inner.lock() {
+            *guard = None;
+        }
+    }
+}
