@@ -1,5 +1,6 @@
-//! A batch on `sim::VecEnv`: N cars, one renderer, every camera in one submission, and the
-//! VecEnv's next-step auto-reset (env `i` seeded `base + i`, then `base + i + k·N`).
+//! A batch on `sim::VecEnv`: N cars, one renderer, every camera in one submission (none when
+//! only states are observed and nothing is rendered), and the VecEnv's next-step auto-reset
+//! (env `i` seeded `base + i`, then `base + i + k·N`).
 
 use crate::actions::{read_actions, ActionMap, Units};
 use crate::convert::{self, ObsMode};
@@ -130,8 +131,16 @@ impl CoreVecEnv {
         let mode = ObsMode::parse(obs_mode)?;
         let units = Units::parse(actions)?;
         let loaded = errors::load_scenario(scenario)?;
+        // State observations without render(): no renderer, the batch runs at physics speed.
+        let camera = mode.needs_image() || keep_frames;
         let venv = py
-            .detach(move || VecEnv::new(&loaded.scenario, num_envs))
+            .detach(move || {
+                if camera {
+                    VecEnv::new(&loaded.scenario, num_envs)
+                } else {
+                    Ok(VecEnv::without_camera(&loaded.scenario, num_envs))
+                }
+            })
             .map_err(|e| CoreError::Env(e).into_py(py))?;
         let map = ActionMap::new(units, &venv.spec());
         Ok(CoreVecEnv {

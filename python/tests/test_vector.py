@@ -9,6 +9,7 @@ at most 0.5 % of the pixels may differ.
 
 import gymnasium as gym
 import numpy as np
+import pytest
 from gymnasium.utils.env_checker import data_equivalence
 from gymnasium.vector import AutoresetMode, SyncVectorEnv
 
@@ -19,7 +20,7 @@ N = 3
 
 def assert_same_batch(a, b, names, when):
     for x, y, what in zip(a, b, names):
-        if what == "obs":
+        if what == "obs" and isinstance(x, dict):
             assert data_equivalence(x["state"], y["state"], exact=True), f"states differ at {when}"
             assert np.array_equal(x["image"][0], y["image"][0]), f"env 0's image differs at {when}"
             diff = np.abs(x["image"].astype(np.int16) - y["image"])
@@ -29,11 +30,12 @@ def assert_same_batch(a, b, names, when):
             assert data_equivalence(x, y, exact=True), f"{what} differs at {when}"
 
 
-def test_vector_env_matches_sync_vector_env_through_autoresets(short_ring):
-    vec = lvmdrive.DrivingVectorEnv(N, scenario=short_ring, obs_mode="both")
+@pytest.mark.parametrize("obs_mode", ["both", "state"])
+def test_vector_env_matches_sync_vector_env_through_autoresets(short_ring, obs_mode):
+    vec = lvmdrive.DrivingVectorEnv(N, scenario=short_ring, obs_mode=obs_mode)
     sync = SyncVectorEnv(
         [
-            lambda: lvmdrive.DrivingEnv(short_ring, obs_mode="both", episode_seed_stride=N)
+            lambda: lvmdrive.DrivingEnv(short_ring, obs_mode=obs_mode, episode_seed_stride=N)
             for _ in range(N)
         ],
         autoreset_mode=AutoresetMode.NEXT_STEP,

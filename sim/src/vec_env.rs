@@ -5,6 +5,7 @@
 //! episode and returns its first observation (`is_first`, reward 0). Env `i` is seeded
 //! `base + i` for its first episode and `base + i + k·n` for its k-th after that, so every
 //! episode of the batch has its own seed and the batch is reproducible from `base`.
+//! [`VecEnv::without_camera`] is the same batch with no renderer, for state observations.
 
 use crate::env::{Action, Car, EnvError, EnvSpec, Info, Obs, Step, World};
 use crate::render::{Renderer, IMAGE_BYTES};
@@ -13,7 +14,8 @@ use std::sync::Arc;
 
 pub struct VecEnv {
     cars: Vec<Car>,
-    renderer: Renderer,
+    /// None for a batch without a camera: its observations carry an empty image.
+    renderer: Option<Renderer>,
     base_seed: u64,
     episodes: Vec<u64>,
     frames: Vec<Vec<u8>>,
@@ -22,17 +24,28 @@ pub struct VecEnv {
 
 impl VecEnv {
     pub fn new(scenario: &Scenario, n: usize) -> Result<VecEnv, EnvError> {
-        assert!(n >= 1, "a VecEnv needs at least one env");
         let world = World::new(scenario);
         let renderer = world.renderer(n)?;
-        Ok(VecEnv {
+        Ok(VecEnv::build(world, n, Some(renderer)))
+    }
+
+    /// The batch without a camera: nothing is rendered and `Obs::image` is empty; states,
+    /// rewards, infos and seeds are those of [`VecEnv::new`]'s batch.
+    pub fn without_camera(scenario: &Scenario, n: usize) -> VecEnv {
+        VecEnv::build(World::new(scenario), n, None)
+    }
+
+    fn build(world: Arc<World>, n: usize, renderer: Option<Renderer>) -> VecEnv {
+        assert!(n >= 1, "a VecEnv needs at least one env");
+        let frame_bytes = if renderer.is_some() { IMAGE_BYTES } else { 0 };
+        VecEnv {
             cars: (0..n).map(|_| Car::new(Arc::clone(&world))).collect(),
             renderer,
             base_seed: 0,
             episodes: vec![0; n],
-            frames: vec![vec![0; IMAGE_BYTES]; n],
+            frames: vec![vec![0; frame_bytes]; n],
             started: false,
-        })
+        }
     }
 
     pub fn len(&self) -> usize {
@@ -118,8 +131,10 @@ impl VecEnv {
     }
 
     fn render(&mut self) -> Result<(), EnvError> {
-        let views: Vec<_> = self.cars.iter().map(|c| c.camera_view()).collect();
-        self.renderer.render(&views, &mut self.frames)?;
+        if let Some(renderer) = &mut self.renderer {
+            let views: Vec<_> = self.cars.iter().map(|c| c.camera_view()).collect();
+            renderer.render(&views, &mut self.frames)?;
+        }
         Ok(())
     }
 

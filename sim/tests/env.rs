@@ -362,6 +362,46 @@ fn vec_env_matches_single_envs_and_auto_resets() {
 }
 
 #[test]
+fn vec_env_without_camera_steps_like_the_one_with() {
+    let mut sc = Scenario::ring();
+    sc.task.max_steps = 4;
+    let mut with = VecEnv::new(&sc, 2).unwrap();
+    let mut without = VecEnv::without_camera(&sc, 2);
+    let (a, b) = (with.reset(7).unwrap(), without.reset(7).unwrap());
+    assert!(b.iter().all(|(o, _)| o.image.is_empty()));
+    assert_eq!(a[1].1, b[1].1);
+    let actions = [
+        Action {
+            accel: 1.0,
+            steer: 0.1,
+        },
+        Action {
+            accel: -2.0,
+            steer: -0.2,
+        },
+    ];
+    // Through an episode end and the auto-reset after it.
+    for _ in 0..6 {
+        let (a, b) = (
+            with.step(&actions).unwrap(),
+            without.step(&actions).unwrap(),
+        );
+        for (x, y) in a.iter().zip(&b) {
+            assert!(y.obs.image.is_empty());
+            assert_eq!(
+                (&x.obs.state, x.obs.is_first),
+                (&y.obs.state, y.obs.is_first)
+            );
+            assert_eq!(
+                (x.reward, x.terminated, x.truncated),
+                (y.reward, y.terminated, y.truncated)
+            );
+            assert_eq!(x.info, y.info);
+        }
+    }
+}
+
+#[test]
 fn frames_vary_and_dawn_is_darker_than_noon() {
     let mut env = DrivingEnv::new(&Scenario::ring()).unwrap();
     let (noon, _) = env.reset_to(&noon_start(0.0)).unwrap();
