@@ -48,7 +48,7 @@ pub fn run(args: EvalArgs) -> Result<()> {
         let map = ActionMap::new(&env.spec());
         let mut agent = agents::build(
             &cfg,
-            &agents::ObsSpec::default(),
+            &plan.harness.obs.spec(),
             &agents::ActionSpec::default(),
         )?;
         agent
@@ -60,6 +60,7 @@ pub fn run(args: EvalArgs) -> Result<()> {
             agent.as_mut(),
             &map,
             plan.harness.action_repeat,
+            plan.harness.obs,
             args.episodes,
             0,
             &mut TimeSplit::default(),

@@ -492,3 +492,59 @@ fn bad_flag_unknown_algorithm_bad_override_and_existing_directory_are_clear_erro
     );
     assert!(!dry.exists());
 }
+
+/// Issue 19: `run.obs = "state"` trains LVM on the state vector (MLP encoder and decoder, no
+/// pixels), and SLAC, which needs images, is refused before any job starts.
+#[test]
+fn state_observations_train_lvm_without_pixels_and_slac_refuses_them() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scenario = short_ring(tmp.path());
+    let out = tmp.path().join("state");
+    let state = ["--set", "run.obs=state"];
+    run_ok(&mut smoke_run(&scenario, &out, "lvm", 1, 300, &state));
+    assert!(read(&out.join("run.toml")).contains("obs = \"state\""));
+    let job = out.join("lvm/seed-0");
+    let train = rows(&read(&job.join("train.csv")));
+    // Column 3 is loss_recon: a state of 8 values, not 64×64×3 pixels, and it is learned.
+    let recon: Vec<f64> = train.iter().map(|r| r[3].parse().unwrap()).collect();
+    assert!(
+        recon.len() >= 3 && recon.iter().all(|x| x.is_finite()),
+        "{recon:?}"
+    );
+    assert!(recon[0] < 50.0, "recon loss {} is not a state's", recon[0]);
+    assert!(
+        recon.last().unwrap() < &recon[0],
+        "the state reconstruction did not improve: {recon:?}"
+    );
+    let eval = rows(&read(&job.join("eval.csv")));
+    assert!(!eval.is_empty() && eval.iter().all(|r| r[2].parse::<f64>().is_ok()));
+    // An image run of the same job reconstructs 12,288 pixel values.
+    let image = tmp.path().join("image");
+    run_ok(&mut smoke_run(&scenario, &image, "lvm", 1, 120, &[]));
+    let image_recon: f64 = rows(&read(&image.join("lvm/seed-0/train.csv")))[0][3]
+        .parse()
+        .unwrap();
+    assert!(
+        image_recon > 10.0 * recon[0],
+        "{image_recon} vs {}",
+        recon[0]
+    );
+
+    let refused = smoke_run(
+        &scenario,
+        &tmp.path().join("slac"),
+        "lvm,slac",
+        1,
+        10,
+        &state,
+    )
+    .output()
+    .unwrap();
+    let err = String::from_utf8_lossy(&refused.stderr);
+    assert!(!refused.status.success());
+    assert!(
+        err.contains("run.obs=state") && err.contains("SLAC learns from camera images"),
+        "{err}"
+    );
+    assert!(!tmp.path().join("slac").exists());
+}

@@ -1,6 +1,7 @@
 //! Agents for the driving benchmark: replay, the RSSM world model, one imagination learner
 //! for Dreamer and LVM, and SLAC. The crate knows nothing of physics or rendering: it sees an
-//! [`spec::ObsSpec`] (a 64×64 RGB u8 image, optionally a state vector) and an
+//! [`spec::ObsSpec`] (a 64×64 RGB u8 image and optionally a state vector, or the state alone)
+//! and an
 //! [`spec::ActionSpec`] (normalised continuous actions).
 
 pub mod actor;
@@ -26,6 +27,7 @@ pub mod rssm;
 pub mod shell;
 pub mod slac;
 pub mod spec;
+pub mod state_codec;
 pub mod world_model_agent;
 
 pub use agent::{Agent, Metrics, Reconstruction};

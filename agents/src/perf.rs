@@ -107,7 +107,13 @@ pub fn run(s: &PerfSetup, sanity_updates: usize) -> PerfResult {
     tch::set_num_interop_threads(1);
     let mut rng = TorchRng::new(0);
     let model_cfg = s.model.clone();
-    let mut wm = WorldModel::new(&model_cfg, 3, 2, s.device, &mut rng);
+    let mut wm = WorldModel::new(
+        &model_cfg,
+        &crate::spec::ObsSpec::default(),
+        2,
+        s.device,
+        &mut rng,
+    );
     let mut wm_opt = Adam::new(
         &wm.vs,
         model_cfg.lr,
@@ -121,6 +127,7 @@ pub fn run(s: &PerfSetup, sanity_updates: usize) -> PerfResult {
     let batch = rng.with_seeded(|| WmBatch {
         // The baseline feeds rand() in [0, 1); ours are centred like real preprocessed pixels.
         images: Tensor::rand([b, t, 3, 64, 64], opts) - 0.5,
+        states: Tensor::zeros([b, t, 0], opts),
         actions: Tensor::rand([b, t, 2], opts) * 2.0 - 1.0,
         rewards: Tensor::randn([b, t], opts),
         terminals: Tensor::zeros([b, t], opts),

@@ -2,10 +2,14 @@
 //! Gaussian stochastic state s with a prior p(s_t | h_t) and a posterior q(s_t | h_t, o_t),
 //! transposed-conv decoder with a fixed-variance Gaussian likelihood, reward head and an
 //! optional continuation head. Loss = reconstruction + reward + continuation + KL (free nats).
+//! With state observations an MLP encoder and decoder take the conv pair's place
+//! ([`crate::state_codec`]).
 
 use crate::dist::DiagGaussian;
-use crate::nets::{Activation, ConvDecoder, ConvEncoder, GruCell, Mlp};
+use crate::nets::{Activation, GruCell, Mlp};
 use crate::rng::TorchRng;
+use crate::spec::ObsSpec;
+use crate::state_codec::{state_input, ObsCodec};
 use serde::{Deserialize, Serialize};
 use tch::nn::{self, Module};
 use tch::{Device, Kind, Tensor};
@@ -33,7 +37,8 @@ pub struct RssmConfig {
     pub cont_scale: f64,
     /// Lower bound of the latent standard deviations (std = softplus(x) + min_std).
     pub min_std: f64,
-    /// Fixed standard deviation of the image likelihood (pixels scaled to [-0.5, 0.5]).
+    /// Fixed standard deviation of the observation likelihood (pixels scaled to [-0.5, 0.5],
+    /// or symlog state values).
     pub image_std: f64,
     /// KL is not penalised below this many nats (per step, averaged over the batch).
     pub free_nats: f64,
@@ -125,8 +130,10 @@ impl LatentState {
 /// A training batch as tensors on the model's device.
 #[derive(Debug)]
 pub struct WmBatch {
-    /// [B, T, 3, 64, 64] float, scaled by the agent's `PixelScaling`.
+    /// [B, T, 3, 64, 64] float, scaled by the agent's `PixelScaling`; [B, T, 0] without images.
     pub images: Tensor,
+    /// [B, T, D] symlog state values; D = 0 without a state.
+    pub states: Tensor,
     /// [B, T, A]: the action that led to each observation (zeros at episode starts).
     pub actions: Tensor,
     /// [B, T].
@@ -147,8 +154,15 @@ impl WmBatch {
         device: Device,
     ) -> WmBatch {
         let (bs, t) = (b.batch as i64, b.seq_len as i64);
+        let images = if image.is_empty() {
+            Tensor::zeros([bs, t, 0], (Kind::Float, device))
+        } else {
+            crate::pixels::camera_input(&b.images, &[bs, t], image, pixels, device)
+        };
+        let state_dim = b.states.len() / (b.batch * b.seq_len).max(1);
         WmBatch {
-            images: crate::pixels::camera_input(&b.images, &[bs, t], image, pixels, device),
+            images,
+            states: state_input(&b.states, &[bs, t], state_dim, device),
             actions: Tensor::from_slice(&b.actions)
                 .to_device(device)
                 .view([bs, t, action_dim]),
@@ -182,8 +196,7 @@ pub struct WorldModel {
     pub cfg: RssmConfig,
     pub action_dim: i64,
     pub vs: nn::VarStore,
-    encoder: ConvEncoder,
-    decoder: ConvDecoder,
+    codec: ObsCodec,
     img_in: nn::Linear,
     gru: GruCell,
     prior_net: Mlp,
@@ -193,9 +206,10 @@ pub struct WorldModel {
 }
 
 impl WorldModel {
+    /// The conv encoder and decoder for a spec with an image, the state MLPs without one.
     pub fn new(
         cfg: &RssmConfig,
-        image_channels: i64,
+        obs: &ObsSpec,
         action_dim: i64,
         device: Device,
         rng: &mut TorchRng,
@@ -203,13 +217,12 @@ impl WorldModel {
         let vs = nn::VarStore::new(device);
         let p = vs.root();
         let feat = cfg.feat_dim();
-        let (encoder, decoder, img_in, gru, prior_net, post_net, reward_head, cont_head) = rng
-            .with_seeded(|| {
-                let encoder = ConvEncoder::new(&(&p / "encoder"), image_channels, cfg.depth);
-                let embed = encoder.out_dim;
+        let (codec, img_in, gru, prior_net, post_net, reward_head, cont_head) =
+            rng.with_seeded(|| {
+                let codec = ObsCodec::new(&p, obs, cfg);
+                let embed = codec.embed_dim(cfg);
                 (
-                    encoder,
-                    ConvDecoder::new(&(&p / "decoder"), feat, cfg.depth, image_channels),
+                    codec,
                     nn::linear(
                         &p / "img_in",
                         cfg.stoch + action_dim,
@@ -257,8 +270,7 @@ impl WorldModel {
             cfg: cfg.clone(),
             action_dim,
             vs,
-            encoder,
-            decoder,
+            codec,
             img_in,
             gru,
             prior_net,
@@ -268,9 +280,19 @@ impl WorldModel {
         }
     }
 
-    /// [N, 3, 64, 64] -> [N, embed].
-    pub fn embed(&self, images: &Tensor) -> Tensor {
-        self.encoder.forward(images)
+    /// [N, 3, 64, 64] images, or [N, D] states for a state model -> [N, embed].
+    pub fn embed(&self, obs: &Tensor) -> Tensor {
+        self.codec.embed(obs)
+    }
+
+    /// Which of an observation's inputs this model reads: `image` or `state`.
+    pub fn input<'a>(&self, image: &'a Tensor, state: &'a Tensor) -> &'a Tensor {
+        self.codec.pick(image, state)
+    }
+
+    /// Whether the model observes camera images (and so can show reconstructions).
+    pub fn sees_images(&self) -> bool {
+        matches!(self.codec, ObsCodec::Camera { .. })
     }
 
     /// One prior step: h_t = GRU(h_{t-1}, [s_{t-1}, a_{t-1}]), p(s_t | h_t).
@@ -338,17 +360,22 @@ impl WorldModel {
         }
     }
 
-    /// Image mean: [N, feat] -> [N, 3, 64, 64].
+    /// Observation mean: [N, feat] -> [N, 3, 64, 64] (or [N, D] for a state model).
     pub fn decode(&self, feat: &Tensor) -> Tensor {
-        self.decoder.forward(feat)
+        self.codec.decode(feat)
     }
 
     /// The world-model loss on a batch (forward only; the caller steps the optimiser).
     pub fn loss(&self, batch: &WmBatch, rng: &mut TorchRng) -> WmOutput {
-        let size = batch.images.size();
+        let obs = self.input(&batch.images, &batch.states);
+        let size = obs.size();
         let (b, t) = (size[0], size[1]);
-        let flat_images = batch.images.view([b * t, size[2], size[3], size[4]]);
-        let embed = self.embed(&flat_images).view([b, t, -1]);
+        let flat_shape: Vec<i64> = [b * t]
+            .into_iter()
+            .chain(size[2..].iter().copied())
+            .collect();
+        let flat_obs = obs.view(flat_shape.as_slice());
+        let embed = self.embed(&flat_obs).view([b, t, -1]);
         let device = self.vs.device();
         // All posterior noise for the sequence in one draw: [T, B, stoch].
         let noise = rng.randn(&[t, b, self.cfg.stoch], device);
@@ -385,8 +412,8 @@ impl WorldModel {
 
         let recon = self.decode(&feat);
         let inv_var = 1.0 / (self.cfg.image_std * self.cfg.image_std);
-        let recon_loss = ((recon - flat_images).square().sum_dim_intlist(
-            [1, 2, 3].as_slice(),
+        let recon_loss = ((recon - flat_obs).square().flatten(1, -1).sum_dim_intlist(
+            [1].as_slice(),
             false,
             Kind::Float,
         ) * (0.5 * inv_var))
@@ -432,7 +459,7 @@ impl WorldModel {
             + self.prior_net.flops()
             + self.post_net.flops();
         let heads = self.reward_head.flops() + self.cont_head.as_ref().map_or(0.0, Mlp::flops);
-        n * (self.encoder.flops() + self.decoder.flops() + step + heads)
+        n * (self.codec.flops() + step + heads)
     }
 
     /// Forward FLOPs of one imagination step for one state (prior step + reward + discount).

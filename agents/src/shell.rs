@@ -19,6 +19,7 @@ use crate::replay::{Replay, ReplayRngState};
 use crate::rng::{mix, TorchRng};
 use crate::rssm::WmBatch;
 use crate::spec::{Action, ActionSpec, Mode, ObsSpec, Observation, Transition};
+use crate::state_codec::state_input;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 use tch::{nn, Device, Tensor};
@@ -42,7 +43,12 @@ pub struct Inputs {
 
 impl Inputs {
     fn new(cfg: &AgentConfig, obs: &ObsSpec, action: &ActionSpec) -> Result<Inputs> {
-        if obs.image.height != 64 || obs.image.width != 64 {
+        if obs.image.is_empty() && obs.state_dim == 0 {
+            return Err(AgentError::Spec(
+                "the observation has neither an image nor a state".into(),
+            ));
+        }
+        if !obs.image.is_empty() && (obs.image.height != 64 || obs.image.width != 64) {
             return Err(AgentError::Spec(format!(
                 "the conv encoder needs 64×64 images, got {:?}",
                 obs.image
@@ -136,8 +142,10 @@ pub struct Init<'a> {
 
 /// One observation as the networks take it.
 pub struct ActInput<'a> {
-    /// [1, C, H, W], scaled.
+    /// [1, C, H, W], scaled; [1, 0] when the spec has no image.
     pub image: &'a Tensor,
+    /// [1, D], symlog ([`crate::state_codec::state_input`]); D = 0 without a state.
+    pub state: &'a Tensor,
     pub is_first: bool,
     pub mode: Mode,
 }
@@ -289,15 +297,22 @@ impl<L: Learner> Agent for AgentShell<L> {
     fn act(&mut self, obs: &Observation, mode: Mode) -> Result<Action> {
         obs.check(&self.inputs.obs)?;
         let _guard = tch::no_grad_guard();
-        let image = camera_input(
-            &obs.image,
-            &[1],
-            self.inputs.obs.image,
-            self.inputs.pixels,
-            self.inputs.device,
-        );
+        let spec = &self.inputs.obs;
+        let image = if spec.image.is_empty() {
+            Tensor::zeros([1, 0], (tch::Kind::Float, self.inputs.device))
+        } else {
+            camera_input(
+                &obs.image,
+                &[1],
+                spec.image,
+                self.inputs.pixels,
+                self.inputs.device,
+            )
+        };
+        let state = state_input(&obs.state, &[1], spec.state_dim, self.inputs.device);
         let input = ActInput {
             image: &image,
+            state: &state,
             is_first: obs.is_first,
             mode,
         };
@@ -384,6 +399,9 @@ impl<L: Learner> Agent for AgentShell<L> {
         context: usize,
     ) -> Result<Option<Reconstruction>> {
         let _guard = tch::no_grad_guard();
+        if self.inputs.obs.image.is_empty() {
+            return Ok(None); // a state model has no frames to show
+        }
         let steps = self.inputs.recorded_steps(images, actions, context)?;
         let Some((posterior, open_loop)) = self.learner.reconstruct(&steps) else {
             return Ok(None);

@@ -455,6 +455,13 @@ impl Learner for SlacLearner {
 
     fn new(slac: &SlacConfig, init: Init) -> Result<Self> {
         let inputs = init.inputs;
+        if inputs.obs.image.is_empty() {
+            return Err(AgentError::Spec(
+                "SLAC learns from camera images (its latent model encodes and decodes pixels); \
+                 state observations are for LVM and Dreamer"
+                    .into(),
+            ));
+        }
         let device = inputs.device;
         let a = inputs.action_dim();
         let model_vs = nn::VarStore::new(device);

@@ -29,12 +29,28 @@ impl ImageSpec {
     }
 }
 
-/// The observation: an image, and optionally a state vector (ground truth, for ablations).
+/// The observation: an image, and optionally a state vector (ground truth, for ablations);
+/// or the state vector alone (an empty image), which LVM and Dreamer learn from with an MLP
+/// encoder and decoder.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct ObsSpec {
     pub image: ImageSpec,
     /// Length of the optional f32 state vector; 0 when absent.
     pub state_dim: usize,
+}
+
+impl ObsSpec {
+    /// State observations of `dim` values and no image.
+    pub fn state_only(dim: usize) -> ObsSpec {
+        ObsSpec {
+            image: ImageSpec {
+                height: 0,
+                width: 0,
+                channels: 0,
+            },
+            state_dim: dim,
+        }
+    }
 }
 
 impl Default for ObsSpec {

@@ -75,13 +75,7 @@ impl Learner for WorldModelLearner {
     fn new(cfg: &WorldModelConfig, init: Init) -> Result<Self> {
         let (inputs, init_rng) = (init.inputs, init.rng);
         let a = inputs.action_dim();
-        let wm = WorldModel::new(
-            &cfg.model,
-            inputs.obs.image.channels as i64,
-            a,
-            inputs.device,
-            init_rng,
-        );
+        let wm = WorldModel::new(&cfg.model, &inputs.obs, a, inputs.device, init_rng);
         let learner = ImaginationLearner::new(
             &cfg.imagination,
             cfg.model.feat_dim(),
@@ -126,16 +120,13 @@ impl Learner for WorldModelLearner {
     }
 
     fn act(&mut self, obs: ActInput, rng: &mut TorchRng) -> Result<Tensor> {
-        let image = obs.image;
-        let embed = self.wm.embed(image);
+        let embed = self.wm.embed(self.wm.input(obs.image, obs.state));
+        let device = self.wm.vs.device();
         let (prev, prev_action) = match self.act_state.take() {
             Some(s) if !obs.is_first => s,
             _ => (
-                LatentState::zeros(&self.wm.cfg, 1, image.device()),
-                Tensor::zeros(
-                    [1, self.learner.actor.action_dim()],
-                    (Kind::Float, image.device()),
-                ),
+                LatentState::zeros(&self.wm.cfg, 1, device),
+                Tensor::zeros([1, self.learner.actor.action_dim()], (Kind::Float, device)),
             ),
         };
         let state = self.wm.observe_step(&prev, &prev_action, &embed, rng);

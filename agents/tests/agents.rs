@@ -512,6 +512,7 @@ fn world_model_state_resets_where_an_episode_begins_inside_a_sequence() {
         }
         agents::rssm::WmBatch {
             images: Tensor::cat(&[head_images, tail_images.shallow_clone()], 1),
+            states: Tensor::zeros([b, t, 0], opts),
             actions: Tensor::cat(&[head_actions, tail_actions.shallow_clone()], 1),
             rewards: Tensor::zeros([b, t], opts),
             terminals: Tensor::zeros([b, t], opts),

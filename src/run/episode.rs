@@ -1,17 +1,23 @@
 //! Stepping the simulator on behalf of an agent: observation conversion, action repeat, and
 //! the per-episode figures that `curve.csv` and `eval.csv` report.
 
+use super::plan::ObsMode;
 use super::state::TimeSplit;
 use anyhow::{Context, Result};
 use sim::env::{Env, Obs};
 use std::time::Instant;
 
 /// What the agent sees of an observation: the camera image only (the paper's setting; the
-/// ground-truth state vector stays in the harness).
-pub fn observation(obs: Obs) -> agents::Observation {
+/// ground-truth state vector stays in the harness), or with `run.obs = "state"` the state
+/// vector only.
+pub fn observation(obs: Obs, mode: ObsMode) -> agents::Observation {
+    let (image, state) = match mode {
+        ObsMode::Image => (obs.image, Vec::new()),
+        ObsMode::State => (Vec::new(), obs.state),
+    };
     agents::Observation {
-        image: obs.image,
-        state: Vec::new(),
+        image,
+        state,
         is_first: obs.is_first,
     }
 }

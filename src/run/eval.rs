@@ -5,7 +5,7 @@
 
 use super::actions::ActionMap;
 use super::episode::{observation, step_repeated, EpisodeStats};
-use super::plan::scenario_eval_seed;
+use super::plan::{scenario_eval_seed, ObsMode};
 use super::state::TimeSplit;
 use anyhow::{Context, Result};
 use sim::env::Env;
@@ -82,6 +82,7 @@ pub fn evaluate(
     agent: &mut dyn agents::Agent,
     map: &ActionMap,
     repeat: u32,
+    obs_mode: ObsMode,
     episodes: u32,
     record_frames: usize,
     time: &mut TimeSplit,
@@ -104,7 +105,7 @@ pub fn evaluate(
             result.recording.actions.extend([0.0, 0.0]);
             result.recording.frames = 1;
         }
-        let mut obs = observation(obs);
+        let mut obs = observation(obs, obs_mode);
         let mut stats = EpisodeStats::default();
         loop {
             let t0 = Instant::now();
@@ -123,7 +124,7 @@ pub fn evaluate(
             if r.terminated || r.truncated {
                 break;
             }
-            obs = observation(r.obs);
+            obs = observation(r.obs, obs_mode);
         }
         result.episodes.push(stats);
     }

@@ -93,7 +93,7 @@ fn run_locked(plan: &Plan, job: Job, dir: PathBuf) -> Result<()> {
     let map = ActionMap::new(&env.spec());
     let mut agent = agents::build(
         &cfg,
-        &agents::ObsSpec::default(),
+        &plan.harness.obs.spec(),
         &agents::ActionSpec::default(),
     )
     .with_context(|| format!("building the {} agent", job.algo))?;
@@ -214,7 +214,7 @@ impl Runner {
         let t0 = Instant::now();
         let (obs, _) = self.env.reset(seed).context("env reset")?;
         self.st.time.env_s += t0.elapsed().as_secs_f64();
-        let mut obs = observation(obs);
+        let mut obs = observation(obs, self.harness.obs);
         self.observe(&agents::Transition::first(obs.clone(), 2))?;
         let mut stats = EpisodeStats::default();
         let phase = if random { "prefill" } else { "train" };
@@ -239,7 +239,7 @@ impl Runner {
             )?;
             stats.add(&r);
             self.st.counters.env_step += r.steps;
-            let next = observation(r.obs);
+            let next = observation(r.obs, self.harness.obs);
             self.observe(&agents::Transition {
                 obs: next.clone(),
                 // What the env received, in normalised units (clipped like the env clips).
@@ -450,6 +450,7 @@ impl Runner {
             self.agent.as_mut(),
             &self.map,
             self.harness.action_repeat,
+            self.harness.obs,
             self.harness.eval_episodes,
             frames,
             &mut self.st.time,

@@ -131,6 +131,12 @@ pub fn resolve_plan(args: &RunArgs) -> Result<Plan> {
         harness.steps = steps;
     }
     harness.validate().context("--set")?;
+    if harness.obs == plan::ObsMode::State && algos.contains(&agents::Algo::Slac) {
+        bail!(
+            "--set run.obs=state: SLAC learns from camera images (its latent model encodes and \
+             decodes pixels); run it with run.obs=image, the default, or leave it out of --algo"
+        );
+    }
 
     let mut scenarios: BTreeMap<String, ScenarioEntry> = BTreeMap::new();
     let mut keys = Vec::new();

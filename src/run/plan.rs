@@ -30,6 +30,9 @@ pub struct HarnessConfig {
     /// What a NaN or ±inf in a loss or gradient does (see [`OnNonFinite`]).
     #[serde(default)]
     pub on_nonfinite: OnNonFinite,
+    /// What the agent observes (see [`ObsMode`]): `run.obs = "state"` trains without pixels.
+    #[serde(default)]
+    pub obs: ObsMode,
     /// Test hook: a NaN in the loss of `inject_nan_into` at the N-th update (from 1,
     /// pretraining counted), to exercise `on_nonfinite`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -53,6 +56,28 @@ pub enum OnNonFinite {
     Skip,
 }
 
+/// What the agent observes of each step.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ObsMode {
+    /// The 64×64 camera image alone (the paper's setting).
+    #[default]
+    Image,
+    /// The simulator's state vector alone (`sim::env::STATE_NAMES`): LVM and Dreamer learn
+    /// it with an MLP encoder and decoder, much cheaper than pixels; SLAC refuses it.
+    State,
+}
+
+impl ObsMode {
+    /// The agents' observation spec.
+    pub fn spec(self) -> agents::ObsSpec {
+        match self {
+            ObsMode::Image => agents::ObsSpec::default(),
+            ObsMode::State => agents::ObsSpec::state_only(sim::env::STATE_NAMES.len()),
+        }
+    }
+}
+
 impl HarnessConfig {
     /// The guard settings every preset shares.
     const GUARDS: HarnessConfig = HarnessConfig {
@@ -63,6 +88,7 @@ impl HarnessConfig {
         checkpoint_every: 0,
         log_every: 0,
         on_nonfinite: OnNonFinite::Stop,
+        obs: ObsMode::Image,
         inject_nan_at_update: None,
         inject_nan_into: None,
     };
