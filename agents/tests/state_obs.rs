@@ -3,7 +3,6 @@
 
 use agents::config::{AgentConfig, Algo, Preset};
 use agents::spec::{Action, ActionSpec, Mode, ObsSpec, Observation, Transition};
-use agents::Agent;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
