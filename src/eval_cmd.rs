@@ -72,7 +72,7 @@ pub fn run(args: EvalArgs, adapter: Option<sim::render::AdapterChoice>) -> Resul
         let map = ActionMap::new(&env.spec());
         let mut agent = agents::build(
             &cfg,
-            &agents::ObsSpec::default(),
+            &plan.harness.obs.spec(),
             &agents::ActionSpec::default(),
         )?;
         if let Err(e) = agent.load(&state::agent_dir(&ckpt)) {
@@ -87,6 +87,7 @@ pub fn run(args: EvalArgs, adapter: Option<sim::render::AdapterChoice>) -> Resul
             agent.as_mut(),
             &map,
             plan.harness.action_repeat,
+            plan.harness.obs,
             args.episodes,
             0,
             &mut TimeSplit::default(),

@@ -106,7 +106,7 @@ fn run_locked(plan: &Plan, job: Job, dir: PathBuf) -> Result<()> {
     let work = super::estimate::work(plan, &job)?;
     let mut agent = agents::build(
         &cfg,
-        &agents::ObsSpec::default(),
+        &plan.harness.obs.spec(),
         &agents::ActionSpec::default(),
     )
     .with_context(|| format!("building the {} agent", job.algo))?;
@@ -230,7 +230,7 @@ impl Runner {
         let t0 = Instant::now();
         let (obs, _) = self.env.reset(seed).context("env reset")?;
         self.st.time.env_s += t0.elapsed().as_secs_f64();
-        let mut obs = observation(obs);
+        let mut obs = observation(obs, self.harness.obs);
         self.observe(&agents::Transition::first(obs.clone(), 2))?;
         let mut stats = EpisodeStats::default();
         let phase = if random { "prefill" } else { "train" };
@@ -255,7 +255,7 @@ impl Runner {
             )?;
             stats.add(&r);
             self.st.counters.env_step += r.steps;
-            let next = observation(r.obs);
+            let next = observation(r.obs, self.harness.obs);
             self.observe(&agents::Transition {
                 obs: next.clone(),
                 // What the env received, in normalised units (clipped like the env clips).
@@ -465,6 +465,7 @@ impl Runner {
             self.agent.as_mut(),
             &self.map,
             self.harness.action_repeat,
+            self.harness.obs,
             self.harness.eval_episodes,
             frames,
             &mut self.st.time,
