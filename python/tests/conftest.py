@@ -4,6 +4,11 @@ import os
 import re
 from pathlib import Path
 
+# One rasteriser thread per camera, as `bench` jobs render (Mesa reads this when the first
+# device is made, so before any test module creates an env): otherwise lavapipe's own worker
+# threads compete for the cores the GIL test needs.
+os.environ.setdefault("LP_NUM_THREADS", "1")
+
 import pytest
 
 REPO = Path(__file__).resolve().parents[2]
