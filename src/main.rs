@@ -4,6 +4,7 @@
 use clap::Parser;
 
 fn main() {
+    bench::process::retain_freed_memory();
     sim::render::prepare_headless_environment();
     let cli = bench::Cli::parse();
     if !matches!(cli.command, bench::Command::Worker(_)) {

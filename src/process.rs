@@ -1,4 +1,4 @@
-//! The two process-level calls that std has no safe form of. Both are one libc call each, so
+//! The process-level calls that std has no safe form of. Each is one or two libc calls, so
 //! the workspace's `unsafe_code = "deny"` is lifted here only.
 
 /// Restores the default action of SIGPIPE (Rust ignores it), so that `bench ... | head -1`
@@ -22,4 +22,21 @@ pub fn default_sigpipe() {
 pub fn exit_now(code: i32) -> ! {
     // SAFETY: `_exit` only ends the process; nothing runs after it.
     unsafe { libc::_exit(code) }
+}
+
+/// Keeps freed memory in glibc's heap instead of handing it back to the kernel. A world-model
+/// update allocates and frees activation buffers of up to ~100 MB (B·T images × 32 channels ×
+/// 31×31), larger than glibc's largest mmap threshold; by default each is mmap'ed, zeroed
+/// page by page on first touch and unmapped again, every update. That page-fault work was a
+/// fifth of the update's time (`perf`: `exc_page_fault`, `clear_page_erms`); keeping the
+/// memory costs a higher but flat resident size. No effect on results.
+#[allow(unsafe_code)]
+pub fn retain_freed_memory() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: mallopt only changes allocator tunables; called first thing in `main`, before
+    // libtorch or any other thread allocates.
+    unsafe {
+        libc::mallopt(libc::M_MMAP_MAX, 0);
+        libc::mallopt(libc::M_TRIM_THRESHOLD, libc::c_int::MAX);
+    }
 }

@@ -165,7 +165,6 @@ impl ConvEncoder {
 pub struct ConvDecoder {
     fc: nn::Linear,
     deconvs: Vec<nn::ConvTranspose2D>,
-    width: i64,
     flops: f64,
 }
 
@@ -198,21 +197,31 @@ impl ConvDecoder {
         ConvDecoder {
             fc: nn::linear(p / "fc", feat, width, Default::default()),
             deconvs,
-            width,
             flops,
         }
     }
 
     pub fn forward(&self, feat: &Tensor) -> Tensor {
-        let mut h = self.fc.forward(feat).view([-1, self.width, 1, 1]);
-        let last = self.deconvs.len() - 1;
-        for (i, d) in self.deconvs.iter().enumerate() {
-            h = d.forward(&h);
-            if i != last {
-                h = h.relu();
-            }
+        let mut h = Self::from_one_pixel(&self.deconvs[0], &self.fc.forward(feat));
+        for d in &self.deconvs[1..] {
+            h = d.forward(&h.relu());
         }
         h
+    }
+
+    /// The first transposed conv reads a 1×1 input, so it is a matrix product with its own
+    /// weights viewed as [in, out·k·k]: the same sums, but oneDNN runs a 1×1-input transposed
+    /// conv on a reference kernel that took 5× a matmul's time (fp32) and 35× (bf16).
+    fn from_one_pixel(deconv: &nn::ConvTranspose2D, x: &Tensor) -> Tensor {
+        let [c_in, c_out, kh, kw] = deconv.ws.size()[..] else {
+            unreachable!("a 2-D transposed conv has a 4-D weight")
+        };
+        let h = x.matmul(&deconv.ws.view([c_in, c_out * kh * kw]));
+        let h = h.view([-1, c_out, kh, kw]);
+        match &deconv.bs {
+            Some(b) => h + b.view([1, c_out, 1, 1]),
+            None => h,
+        }
     }
 
     pub fn flops(&self) -> f64 {
@@ -257,5 +266,23 @@ impl GruCell {
 
     pub fn flops(&self) -> f64 {
         self.flops
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tch::{Device, Kind};
+
+    #[test]
+    fn the_first_transposed_conv_as_a_matmul_matches_the_conv() {
+        let vs = nn::VarStore::new(Device::Cpu);
+        let dec = ConvDecoder::new(&vs.root(), 12, 4, 3);
+        let x = Tensor::randn([7, 32 * 4], (Kind::Float, Device::Cpu));
+        let by_conv = dec.deconvs[0].forward(&x.view([7, 32 * 4, 1, 1]));
+        let by_matmul = ConvDecoder::from_one_pixel(&dec.deconvs[0], &x);
+        assert_eq!(by_conv.size(), by_matmul.size());
+        let diff = (by_conv - by_matmul).abs().max().double_value(&[]);
+        assert!(diff < 1e-5, "largest difference {diff}");
     }
 }
