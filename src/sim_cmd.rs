@@ -211,10 +211,26 @@ pub fn doctor() -> Result<()> {
     );
     match agents::device::DeviceChoice::Cuda.resolve() {
         Ok(_) => println!(
-            "cuda: {} device(s) visible to libtorch (`--device cuda`)",
-            agents::tch::Cuda::device_count()
+            "cuda: {} device(s) visible to libtorch (`--device cuda`): {}",
+            agents::tch::Cuda::device_count(),
+            gpu_names().unwrap_or_else(|| "names unknown (nvidia-smi did not answer)".into())
         ),
         Err(e) => println!("cuda: none ({e})"),
     }
     Ok(())
+}
+
+/// The GPUs' names as `nvidia-smi` gives them (libtorch's C API has no device-name call).
+fn gpu_names() -> Option<String> {
+    let out = std::process::Command::new("nvidia-smi")
+        .args(["--query-gpu=name,memory.total", "--format=csv,noheader"])
+        .output()
+        .ok()?;
+    let text = String::from_utf8_lossy(&out.stdout);
+    let names: Vec<&str> = text
+        .lines()
+        .map(str::trim)
+        .filter(|l| !l.is_empty())
+        .collect();
+    (out.status.success() && !names.is_empty()).then(|| names.join("; "))
 }

@@ -250,18 +250,22 @@ impl AgentConfig {
             }
             AlgoConfig::Slac { slac: s } => {
                 self.train.prefill_steps = 2000;
+                // 1 % of the recipe's 100k, yet 1000 × 16 × 8 = 128k replayed steps: five
+                // times LVM's and Dreamer's pretraining (50 × 16 × 32). Half the recipe, as
+                // they keep, would cost more than the rest of the job.
                 self.train.pretrain_updates = 1000;
-                // One update per six env steps (three decisions at action repeat 2): a SLAC
-                // update costs about a quarter of an LVM one, so SLAC spends about half the
-                // compute of LVM and Dreamer on the same env steps.
-                self.train.train_every = 6;
+                // One update per three env steps with SAC batches of 128: 43 replayed steps
+                // per env step for the model and for SAC, 16.7 % of the recipe's 256, the same
+                // share of its own recipe as LVM and Dreamer keep (41 of 250, 16.4 %)
+                // (results/reference/ring-cpu/README.md, "Budgets").
+                self.train.train_every = 3;
                 self.train.updates_per_train = 1;
                 s.depth = 16;
                 s.hidden = 128;
                 s.feature_dim = 128;
                 s.z2 = 128;
                 s.sac_units = 128;
-                s.sac_batch = 64;
+                s.sac_batch = 128;
                 s.model_batch = 16;
                 s.min_std = 0.1;
                 self.train.batch = 16;

@@ -169,10 +169,12 @@ pub struct ConvDecoder {
 }
 
 impl ConvDecoder {
+    const STRIDE: i64 = 2;
+
     pub fn new(p: &nn::Path, feat: i64, depth: i64, out_channels: i64) -> ConvDecoder {
         let width = 32 * depth;
         let cfg = nn::ConvTransposeConfig {
-            stride: 2,
+            stride: Self::STRIDE,
             ..Default::default()
         };
         let chans = [width, 4 * depth, 2 * depth, depth, out_channels];
@@ -204,9 +206,29 @@ impl ConvDecoder {
     pub fn forward(&self, feat: &Tensor) -> Tensor {
         let mut h = Self::from_one_pixel(&self.deconvs[0], &self.fc.forward(feat));
         for d in &self.deconvs[1..] {
-            h = d.forward(&h.relu());
+            h = Self::transposed_conv(d, &h.relu());
         }
         h
+    }
+
+    /// `deconv.forward(x)` with the bias added outside oneDNN: its bias gradient for
+    /// transposed convs runs on a reference kernel (3.5 % of a bf16 `cpu`-preset update in
+    /// `perf`), where a broadcast add's gradient is a plain sum.
+    fn transposed_conv(deconv: &nn::ConvTranspose2D, x: &Tensor) -> Tensor {
+        // As built in `new`: stride 2, no padding, one group, no dilation.
+        let h = x.conv_transpose2d(
+            &deconv.ws,
+            None::<Tensor>,
+            [Self::STRIDE; 2],
+            [0, 0],
+            [0, 0],
+            1,
+            [1, 1],
+        );
+        match &deconv.bs {
+            Some(b) => h + b.view([1, -1, 1, 1]),
+            None => h,
+        }
     }
 
     /// The first transposed conv reads a 1×1 input, so it is a matrix product with its own
@@ -283,6 +305,18 @@ mod tests {
         let by_matmul = ConvDecoder::from_one_pixel(&dec.deconvs[0], &x);
         assert_eq!(by_conv.size(), by_matmul.size());
         let diff = (by_conv - by_matmul).abs().max().double_value(&[]);
+        assert!(diff < 1e-5, "largest difference {diff}");
+    }
+
+    #[test]
+    fn the_transposed_convs_with_the_bias_outside_match_the_layers() {
+        let vs = nn::VarStore::new(Device::Cpu);
+        let dec = ConvDecoder::new(&vs.root(), 12, 4, 3);
+        let x = Tensor::randn([5, 16, 5, 5], (Kind::Float, Device::Cpu));
+        let by_layer = dec.deconvs[1].forward(&x);
+        let outside = ConvDecoder::transposed_conv(&dec.deconvs[1], &x);
+        assert_eq!(by_layer.size(), outside.size());
+        let diff = (by_layer - outside).abs().max().double_value(&[]);
         assert!(diff < 1e-5, "largest difference {diff}");
     }
 }

@@ -1,6 +1,6 @@
-//! Numeric precision of the updates: `fp32`, or `bf16` mixed precision on the CPU (fp32 master
-//! weights and optimiser state; libtorch's CPU autocast runs matmuls, convolutions and the GRU
-//! cell in bfloat16, on AMX or AVX512-BF16 where the CPU has them).
+//! Numeric precision of the updates: `fp32`, or `bf16` mixed precision (fp32 master weights and
+//! optimiser state; libtorch's autocast runs matmuls, convolutions and the GRU cell in bfloat16:
+//! on the CPU with AMX or AVX512-BF16 where it has them, on CUDA with the GPU's tensor cores).
 
 use serde::{Deserialize, Serialize};
 
@@ -15,18 +15,18 @@ pub enum Precision {
 #[allow(unsafe_code)]
 mod ffi {
     extern "C" {
-        pub fn agents_autocast_cpu_bf16(enabled: bool);
-        pub fn agents_autocast_cpu_enabled() -> bool;
+        pub fn agents_autocast_bf16(cuda: i32, enabled: bool);
+        pub fn agents_autocast_enabled(cuda: i32) -> bool;
     }
 
-    pub fn set(enabled: bool) {
+    pub fn set(cuda: bool, enabled: bool) {
         // SAFETY: plain calls into libtorch's thread-local autocast state; no pointers cross.
-        unsafe { agents_autocast_cpu_bf16(enabled) }
+        unsafe { agents_autocast_bf16(cuda.into(), enabled) }
     }
 
-    pub fn enabled() -> bool {
+    pub fn enabled(cuda: bool) -> bool {
         // SAFETY: as above.
-        unsafe { agents_autocast_cpu_enabled() }
+        unsafe { agents_autocast_enabled(cuda.into()) }
     }
 }
 
@@ -35,30 +35,32 @@ mod ffi {
 /// hold one around each forward-backward-step phase, never across two optimiser steps of the
 /// same weights.
 pub struct AutocastGuard {
-    active: bool,
+    /// The device type whose autocast this guard turned on (`true` for CUDA).
+    active: Option<bool>,
 }
 
 impl AutocastGuard {
     pub fn new(precision: Precision, device: tch::Device) -> AutocastGuard {
-        let active = precision == Precision::Bf16 && device == tch::Device::Cpu && !ffi::enabled();
-        if active {
-            ffi::set(true);
-        }
+        let cuda = device.is_cuda();
+        let active = (precision == Precision::Bf16 && !ffi::enabled(cuda)).then(|| {
+            ffi::set(cuda, true);
+            cuda
+        });
         AutocastGuard { active }
     }
 }
 
 impl Drop for AutocastGuard {
     fn drop(&mut self) {
-        if self.active {
-            ffi::set(false);
+        if let Some(cuda) = self.active {
+            ffi::set(cuda, false);
         }
     }
 }
 
 /// Whether CPU autocast is on in this thread (tests).
 pub fn autocast_enabled() -> bool {
-    ffi::enabled()
+    ffi::enabled(false)
 }
 
 /// The CPU's bf16 support, from /proc/cpuinfo: AMX-BF16 tiles, AVX512-BF16 instructions, or
