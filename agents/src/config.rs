@@ -257,7 +257,7 @@ impl AgentConfig {
                 // One update per three env steps with SAC batches of 128: 43 replayed steps
                 // per env step for the model and for SAC, 16.7 % of the recipe's 256, the same
                 // share of its own recipe as LVM and Dreamer keep (41 of 250, 16.4 %)
-                // (results/reference/ring-cpu/README.md, "Budgets").
+                // (results/reference/README.md, "Budgets").
                 self.train.train_every = 3;
                 self.train.updates_per_train = 1;
                 s.depth = 16;
