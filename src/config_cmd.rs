@@ -3,6 +3,7 @@
 //! would resolve them.
 
 use crate::run::plan::{split_overrides, HarnessConfig};
+use crate::run::variant::{self, Variant};
 use agents::config::{AgentConfig, Algo, Preset};
 
 #[derive(clap::Subcommand, Debug)]
@@ -22,6 +23,10 @@ pub enum ConfigCmd {
         /// cpu or cuda (same as `--set device=...`).
         #[arg(long)]
         device: Option<String>,
+        /// A labelled variant, `NAME=ALGO:KEY=VALUE[,KEY=VALUE...]`, as `bench run` takes it:
+        /// printed as `[agents.NAME]`. Repeatable.
+        #[arg(long = "variant", value_name = "NAME=ALGO:KEY=VALUE,...")]
+        variants: Vec<String>,
     },
 }
 
@@ -33,16 +38,49 @@ pub fn resolve_many(
     device: Option<&str>,
     overrides: &[String],
 ) -> anyhow::Result<Vec<AgentConfig>> {
+    let labelled = resolve_labelled(algos, &[], preset, device, overrides)?;
+    Ok(labelled.into_iter().map(|(_, c)| c).collect())
+}
+
+/// The configs of `algos` and then of `variants`, each with its label (an algorithm's name or
+/// a variant's): every one gets the shared `overrides` aimed at the sections it has (a key
+/// none has is an error that lists each label's sections), then a variant gets its own.
+pub fn resolve_labelled(
+    algos: &[Algo],
+    variants: &[Variant],
+    preset: Preset,
+    device: Option<&str>,
+    overrides: &[String],
+) -> anyhow::Result<Vec<(String, AgentConfig)>> {
     let mut all: Vec<String> = device
         .map(|d| format!("device=\"{d}\""))
         .into_iter()
         .collect();
     all.extend(overrides.iter().cloned());
+    let labels: Vec<String> = algos
+        .iter()
+        .map(Algo::to_string)
+        .chain(variants.iter().map(|v| v.name.clone()))
+        .collect();
     let presets = algos
         .iter()
-        .map(|&a| AgentConfig::preset(a, preset))
+        .chain(variants.iter().map(|v| &v.algo))
+        .zip(&labels)
+        .map(|(&a, label)| (label.clone(), AgentConfig::preset(a, preset)))
         .collect();
-    agents::config::apply_to_each(presets, &all).map_err(|e| anyhow::anyhow!("--set: {e}"))
+    let shared = agents::config::apply_to_each_labelled(presets, &all)
+        .map_err(|e| anyhow::anyhow!("--set: {e}"))?;
+    let mut out: Vec<(String, AgentConfig)> = labels.into_iter().zip(shared).collect();
+    for (v, (_, cfg)) in variants.iter().zip(out.iter_mut().skip(algos.len())) {
+        *cfg = cfg.clone().with_overrides(&v.overrides).map_err(|e| {
+            let why = match e {
+                agents::AgentError::Config(m) => m,
+                other => other.to_string(),
+            };
+            anyhow::anyhow!("--variant {} ({}): {why}", v.name, v.algo)
+        })?;
+    }
+    Ok(out)
 }
 
 /// The config of one algorithm; shared with other commands that take the same flags.
@@ -67,6 +105,7 @@ pub fn run(cmd: ConfigCmd) -> anyhow::Result<()> {
             preset,
             overrides,
             device,
+            variants,
         } => {
             let algos = algo
                 .split(',')
@@ -81,16 +120,18 @@ pub fn run(cmd: ConfigCmd) -> anyhow::Result<()> {
                 .with_overrides(&harness_sets)
                 .map_err(|e| anyhow::anyhow!("--set: {e}"))?;
             harness.validate()?;
-            let configs = resolve_many(&algos, preset, device.as_deref(), &agent_sets)?;
+            let variants = variant::parse_all(&variants)?;
+            let configs =
+                resolve_labelled(&algos, &variants, preset, device.as_deref(), &agent_sets)?;
             print!("{}", show(&harness, &configs)?);
             Ok(())
         }
     }
 }
 
-/// The text `config show` prints: `[run]`, then each algorithm's config under
+/// The text `config show` prints: `[run]`, then each algorithm's (or variant's) config under
 /// `[agents.NAME]`, the layout of run.toml's `[plan]`.
-fn show(harness: &HarnessConfig, configs: &[AgentConfig]) -> anyhow::Result<String> {
+fn show(harness: &HarnessConfig, configs: &[(String, AgentConfig)]) -> anyhow::Result<String> {
     #[derive(serde::Serialize)]
     struct Shown<'a> {
         run: &'a HarnessConfig,
@@ -98,7 +139,7 @@ fn show(harness: &HarnessConfig, configs: &[AgentConfig]) -> anyhow::Result<Stri
     }
     let shown = Shown {
         run: harness,
-        agents: configs.iter().map(|c| (c.algo().to_string(), c)).collect(),
+        agents: configs.iter().map(|(label, c)| (label.clone(), c)).collect(),
     };
     Ok(toml::to_string(&shown)?)
 }

@@ -141,12 +141,13 @@ pub enum SummaryMetric {
     UpdatesPerS,
 }
 
-/// One row of `summary.csv`: one metric of one algorithm (or reference policy) on one
-/// scenario, across seeds. Fields a row does not have are empty.
+/// One row of `summary.csv`: one metric of one algorithm, `--variant` or reference policy on
+/// one scenario, across seeds. Fields a row does not have are empty.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SummaryRow {
     pub scenario: String,
-    /// An algorithm, or a reference policy (`lane-follow-controller`, `random-policy`).
+    /// An algorithm, a variant's name (`lvm-one-critic`), or a reference policy
+    /// (`lane-follow-controller`, `random-policy`).
     pub algo: String,
     pub metric: SummaryMetric,
     pub seeds: Option<u64>,

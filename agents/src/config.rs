@@ -473,9 +473,29 @@ pub fn apply_to_each<S: AsRef<str>>(
     configs: Vec<AgentConfig>,
     overrides: &[S],
 ) -> Result<Vec<AgentConfig>> {
+    let labelled = configs
+        .into_iter()
+        .map(|c| (c.algo().to_string(), c))
+        .collect();
+    apply_to_each_labelled(labelled, overrides)
+}
+
+/// [`apply_to_each`] for configs that go by a label of their own (a harness variant such as
+/// `lvm-one-critic`): errors name the label, and its algorithm beside it where they differ.
+pub fn apply_to_each_labelled<S: AsRef<str>>(
+    configs: Vec<(String, AgentConfig)>,
+    overrides: &[S],
+) -> Result<Vec<AgentConfig>> {
+    let named = |label: &str, c: &AgentConfig| {
+        if label == c.algo().to_string() {
+            label.to_string()
+        } else {
+            format!("{label} ({})", c.algo())
+        }
+    };
     let schemas = configs
         .iter()
-        .map(AgentConfig::schema)
+        .map(|(_, c)| c.schema())
         .collect::<Result<Vec<_>>>()?;
     let mut per_config: Vec<Vec<&str>> = vec![Vec::new(); configs.len()];
     for o in overrides {
@@ -489,14 +509,14 @@ pub fn apply_to_each<S: AsRef<str>>(
             let listing: Vec<String> = configs
                 .iter()
                 .zip(&schemas)
-                .map(|(c, s)| {
+                .map(|((label, c), s)| {
                     let mut keys: Vec<&str> = s
                         .as_table()
                         .map(|t| t.keys().map(String::as_str).collect())
                         .unwrap_or_default();
                     keys.retain(|k| *k != "algo");
                     keys.sort_unstable();
-                    format!("{} has {}", c.algo(), keys.join(", "))
+                    format!("{} has {}", named(label, c), keys.join(", "))
                 })
                 .collect();
             return Err(AgentError::Config(format!(
@@ -511,11 +531,11 @@ pub fn apply_to_each<S: AsRef<str>>(
     configs
         .into_iter()
         .zip(per_config)
-        .map(|(c, sets)| {
-            let algo = c.algo();
+        .map(|((label, c), sets)| {
+            let name = named(&label, &c);
             c.with_overrides(&sets).map_err(|e| {
                 AgentError::Config(format!(
-                    "{algo}: {}",
+                    "{name}: {}",
                     crate::overrides::strip_config_prefix(&e)
                 ))
             })

@@ -30,9 +30,11 @@ pub const PAPER_TABLE_II: [(Algo, f64); 3] = [
 /// A curve over evaluation indices: (x, mean, CI low, CI high).
 pub type Curve = Vec<(f64, f64, f64, f64)>;
 
-/// Everything the report says about one (scenario, algorithm).
+/// Everything the report says about one (scenario, label: an algorithm or a variant).
 #[derive(Clone, Debug, PartialEq)]
 pub struct AlgoStats {
+    /// What the tables and legends show: the algorithm's name, or the variant's.
+    pub label: String,
     pub algo: Algo,
     pub seeds: usize,
     pub final_return: Summary,
@@ -65,11 +67,12 @@ pub struct ScenarioStats {
 }
 
 impl ScenarioStats {
-    /// The IQM of the final lateral error of `algo`, if it ran here.
+    /// The IQM of the final lateral error of `algo` as `--algo` ran it (never one of its
+    /// variants), if it ran here.
     pub fn lateral_iqm(&self, algo: Algo) -> Option<f64> {
         self.algos
             .iter()
-            .find(|a| a.algo == algo)
+            .find(|a| a.algo == algo && a.label == algo.to_string())
             .map(|a| a.final_lateral.iqm)
     }
 }
@@ -137,6 +140,7 @@ fn algo_stats(g: &Group, threshold: f64, steps: u64, seed: u64) -> AlgoStats {
         stats::mean(&g.throughput.iter().map(f).collect::<Vec<_>>())
     };
     AlgoStats {
+        label: g.label.clone(),
         algo: g.algo,
         seeds: g.curves.len(),
         final_return: stats::summarise(&[g.finals(|p| p.return_mean)], seed + seeds::FINAL_RETURN),
@@ -236,6 +240,11 @@ mod tests {
         assert_eq!(a.updates_per_s, 1.0);
         assert_eq!(sc.lateral_iqm(Algo::Lvm), Some(0.0));
         assert_eq!(sc.lateral_iqm(Algo::Slac), None);
+        // A variant of SLAC is not SLAC: Table II leaves it out.
+        let mut with_variant = sc.clone();
+        with_variant.algos[0].label = "slac-x".into();
+        with_variant.algos[0].algo = Algo::Slac;
+        assert_eq!(with_variant.lateral_iqm(Algo::Slac), None);
         assert_eq!(
             sc.references
                 .iter()

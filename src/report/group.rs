@@ -1,5 +1,6 @@
-//! Stage 2, group: the loaded jobs gathered per (scenario, algorithm), each seed's
-//! evaluation curve kept, and what each group can say about its seeds.
+//! Stage 2, group: the loaded jobs gathered per (scenario, label: an algorithm, or a
+//! `--variant` of one, kept apart from it), each seed's evaluation curve kept, and what each
+//! group can say about its seeds.
 
 use super::load::{JobData, Throughput};
 use super::stats;
@@ -7,26 +8,29 @@ use crate::records::EvalRow;
 use agents::config::Algo;
 use std::collections::BTreeMap;
 
-/// The runs of one (scenario, algorithm): each seed's evaluation curve.
+/// The runs of one (scenario, label): each seed's evaluation curve.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Group {
     pub scenario: String,
+    /// The algorithm's name, or the variant's ([`crate::run::plan::Job::label`]).
+    pub label: String,
     pub algo: Algo,
     /// (seed, its `eval.csv` rows), in plan order.
     pub curves: Vec<(u64, Vec<EvalRow>)>,
     pub throughput: Vec<Throughput>,
 }
 
-/// Groups keyed by (scenario, algorithm name), so they sort by scenario, then algorithm.
+/// Groups keyed by (scenario, label), so they sort by scenario, then label.
 pub type Groups = BTreeMap<(String, String), Group>;
 
 pub fn group(jobs: &[JobData]) -> Groups {
     let mut groups = Groups::new();
     for j in jobs {
         let g = groups
-            .entry((j.job.scenario.clone(), j.job.algo.to_string()))
+            .entry((j.job.scenario.clone(), j.job.label()))
             .or_insert_with(|| Group {
                 scenario: j.job.scenario.clone(),
+                label: j.job.label(),
                 algo: j.job.algo,
                 curves: Vec::new(),
                 throughput: Vec::new(),
@@ -38,6 +42,11 @@ pub fn group(jobs: &[JobData]) -> Groups {
 }
 
 impl Group {
+    /// Whether this is an algorithm as `--algo` ran it, not a variant of it.
+    pub fn is_base(&self) -> bool {
+        self.label == self.algo.to_string()
+    }
+
     /// Each seed's final mean speed (empty for an `eval.csv` older than the column).
     pub fn final_speeds(&self) -> Vec<f64> {
         self.curves
@@ -143,6 +152,7 @@ pub(crate) mod tests {
     pub fn group_of(curves: Vec<Vec<EvalRow>>) -> Group {
         Group {
             scenario: "ring".into(),
+            label: "lvm".into(),
             algo: Algo::Lvm,
             curves: curves
                 .into_iter()
@@ -155,10 +165,11 @@ pub(crate) mod tests {
 
     #[test]
     fn jobs_gather_per_scenario_and_algorithm_in_seed_order() {
-        let data = |algo, scenario: &str, seed, r| JobData {
+        let data = |algo, variant: Option<&str>, scenario: &str, seed, r| JobData {
             job: Job {
                 dir: format!("{scenario}/{algo}/seed-{seed}"),
                 algo,
+                variant: variant.map(str::to_string),
                 seed,
                 scenario: scenario.into(),
             },
@@ -166,16 +177,28 @@ pub(crate) mod tests {
             throughput: None,
         };
         let groups = group(&[
-            data(Algo::Slac, "ring", 0, 1.0),
-            data(Algo::Lvm, "ring", 1, 2.0),
-            data(Algo::Lvm, "oval", 0, 3.0),
-            data(Algo::Lvm, "ring", 0, 4.0),
+            data(Algo::Slac, None, "ring", 0, 1.0),
+            data(Algo::Lvm, None, "ring", 1, 2.0),
+            data(Algo::Lvm, None, "oval", 0, 3.0),
+            data(Algo::Lvm, None, "ring", 0, 4.0),
+            data(Algo::Lvm, Some("lvm-k1"), "ring", 0, 5.0),
         ]);
         let keys: Vec<(&str, &str)> = groups
             .keys()
             .map(|(s, a)| (s.as_str(), a.as_str()))
             .collect();
-        assert_eq!(keys, [("oval", "lvm"), ("ring", "lvm"), ("ring", "slac")]);
+        assert_eq!(
+            keys,
+            [
+                ("oval", "lvm"),
+                ("ring", "lvm"),
+                ("ring", "lvm-k1"),
+                ("ring", "slac")
+            ]
+        );
+        let variant = &groups[&("ring".to_string(), "lvm-k1".to_string())];
+        assert_eq!((variant.algo, variant.is_base()), (Algo::Lvm, false));
+        assert_eq!(variant.finals(|p| p.return_mean), [5.0], "not mixed into lvm");
         let ring_lvm = &groups[&("ring".to_string(), "lvm".to_string())];
         let seeds: Vec<u64> = ring_lvm.curves.iter().map(|(s, _)| *s).collect();
         assert_eq!(seeds, [1, 0], "plan order is kept");

@@ -10,7 +10,7 @@ use std::path::Path;
 
 #[derive(Debug)]
 pub struct Interim {
-    /// (scenario, algorithm, seed) of each unfinished job.
+    /// (scenario, label, seed) of each unfinished job.
     jobs: BTreeSet<(String, String, u64)>,
     /// Their folders, for the notice.
     dirs: Vec<String>,
@@ -35,7 +35,7 @@ impl Interim {
         for job in &plan.jobs {
             if !crate::run_job::finished(&dir.join(&job.dir))? {
                 out.jobs
-                    .insert((job.scenario.clone(), job.algo.to_string(), job.seed));
+                    .insert((job.scenario.clone(), job.label(), job.seed));
                 out.dirs.push(job.dir.clone());
             }
         }

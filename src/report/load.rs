@@ -112,6 +112,7 @@ mod tests {
         Job {
             dir: dir.into(),
             algo: Algo::Lvm,
+            variant: None,
             seed,
             scenario: "ring".into(),
         }

@@ -74,6 +74,7 @@ pub fn run(args: ReportArgs) -> Result<()> {
         non_finite: &loaded.non_finite,
         interim: &interim,
         adapter_warning: adapter_warning.as_deref(),
+        variants: &plan.variants,
     };
     crate::io::write_text_atomically(&dir.join("summary.csv"), &summary::csv(&stats)?)?;
     crate::io::write_text_atomically(&dir.join("summary.md"), &summary::markdown(&stats, &cx))?;

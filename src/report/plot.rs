@@ -76,7 +76,7 @@ pub fn panels(scenarios: &[ScenarioStats]) -> Vec<Panel> {
             sc.algos
                 .iter()
                 .map(|a| Series {
-                    label: a.algo.to_string(),
+                    label: a.label.clone(),
                     points: f(a).clone(),
                 })
                 .collect()

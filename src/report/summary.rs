@@ -22,6 +22,8 @@ pub struct Context<'a> {
     pub interim: &'a super::interim::Interim,
     /// Set when the jobs were drawn by different render adapters (`adapters.rs`).
     pub adapter_warning: Option<&'a str>,
+    /// The run's `--variant`s (none in most runs, and then nothing is said of them).
+    pub variants: &'a [crate::run::variant::Variant],
 }
 
 pub fn csv(scenarios: &[ScenarioStats]) -> anyhow::Result<String> {
@@ -34,7 +36,7 @@ pub fn csv(scenarios: &[ScenarioStats]) -> anyhow::Result<String> {
             ] {
                 rows.push(SummaryRow {
                     scenario: sc.name.clone(),
-                    algo: a.algo.to_string(),
+                    algo: a.label.clone(),
                     metric,
                     seeds: Some(s.n as u64),
                     mean: s.mean,
@@ -81,7 +83,7 @@ pub fn csv(scenarios: &[ScenarioStats]) -> anyhow::Result<String> {
                 let seeds = Some(a.late_std.len() as u64);
                 rows.push(plain_row(
                     &sc.name,
-                    &a.algo.to_string(),
+                    &a.label,
                     metric,
                     seeds,
                     v,
@@ -149,6 +151,7 @@ fn write_markdown(md: &mut String, scenarios: &[ScenarioStats], cx: &Context) ->
         stats::BOOTSTRAP_REPS,
         cx.preset,
     )?;
+    write_variants(md, cx.variants)?;
     write_left_out(md, cx)?;
     for sc in scenarios {
         write_scenario(md, sc, cx.interim)?;
@@ -161,6 +164,25 @@ fn write_markdown(md: &mut String, scenarios: &[ScenarioStats], cx: &Context) ->
          resamples per evaluation point).",
         stats::CURVE_BOOTSTRAP_REPS
     )
+}
+
+/// What each variant is, so that a row labelled `lvm-one-critic` can be read without run.toml.
+fn write_variants(md: &mut String, variants: &[crate::run::variant::Variant]) -> std::fmt::Result {
+    if variants.is_empty() {
+        return Ok(());
+    }
+    writeln!(
+        md,
+        "**Variants.** Each is its algorithm's configuration, with the run's `--set` overrides, \
+         then its own (`run.toml` holds the resolved config under `[plan.agents.NAME]`); it has \
+         rows and curves of its own, and the paper's Table II below uses the algorithms as \
+         `--algo` ran them, never a variant:\n"
+    )?;
+    for v in variants {
+        let sets: Vec<String> = v.overrides.iter().map(|o| format!("`{o}`")).collect();
+        writeln!(md, "- `{}`: {} with {}", v.name, v.algo, sets.join(", "))?;
+    }
+    writeln!(md)
 }
 
 /// The jobs without evaluations and the non-finite numbers, before any table, so that a
@@ -205,7 +227,7 @@ fn write_scenario(
     )?;
     writeln!(md, "|---|---|---|---|---|---|---|---|---|")?;
     for a in &sc.algos {
-        let mark = interim.group_mark(&sc.name, &a.algo.to_string());
+        let mark = interim.group_mark(&sc.name, &a.label);
         writeln!(md, "{}", algo_line(a, mark))?;
     }
     write_per_seed_finals(md, sc, interim)?;
@@ -244,7 +266,7 @@ fn algo_line(a: &AlgoStats, mark: &str) -> String {
         .map_or("–".into(), |(c, n)| format!("{c}/{n}"));
     format!(
         "| {}{mark} | {} | {} ± {} | {} [{}, {}] | {} ± {} | {} [{}, {}] | {} | {} | {} |",
-        a.algo,
+        a.label,
         ret.n,
         fmt(ret.mean, 1),
         fmt(ret.std, 1),
@@ -280,8 +302,8 @@ fn write_per_seed_finals(
             writeln!(
                 md,
                 "| {} | {seed}{} | {} | {} | {} | {} | {} | {} |",
-                a.algo,
-                interim.seed_mark(&sc.name, &a.algo.to_string(), *seed),
+                a.label,
+                interim.seed_mark(&sc.name, &a.label, *seed),
                 p.env_step,
                 fmt(p.return_mean, 1),
                 fmt(p.lateral_error_mean_m, 3),
@@ -317,7 +339,7 @@ fn write_steadiness(md: &mut String, scenarios: &[ScenarioStats], steps: u64) ->
                 md,
                 "| {} | {} | {} | {} | {} | {} | {} |",
                 sc.name,
-                a.algo,
+                a.label,
                 fmt(stats::mean(&a.late_std), 1),
                 a.late_std
                     .iter()
@@ -407,6 +429,7 @@ mod tests {
             id: "ring-v1".into(),
             threshold: 9.0,
             algos: vec![AlgoStats {
+                label: "lvm".into(),
                 algo: Algo::Lvm,
                 seeds: 1,
                 final_return: summary(10.0),
@@ -445,6 +468,7 @@ mod tests {
             non_finite: bad,
             interim: &NO_INTERIM,
             adapter_warning: None,
+            variants: &[],
         }
     }
 

@@ -26,13 +26,23 @@ pub fn print(plan: &Plan, out: &Path, workers: usize) -> Result<()> {
         plan.threads_per_job,
         plan.harness.steps
     );
+    let width = plan
+        .jobs
+        .iter()
+        .map(|j| j.label().len())
+        .max()
+        .unwrap_or(0)
+        .max(8);
     for (i, j) in plan.jobs.iter().enumerate() {
         let est = per_job
             .as_ref()
             .map_or_else(String::new, |s| format!("  ~{}", human(s[i])));
         println!(
-            "  {i:>3}  {:<8} seed {:<3} {:<12} -> {}{est}",
-            j.algo, j.seed, j.scenario, j.dir
+            "  {i:>3}  {:<width$} seed {:<3} {:<12} -> {}{est}",
+            j.label(),
+            j.seed,
+            j.scenario,
+            j.dir
         );
     }
     match (&calibration, &per_job) {

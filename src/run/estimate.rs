@@ -75,21 +75,23 @@ impl Work {
     }
 }
 
-/// Per-algorithm costs measured here, and how.
+/// Per-config costs measured here, and how.
 #[derive(Clone, Debug, Default)]
 pub struct Calibration {
-    /// By algorithm name (the keys of `Plan::agents`).
+    /// By label, an algorithm's name or a variant's (the keys of `Plan::agents`): a variant's
+    /// own settings (K, the critics) change its cost, so it is timed on its own config.
     pub costs: BTreeMap<String, Costs>,
-    /// One line per algorithm: what was timed.
+    /// One line per label: what was timed.
     pub method: Vec<String>,
 }
 
 /// The estimated seconds of `job`, alone on this machine, from `cal` (see [`calibrate`]).
 pub fn estimate_job_seconds(plan: &Plan, job: &Job, cal: &Calibration) -> Result<f64> {
+    let label = job.label();
     let costs = cal
         .costs
-        .get(&job.algo.to_string())
-        .with_context(|| format!("no calibration for {}", job.algo))?;
+        .get(&label)
+        .with_context(|| format!("no calibration for {label}"))?;
     Ok(work(plan, job)?.seconds(costs, plan.harness.action_repeat))
 }
 

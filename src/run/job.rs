@@ -109,7 +109,7 @@ fn run_locked(plan: &Plan, job: Job, dir: PathBuf) -> Result<()> {
         &plan.harness.obs.spec(),
         &agents::ActionSpec::default(),
     )
-    .with_context(|| format!("building the {} agent", job.algo))?;
+    .with_context(|| format!("building the {} agent of {}", job.algo, job.dir))?;
 
     let mut st = match state::find(&dir)? {
         Some(ckpt) => {

@@ -17,6 +17,7 @@ pub mod recon;
 pub mod resume;
 pub mod state;
 pub mod stop;
+pub mod variant;
 
 use crate::logging::LogLevel;
 use crate::machine::Machine;
@@ -49,6 +50,13 @@ pub struct RunArgs {
     /// `run.log_every`, `run.action_repeat`, `run.steps`). Repeatable.
     #[arg(long = "set")]
     pub overrides: Vec<String>,
+    /// A labelled variant of an algorithm in the same run (an ablation):
+    /// `NAME=ALGO:KEY=VALUE[,KEY=VALUE...]`, e.g. `lvm-one-critic=lvm:lvm.n_critics=1`. Its
+    /// config is ALGO's preset, the `--set` overrides that apply to ALGO, then its own; its
+    /// jobs (after the `--algo` ones) write into `NAME/seed-K`, and `bench report` gives it a
+    /// row of its own. ALGO need not be in `--algo`. Repeatable.
+    #[arg(long = "variant", value_name = "NAME=ALGO:KEY=VALUE,...")]
+    pub variants: Vec<String>,
     /// Output directory (default `results/ALGOS-PRESET`); must not exist unless `--resume`.
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -58,8 +66,8 @@ pub struct RunArgs {
     /// Continue the unfinished jobs of an existing output directory from their checkpoints.
     #[arg(long)]
     pub resume: bool,
-    /// With --resume: rerun these jobs (`ALGO/seed-K`, as --dry-run lists them) from scratch,
-    /// deleting what they wrote. Comma-separated or repeated.
+    /// With --resume: rerun these jobs (`ALGO/seed-K` or `VARIANT/seed-K`, as --dry-run lists
+    /// them) from scratch, deleting what they wrote. Comma-separated or repeated.
     #[arg(long, value_delimiter = ',', requires = "resume")]
     pub restart: Vec<String>,
     /// List the jobs with time estimates (from a short calibration here) and exit without
@@ -113,6 +121,31 @@ fn parse_algos(names: &[String]) -> Result<Vec<Algo>> {
     Ok(algos)
 }
 
+/// SLAC learns from pixels alone: refused with `run.obs=state`, as an algorithm or a variant.
+fn check_observations(
+    harness: &HarnessConfig,
+    algos: &[Algo],
+    variants: &[variant::Variant],
+) -> Result<()> {
+    if harness.obs != plan::ObsMode::State {
+        return Ok(());
+    }
+    if algos.contains(&Algo::Slac) {
+        bail!(
+            "--set run.obs=state: SLAC learns from camera images (its latent model encodes and \
+             decodes pixels); run it with run.obs=image, the default, or leave it out of --algo"
+        );
+    }
+    if let Some(v) = variants.iter().find(|v| v.algo == Algo::Slac) {
+        bail!(
+            "--set run.obs=state: variant `{}` is SLAC's, which learns from camera images; \
+             run it with run.obs=image, the default, or leave it out",
+            v.name
+        );
+    }
+    Ok(())
+}
+
 /// A name for a scenario within the run: its registered name, or a file's stem.
 fn scenario_key(arg: &str) -> String {
     Path::new(arg)
@@ -123,6 +156,7 @@ fn scenario_key(arg: &str) -> String {
 
 pub fn resolve_plan(args: &RunArgs) -> Result<Plan> {
     let algos = parse_algos(&args.algo)?;
+    let variants = variant::parse_all(&args.variants)?;
     if args.seeds == 0 || args.seeds > MAX_SEEDS {
         // Above 2³¹ training episode seeds would collide with each other and with the
         // evaluation seeds (see `plan::train_episode_seed`); far below that the job list
@@ -144,12 +178,7 @@ pub fn resolve_plan(args: &RunArgs) -> Result<Plan> {
         harness.steps = steps;
     }
     harness.validate().context("--set")?;
-    if harness.obs == plan::ObsMode::State && algos.contains(&agents::Algo::Slac) {
-        bail!(
-            "--set run.obs=state: SLAC learns from camera images (its latent model encodes and \
-             decodes pixels); run it with run.obs=image, the default, or leave it out of --algo"
-        );
-    }
+    check_observations(&harness, &algos, &variants)?;
 
     let mut scenarios: BTreeMap<String, ScenarioEntry> = BTreeMap::new();
     let mut keys = Vec::new();
@@ -192,13 +221,17 @@ pub fn resolve_plan(args: &RunArgs) -> Result<Plan> {
             },
         );
     }
-    let jobs = plan::jobs(&algos, &keys, args.seeds);
+    let jobs = plan::jobs(&algos, &variants, &keys, args.seeds);
 
-    let mut agents_cfg: BTreeMap<String, AgentConfig> =
-        crate::config_cmd::resolve_many(&algos, preset, args.device.as_deref(), &agent_sets)?
-            .into_iter()
-            .map(|c| (c.algo().to_string(), c))
-            .collect();
+    let mut agents_cfg: BTreeMap<String, AgentConfig> = crate::config_cmd::resolve_labelled(
+        &algos,
+        &variants,
+        preset,
+        args.device.as_deref(),
+        &agent_sets,
+    )?
+    .into_iter()
+    .collect();
     // Threads per job are fixed by the config, never by --jobs, so that --jobs cannot change
     // the numbers (libtorch's reductions depend on the thread count). A preset with
     // `threads = 0` (paper) gets the cores shared among the jobs that can run at once.
@@ -217,6 +250,7 @@ pub fn resolve_plan(args: &RunArgs) -> Result<Plan> {
         threads_per_job,
         agents: agents_cfg,
         scenarios,
+        variants,
         jobs,
     })
 }
@@ -451,6 +485,7 @@ fn prepare_resume(
             ),
             ("agent configs", saved.plan.agents != plan.agents),
             ("scenarios", saved.plan.scenarios != plan.scenarios),
+            ("variants (--variant)", saved.plan.variants != plan.variants),
             ("jobs", saved.plan.jobs != plan.jobs),
         ]
         .iter()

@@ -196,16 +196,31 @@ impl PartialEq for ScenarioEntry {
     }
 }
 
-/// One (scenario, algorithm, seed): the unit of work of a worker process.
+/// One (scenario, algorithm or variant, seed): the unit of work of a worker process.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Job {
-    /// Output folder relative to the run directory: `ALGO/seed-K`, or `SCENARIO/ALGO/seed-K`
-    /// when the run has several scenarios.
+    /// Output folder relative to the run directory: `LABEL/seed-K`, or
+    /// `SCENARIO/LABEL/seed-K` when the run has several scenarios (see [`Job::label`]).
     pub dir: String,
+    /// The code that trains it.
     pub algo: Algo,
+    /// The `--variant` this job belongs to; absent for an `--algo` job, and in every run.toml
+    /// written before variants existed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub variant: Option<String>,
     pub seed: u64,
     /// Key into [`Plan::scenarios`].
     pub scenario: String,
+}
+
+impl Job {
+    /// What the job is shown and grouped as, and its key into [`Plan::agents`]: the variant's
+    /// name, or the algorithm's.
+    pub fn label(&self) -> String {
+        self.variant
+            .clone()
+            .unwrap_or_else(|| self.algo.to_string())
+    }
 }
 
 /// Everything that determines the results; compared on `--resume`.
@@ -215,9 +230,14 @@ pub struct Plan {
     pub harness: HarnessConfig,
     /// libtorch intra-op threads of every job (fixed, so results do not depend on `--jobs`).
     pub threads_per_job: i32,
-    /// Resolved agent configs by algorithm name; each job sets `seed` to its own.
+    /// Resolved agent configs by label (an algorithm's name, or a variant's); each job sets
+    /// `seed` to its own.
     pub agents: BTreeMap<String, AgentConfig>,
     pub scenarios: BTreeMap<String, ScenarioEntry>,
+    /// The `--variant`s as given, in order (their resolved configs are in `agents`); absent
+    /// in runs without variants.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub variants: Vec<super::variant::Variant>,
     pub jobs: Vec<Job>,
 }
 
@@ -269,13 +289,24 @@ impl Plan {
         if cuda { "cuda:0" } else { "cpu" }.to_string()
     }
 
-    /// The agent config of `job`: its algorithm's config with the job's seed.
+    /// The agent config of `job`: its label's config (its algorithm's or its variant's) with
+    /// the job's seed.
     pub fn agent_config(&self, job: &Job) -> Result<AgentConfig> {
+        let label = job.label();
         let mut cfg = self
             .agents
-            .get(&job.algo.to_string())
-            .with_context(|| format!("run.toml has no agent config for {}", job.algo))?
+            .get(&label)
+            .with_context(|| format!("run.toml has no agent config for {label}"))?
             .clone();
+        if cfg.algo() != job.algo {
+            // A hand-edited run.toml: the job would train other code than its record says.
+            bail!(
+                "run.toml: job {} is a {} job, but [plan.agents.{label}] is {}'s config",
+                job.dir,
+                job.algo,
+                cfg.algo()
+            );
+        }
         cfg.seed = job.seed;
         Ok(cfg)
     }
@@ -309,20 +340,32 @@ pub fn scenario_eval_seed(scenario: &sim::Scenario, i: u64) -> u64 {
     range.first + i % range.count()
 }
 
-/// Jobs in a fixed order: algorithms as given, then scenarios, then seeds.
-pub fn jobs(algos: &[Algo], scenarios: &[String], seeds: u64) -> Vec<Job> {
+/// Jobs in a fixed order: algorithms as given, then variants as given; within each,
+/// scenarios, then seeds.
+pub fn jobs(
+    algos: &[Algo],
+    variants: &[super::variant::Variant],
+    scenarios: &[String],
+    seeds: u64,
+) -> Vec<Job> {
+    let entries = algos
+        .iter()
+        .map(|a| (*a, None))
+        .chain(variants.iter().map(|v| (v.algo, Some(v.name.clone()))));
     let mut out = Vec::new();
-    for algo in algos {
+    for (algo, variant) in entries {
+        let label = variant.clone().unwrap_or_else(|| algo.to_string());
         for sc in scenarios {
             for seed in 0..seeds {
                 let dir = if scenarios.len() > 1 {
-                    format!("{sc}/{algo}/seed-{seed}")
+                    format!("{sc}/{label}/seed-{seed}")
                 } else {
-                    format!("{algo}/seed-{seed}")
+                    format!("{label}/seed-{seed}")
                 };
                 out.push(Job {
                     dir,
-                    algo: *algo,
+                    algo,
+                    variant: variant.clone(),
                     seed,
                     scenario: sc.clone(),
                 });
@@ -354,6 +397,42 @@ mod tests {
                 assert_ne!(t, train_episode_seed(s + 1, k));
             }
         }
+    }
+
+    #[test]
+    fn variants_come_after_the_algorithms_in_folders_of_their_own() {
+        let v = super::super::variant::parse("lvm-one-critic=lvm:lvm.n_critics=1").unwrap();
+        let one = jobs(&[Algo::Dreamer], std::slice::from_ref(&v), &["ring".into()], 2);
+        let dirs: Vec<(&str, String)> = one.iter().map(|j| (j.dir.as_str(), j.label())).collect();
+        assert_eq!(
+            dirs,
+            [
+                ("dreamer/seed-0", "dreamer".to_string()),
+                ("dreamer/seed-1", "dreamer".into()),
+                ("lvm-one-critic/seed-0", "lvm-one-critic".into()),
+                ("lvm-one-critic/seed-1", "lvm-one-critic".into()),
+            ]
+        );
+        assert_eq!(one[2].algo, Algo::Lvm);
+        let two = jobs(&[], &[v], &["a".into(), "b".into()], 1);
+        assert_eq!(two[1].dir, "b/lvm-one-critic/seed-0");
+    }
+
+    /// A job record as run.toml held it before variants existed (no `variant` key) still
+    /// reads, and an `--algo` job is written without the key, so such files are unchanged.
+    #[test]
+    fn job_records_without_a_variant_read_and_are_written_as_before() {
+        let old = "dir = \"lvm/seed-0\"\nalgo = \"lvm\"\nseed = 0\nscenario = \"ring\"\n";
+        let job: Job = toml::from_str(old).unwrap();
+        assert_eq!((job.variant.as_deref(), job.label()), (None, "lvm".to_string()));
+        assert_eq!(toml::to_string(&job).unwrap(), old);
+        let labelled = Job {
+            variant: Some("lvm-k1".into()),
+            ..job
+        };
+        let text = toml::to_string(&labelled).unwrap();
+        assert!(text.contains("variant = \"lvm-k1\""), "{text}");
+        assert_eq!(toml::from_str::<Job>(&text).unwrap(), labelled);
     }
 
     #[test]

@@ -171,7 +171,7 @@ pub fn exit_when_parent_dies() {
 }
 
 /// The overall line: jobs done k of N and the ETA of the whole run, from the running jobs' own
-/// ETAs and, for the jobs still queued, the durations of the jobs of the same algorithm seen
+/// ETAs and, for the jobs still queued, the durations of the jobs seen
 /// so far (finished, or elapsed + ETA).
 struct Overall<'a> {
     plan: &'a Plan,
@@ -181,7 +181,7 @@ struct Overall<'a> {
     started: Instant,
     /// Latest report per running job.
     running: Vec<(usize, Arc<Mutex<Option<Report>>>)>,
-    /// Whole-job durations seen so far, by algorithm name.
+    /// Whole-job durations seen so far, by label (algorithm or variant).
     durations: std::collections::BTreeMap<String, Vec<f64>>,
 }
 
@@ -212,8 +212,8 @@ impl<'a> Overall<'a> {
         if let Some(pos) = self.running.iter().position(|(i, _)| *i == index) {
             let (_, cell) = self.running.remove(pos);
             if let Some(r) = Self::latest(&cell).filter(|r| r.phase == "done") {
-                let algo = self.plan.jobs[index].algo.to_string();
-                self.durations.entry(algo).or_default().push(r.elapsed_s);
+                let label = self.plan.jobs[index].label();
+                self.durations.entry(label).or_default().push(r.elapsed_s);
             }
         }
         self.done += 1;
@@ -227,8 +227,8 @@ impl<'a> Overall<'a> {
             let eta = Self::latest(cell).and_then(|r| r.eta_s.map(|e| (e, r.elapsed_s)));
             if let Some((eta, elapsed)) = eta {
                 left.push(eta);
-                let algo = self.plan.jobs[*i].algo.to_string();
-                typical.entry(algo).or_default().push(elapsed + eta);
+                let label = self.plan.jobs[*i].label();
+                typical.entry(label).or_default().push(elapsed + eta);
             } else {
                 left.push(f64::NAN);
             }

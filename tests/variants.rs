@@ -1,0 +1,259 @@
+//! `bench run --variant NAME=ALGO:KEY=VALUE,...` (issue 16, ablations in one comparison): a
+//! variant's jobs beside its algorithm's, its resolved config in run.toml, its own rows in
+//! `bench report`, the refusals of bad variants, and `--resume` of a changed definition.
+
+mod common;
+use common::read;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+
+fn bench() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_bench"));
+    c.stdin(Stdio::null());
+    c
+}
+
+fn run_ok(cmd: &mut Command) -> Output {
+    let out = cmd.output().expect("bench starts");
+    assert!(
+        out.status.success(),
+        "{cmd:?} failed ({}):\nstdout:\n{}\nstderr:\n{}",
+        out.status,
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+/// Runs `cmd`, which must fail, and returns its stderr.
+fn run_err(cmd: &mut Command) -> String {
+    let out = cmd.output().expect("bench starts");
+    let err = String::from_utf8_lossy(&out.stderr).to_string();
+    assert!(!out.status.success(), "{cmd:?} succeeded:\n{err}");
+    err
+}
+
+/// The shipped ring with 60-step episodes, written into `dir`.
+fn short_ring(dir: &Path) -> PathBuf {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(root.join("scenarios/ring.toml")).unwrap();
+    assert!(text.contains("max_steps"), "scenarios/ring.toml has no max_steps");
+    let short: Vec<String> = text
+        .lines()
+        .map(|l| {
+            if l.trim_start().starts_with("max_steps") {
+                "max_steps = 60".to_string()
+            } else {
+                l.to_string()
+            }
+        })
+        .collect();
+    let path = dir.join("ring-short.toml");
+    std::fs::write(&path, short.join("\n")).unwrap();
+    path
+}
+
+/// `bench run --preset smoke --algo lvm --seeds 1` with `extra` flags (variants among them).
+fn smoke_run(scenario: &Path, out: &Path, steps: u32, extra: &[&str]) -> Command {
+    let mut c = bench();
+    c.args(["run", "--preset", "smoke", "--algo", "lvm", "--seeds", "1"])
+        .args(["--steps", &steps.to_string()])
+        .arg("--scenario")
+        .arg(scenario)
+        .arg("--out")
+        .arg(out)
+        .args(["--set", "run.eval_every=100", "--set", "run.checkpoint_every=100"])
+        .args(extra);
+    c
+}
+
+const ONE_CRITIC: &str = "lvm-one-critic=lvm:lvm.n_critics=1";
+
+/// The `loss_critic2` column of a job's `train.csv`: filled with two critics, empty with one.
+fn critic2_losses(job: &Path) -> Vec<String> {
+    let text = read(&job.join("train.csv"));
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = header
+        .iter()
+        .position(|h| *h == "loss_critic2")
+        .expect("train.csv has loss_critic2");
+    let cells: Vec<String> = lines
+        .map(|l| l.split(',').nth(col).unwrap_or_default().to_string())
+        .collect();
+    assert!(!cells.is_empty(), "{} has no train.csv rows", job.display());
+    cells
+}
+
+#[test]
+fn a_variant_trains_beside_its_algorithm_and_is_reported_as_a_row_of_its_own() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scenario = short_ring(tmp.path());
+    let out = tmp.path().join("ablation");
+    // A shared key (`lvm.horizon`) reaches the variant too; its own key is applied last.
+    let flags = ["--variant", ONE_CRITIC, "--set", "lvm.horizon=3"];
+    run_ok(&mut smoke_run(&scenario, &out, 100, &flags));
+
+    let run: toml::Value = toml::from_str(&read(&out.join("run.toml"))).unwrap();
+    let agents = &run["plan"]["agents"];
+    let lvm_of = |label: &str, key: &str| agents[label]["lvm"][key].as_integer().unwrap();
+    assert_eq!(lvm_of("lvm", "n_critics"), 2);
+    assert_eq!(lvm_of("lvm-one-critic", "n_critics"), 1);
+    assert_eq!((lvm_of("lvm", "horizon"), lvm_of("lvm-one-critic", "horizon")), (3, 3));
+    let jobs = run["plan"]["jobs"].as_array().unwrap();
+    assert_eq!(jobs.len(), 2);
+    assert_eq!(jobs[0]["dir"].as_str(), Some("lvm/seed-0"));
+    assert!(
+        jobs[0].get("variant").is_none(),
+        "an --algo job is written as before variants existed: {:?}",
+        jobs[0]
+    );
+    assert_eq!(jobs[1]["dir"].as_str(), Some("lvm-one-critic/seed-0"));
+    assert_eq!(jobs[1]["algo"].as_str(), Some("lvm"));
+    assert_eq!(jobs[1]["variant"].as_str(), Some("lvm-one-critic"));
+
+    // The worker trained each job with its own config: one critic's loss is never logged.
+    let (base, variant) = (out.join("lvm/seed-0"), out.join("lvm-one-critic/seed-0"));
+    assert!(critic2_losses(&base).iter().all(|c| !c.is_empty()));
+    assert!(critic2_losses(&variant).iter().all(String::is_empty));
+
+    let status = run_ok(bench().arg("status").arg(&out));
+    let status = String::from_utf8_lossy(&status.stdout);
+    assert!(
+        status.contains("lvm-one-critic/seed-0") && status.contains("2 done"),
+        "{status}"
+    );
+
+    // Distinct hand-made final evaluations, so that a mix-up shows in every table.
+    for (job, lateral) in [(&base, 0.5), (&variant, 0.25)] {
+        let text = format!(
+            "env_step,episodes,return_mean,return_std,lateral_error_mean_m,lateral_error_std_m\n\
+             100,2,{},0,{lateral},0\n",
+            10.0 / lateral
+        );
+        std::fs::write(job.join("eval.csv"), text).unwrap();
+    }
+    run_ok(bench().arg("report").arg(&out));
+    let csv = read(&out.join("summary.csv"));
+    let row = |label: &str| {
+        csv.lines()
+            .find(|l| l.starts_with(&format!("ring-short,{label},final_lateral_error_m,")))
+            .unwrap_or_else(|| panic!("no {label} row:\n{csv}"))
+            .split(',')
+            .nth(4)
+            .unwrap()
+            .to_string()
+    };
+    assert_eq!((row("lvm"), row("lvm-one-critic")), ("0.5".into(), "0.25".into()));
+    let md = read(&out.join("summary.md"));
+    assert!(md.contains("| lvm | 1 | 20.0 ± "), "{md}");
+    assert!(md.contains("| lvm-one-critic | 1 | 40.0 ± "), "{md}");
+    assert!(
+        md.contains("- `lvm-one-critic`: lvm with `lvm.n_critics=1`"),
+        "{md}"
+    );
+    // Table II compares the algorithms as --algo ran them: LVM's cell is lvm's, not the variant's.
+    assert!(
+        md.contains("| Error [m], this run (`ring-short`) | 0.500 | – | – |"),
+        "{md}"
+    );
+    let svg = read(&out.join("curves.svg"));
+    assert!(svg.contains(">lvm-one-critic<"), "the legend names the variant");
+}
+
+#[test]
+fn bad_variants_are_refused_by_name_before_anything_is_written() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scenario = short_ring(tmp.path());
+    let out = tmp.path().join("never");
+    let refused = |extra: &[&str], needles: &[&str]| {
+        let err = run_err(&mut smoke_run(&scenario, &out, 10, extra));
+        for n in needles {
+            assert!(err.contains(n), "{extra:?}: stderr lacks `{n}`:\n{err}");
+        }
+        assert!(!out.exists(), "{extra:?} left {}", out.display());
+    };
+    refused(&["--variant", "One_Critic=lvm:lvm.n_critics=1"], &["`One_Critic`", "lower-case"]);
+    refused(&["--variant", "x=ppo:lvm.n_critics=1"], &["--variant x", "unknown algorithm", "ppo"]);
+    refused(
+        &["--variant", "lvm-x=lvm:lvm.n_critcs=1"],
+        &["--variant lvm-x", "lvm.n_critcs"],
+    );
+    refused(
+        &["--variant", "lvm-x=lvm:lvm.n_critics=3"],
+        &["--variant lvm-x", "lvm.n_critics", "1 or 2"],
+    );
+    refused(
+        &["--variant", ONE_CRITIC, "--variant", "lvm-one-critic=dreamer:dreamer.n_critics=2"],
+        &["`lvm-one-critic` is given twice"],
+    );
+    refused(&["--variant", "dreamer=lvm:lvm.n_critics=1"], &["`dreamer` is taken"]);
+    refused(&["--variant", "lvm-same=lvm"], &["--variant lvm-same", "no overrides"]);
+    // A shared key that no algorithm or variant has lists what each one has.
+    refused(
+        &["--variant", "dreamer-two=dreamer:dreamer.n_critics=2", "--set", "slac.alpha=1"],
+        &["unknown key `slac.alpha`", "lvm has ", "dreamer-two (dreamer) has "],
+    );
+}
+
+/// `bench config show --variant` resolves as `bench run` does: a variant whose algorithm is
+/// not in --algo takes the shared keys aimed at its sections, and its own after them.
+#[test]
+fn config_show_prints_a_variant_of_an_algorithm_outside_algo() {
+    let shown = run_ok(bench().args([
+        "config",
+        "show",
+        "--preset",
+        "smoke",
+        "--algo",
+        "lvm",
+        "--variant",
+        "dreamer-two-critics=dreamer:dreamer.n_critics=2",
+        "--set",
+        "dreamer.horizon=4",
+        "--set",
+        "model.deter=24",
+    ]));
+    let text = String::from_utf8_lossy(&shown.stdout);
+    let t: toml::Value = toml::from_str(&text).unwrap();
+    let d = &t["agents"]["dreamer-two-critics"];
+    assert_eq!(d["algo"].as_str(), Some("dreamer"), "{text}");
+    assert_eq!(d["dreamer"]["n_critics"].as_integer(), Some(2));
+    assert_eq!(d["dreamer"]["horizon"].as_integer(), Some(4));
+    assert_eq!(d["model"]["deter"].as_integer(), Some(24));
+    assert_eq!(t["agents"]["lvm"]["model"]["deter"].as_integer(), Some(24));
+    assert!(t["agents"].get("dreamer").is_none(), "{text}");
+}
+
+#[test]
+fn resume_refuses_a_changed_variant_and_continues_the_same_one() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scenario = short_ring(tmp.path());
+    let out = tmp.path().join("resume");
+    run_ok(&mut smoke_run(&scenario, &out, 1, &["--variant", ONE_CRITIC]));
+    let before = read(&out.join("run.toml"));
+
+    let changed = "lvm-one-critic=lvm:lvm.n_critics=1,lvm.horizon=3";
+    let err = run_err(&mut smoke_run(
+        &scenario,
+        &out,
+        1,
+        &["--variant", changed, "--resume"],
+    ));
+    assert!(
+        err.contains("plan differs") && err.contains("agent configs") && err.contains("variants"),
+        "{err}"
+    );
+    let err = run_err(&mut smoke_run(&scenario, &out, 1, &["--resume"]));
+    assert!(err.contains("plan differs") && err.contains("jobs"), "{err}");
+    assert_eq!(read(&out.join("run.toml")), before, "a refused resume writes nothing");
+
+    let same = run_ok(&mut smoke_run(
+        &scenario,
+        &out,
+        1,
+        &["--variant", ONE_CRITIC, "--resume"],
+    ));
+    let log = String::from_utf8_lossy(&same.stderr);
+    assert!(log.contains("0 of 2 jobs to run"), "{log}");
+}
