@@ -139,7 +139,10 @@ fn show(harness: &HarnessConfig, configs: &[(String, AgentConfig)]) -> anyhow::R
     }
     let shown = Shown {
         run: harness,
-        agents: configs.iter().map(|(label, c)| (label.clone(), c)).collect(),
+        agents: configs
+            .iter()
+            .map(|(label, c)| (label.clone(), c))
+            .collect(),
     };
     Ok(toml::to_string(&shown)?)
 }

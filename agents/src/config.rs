@@ -516,7 +516,7 @@ pub fn apply_to_each_labelled<S: AsRef<str>>(
                         .unwrap_or_default();
                     keys.retain(|k| *k != "algo");
                     keys.sort_unstable();
-                    format!("{} has {}", named(label, c), keys.join(", "))
+                    format!("{} has {}", named(label.as_str(), c), keys.join(", "))
                 })
                 .collect();
             return Err(AgentError::Config(format!(
@@ -532,7 +532,7 @@ pub fn apply_to_each_labelled<S: AsRef<str>>(
         .into_iter()
         .zip(per_config)
         .map(|((label, c), sets)| {
-            let name = named(&label, &c);
+            let name = named(label.as_str(), &c);
             c.with_overrides(&sets).map_err(|e| {
                 AgentError::Config(format!(
                     "{name}: {}",

@@ -42,11 +42,6 @@ pub fn group(jobs: &[JobData]) -> Groups {
 }
 
 impl Group {
-    /// Whether this is an algorithm as `--algo` ran it, not a variant of it.
-    pub fn is_base(&self) -> bool {
-        self.label == self.algo.to_string()
-    }
-
     /// Each seed's final mean speed (empty for an `eval.csv` older than the column).
     pub fn final_speeds(&self) -> Vec<f64> {
         self.curves
@@ -197,8 +192,15 @@ pub(crate) mod tests {
             ]
         );
         let variant = &groups[&("ring".to_string(), "lvm-k1".to_string())];
-        assert_eq!((variant.algo, variant.is_base()), (Algo::Lvm, false));
-        assert_eq!(variant.finals(|p| p.return_mean), [5.0], "not mixed into lvm");
+        assert_eq!(
+            (variant.algo, variant.label.as_str()),
+            (Algo::Lvm, "lvm-k1")
+        );
+        assert_eq!(
+            variant.finals(|p| p.return_mean),
+            [5.0],
+            "not mixed into lvm"
+        );
         let ring_lvm = &groups[&("ring".to_string(), "lvm".to_string())];
         let seeds: Vec<u64> = ring_lvm.curves.iter().map(|(s, _)| *s).collect();
         assert_eq!(seeds, [1, 0], "plan order is kept");

@@ -81,14 +81,7 @@ pub fn csv(scenarios: &[ScenarioStats]) -> anyhow::Result<String> {
                 (SummaryMetric::UpdatesPerS, a.updates_per_s),
             ] {
                 let seeds = Some(a.late_std.len() as u64);
-                rows.push(plain_row(
-                    &sc.name,
-                    &a.label,
-                    metric,
-                    seeds,
-                    v,
-                    None,
-                ));
+                rows.push(plain_row(&sc.name, &a.label, metric, seeds, v, None));
             }
         }
     }

@@ -402,7 +402,12 @@ mod tests {
     #[test]
     fn variants_come_after_the_algorithms_in_folders_of_their_own() {
         let v = super::super::variant::parse("lvm-one-critic=lvm:lvm.n_critics=1").unwrap();
-        let one = jobs(&[Algo::Dreamer], std::slice::from_ref(&v), &["ring".into()], 2);
+        let one = jobs(
+            &[Algo::Dreamer],
+            std::slice::from_ref(&v),
+            &["ring".into()],
+            2,
+        );
         let dirs: Vec<(&str, String)> = one.iter().map(|j| (j.dir.as_str(), j.label())).collect();
         assert_eq!(
             dirs,
@@ -424,7 +429,10 @@ mod tests {
     fn job_records_without_a_variant_read_and_are_written_as_before() {
         let old = "dir = \"lvm/seed-0\"\nalgo = \"lvm\"\nseed = 0\nscenario = \"ring\"\n";
         let job: Job = toml::from_str(old).unwrap();
-        assert_eq!((job.variant.as_deref(), job.label()), (None, "lvm".to_string()));
+        assert_eq!(
+            (job.variant.as_deref(), job.label()),
+            (None, "lvm".to_string())
+        );
         assert_eq!(toml::to_string(&job).unwrap(), old);
         let labelled = Job {
             variant: Some("lvm-k1".into()),
