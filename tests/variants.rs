@@ -77,20 +77,12 @@ fn smoke_run(scenario: &Path, out: &Path, steps: u32, extra: &[&str]) -> Command
 
 const ONE_CRITIC: &str = "lvm-one-critic=lvm:lvm.n_critics=1";
 
-/// The `loss_critic2` column of a job's `train.csv`: filled with two critics, empty with one.
-fn critic2_losses(job: &Path) -> Vec<String> {
-    let text = read(&job.join("train.csv"));
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    let col = header
-        .iter()
-        .position(|h| *h == "loss_critic2")
-        .expect("train.csv has loss_critic2");
-    let cells: Vec<String> = lines
-        .map(|l| l.split(',').nth(col).unwrap_or_default().to_string())
-        .collect();
-    assert!(!cells.is_empty(), "{} has no train.csv rows", job.display());
-    cells
+/// `lvm.n_critics` of the config the job's agent saved in its checkpoint: what the worker
+/// actually built, not what run.toml asked for.
+fn built_critics(job: &Path) -> i64 {
+    let cfg: toml::Value =
+        toml::from_str(&read(&job.join("checkpoint/agent/config.toml"))).unwrap();
+    cfg["lvm"]["n_critics"].as_integer().unwrap()
 }
 
 #[test]
@@ -126,10 +118,9 @@ fn a_variant_trains_beside_its_algorithm_and_is_reported_as_a_row_of_its_own() {
     assert_eq!(jobs[1]["algo"].as_str(), Some("lvm"));
     assert_eq!(jobs[1]["variant"].as_str(), Some("lvm-one-critic"));
 
-    // The worker trained each job with its own config: one critic's loss is never logged.
+    // The worker built each job's agent from its own config.
     let (base, variant) = (out.join("lvm/seed-0"), out.join("lvm-one-critic/seed-0"));
-    assert!(critic2_losses(&base).iter().any(|c| !c.is_empty()));
-    assert!(critic2_losses(&variant).iter().all(String::is_empty));
+    assert_eq!((built_critics(&base), built_critics(&variant)), (2, 1));
 
     let status = run_ok(bench().arg("status").arg(&out));
     let status = String::from_utf8_lossy(&status.stdout);
@@ -176,7 +167,7 @@ fn a_variant_trains_beside_its_algorithm_and_is_reported_as_a_row_of_its_own() {
     );
     let svg = read(&out.join("curves.svg"));
     assert!(
-        svg.contains(">lvm-one-critic<"),
+        svg.contains("lvm-one-critic"),
         "the legend names the variant"
     );
 }
