@@ -3,7 +3,7 @@
 //! `bench report`, the refusals of bad variants, and `--resume` of a changed definition.
 
 mod common;
-use common::read;
+use common::{read, without_wall_clock};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 
@@ -274,6 +274,8 @@ fn resume_refuses_a_changed_variant_and_continues_the_same_one() {
         &["--variant", ONE_CRITIC],
     ));
     let before = read(&out.join("run.toml"));
+    let curve = out.join("lvm-one-critic/seed-0/curve.csv");
+    let rows = without_wall_clock(&read(&curve));
 
     let changed = "lvm-one-critic=lvm:lvm.n_critics=1,lvm.horizon=3";
     let err = run_err(&mut smoke_run(
@@ -305,4 +307,9 @@ fn resume_refuses_a_changed_variant_and_continues_the_same_one() {
     ));
     let log = String::from_utf8_lossy(&same.stderr);
     assert!(log.contains("0 of 2 jobs to run"), "{log}");
+    assert_eq!(
+        without_wall_clock(&read(&curve)),
+        rows,
+        "a finished variant is not rerun"
+    );
 }
