@@ -2,50 +2,10 @@
 //! the smoke preset with a short-episode copy of the ring scenario so that runs take seconds.
 
 mod common;
-use common::{read, without_wall_clock};
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use common::{bench, read, run_ok, short_ring, without_wall_clock};
+use std::path::Path;
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
-
-fn bench() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_bench"));
-    c.stdin(Stdio::null());
-    c
-}
-
-fn run_ok(cmd: &mut Command) -> Output {
-    let out = cmd.output().expect("bench starts");
-    assert!(
-        out.status.success(),
-        "{cmd:?} failed ({}):\nstdout:\n{}\nstderr:\n{}",
-        out.status,
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    out
-}
-
-/// The shipped ring with 60-step episodes, written into `dir`.
-fn short_ring(dir: &Path) -> PathBuf {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let text = std::fs::read_to_string(root.join("scenarios/ring.toml")).unwrap();
-    let mut found = false;
-    let short: Vec<String> = text
-        .lines()
-        .map(|l| {
-            if l.trim_start().starts_with("max_steps") {
-                found = true;
-                "max_steps = 60".to_string()
-            } else {
-                l.to_string()
-            }
-        })
-        .collect();
-    assert!(found, "scenarios/ring.toml has no max_steps line");
-    let path = dir.join("ring-short.toml");
-    std::fs::write(&path, short.join("\n")).unwrap();
-    path
-}
 
 /// `bench run` on the smoke preset; `extra` adds or overrides flags.
 fn smoke_run(

@@ -3,27 +3,9 @@
 //! `bench report`, the refusals of bad variants, and `--resume` of a changed definition.
 
 mod common;
-use common::{read, without_wall_clock};
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
-
-fn bench() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_bench"));
-    c.stdin(Stdio::null());
-    c
-}
-
-fn run_ok(cmd: &mut Command) -> Output {
-    let out = cmd.output().expect("bench starts");
-    assert!(
-        out.status.success(),
-        "{cmd:?} failed ({}):\nstdout:\n{}\nstderr:\n{}",
-        out.status,
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    out
-}
+use common::{bench, read, run_ok, short_ring, without_wall_clock};
+use std::path::Path;
+use std::process::Command;
 
 /// Runs `cmd`, which must fail, and returns its stderr.
 fn run_err(cmd: &mut Command) -> String {
@@ -31,29 +13,6 @@ fn run_err(cmd: &mut Command) -> String {
     let err = String::from_utf8_lossy(&out.stderr).to_string();
     assert!(!out.status.success(), "{cmd:?} succeeded:\n{err}");
     err
-}
-
-/// The shipped ring with 60-step episodes, written into `dir`.
-fn short_ring(dir: &Path) -> PathBuf {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let text = std::fs::read_to_string(root.join("scenarios/ring.toml")).unwrap();
-    assert!(
-        text.contains("max_steps"),
-        "scenarios/ring.toml has no max_steps"
-    );
-    let short: Vec<String> = text
-        .lines()
-        .map(|l| {
-            if l.trim_start().starts_with("max_steps") {
-                "max_steps = 60".to_string()
-            } else {
-                l.to_string()
-            }
-        })
-        .collect();
-    let path = dir.join("ring-short.toml");
-    std::fs::write(&path, short.join("\n")).unwrap();
-    path
 }
 
 /// `bench run --preset smoke --algo lvm --seeds 1` with `extra` flags (variants among them).
