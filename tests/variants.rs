@@ -17,8 +17,13 @@ fn run_err(cmd: &mut Command) -> String {
 
 /// `bench run --preset smoke --algo lvm --seeds 1` with `extra` flags (variants among them).
 fn smoke_run(scenario: &Path, out: &Path, steps: u32, extra: &[&str]) -> Command {
+    smoke_run_of("lvm", scenario, out, steps, extra)
+}
+
+/// [`smoke_run`] of the algorithms `algos`.
+fn smoke_run_of(algos: &str, scenario: &Path, out: &Path, steps: u32, extra: &[&str]) -> Command {
     let mut c = bench();
-    c.args(["run", "--preset", "smoke", "--algo", "lvm", "--seeds", "1"])
+    c.args(["run", "--preset", "smoke", "--algo", algos, "--seeds", "1"])
         .args(["--steps", &steps.to_string()])
         .arg("--scenario")
         .arg(scenario)
@@ -129,6 +134,108 @@ fn a_variant_trains_beside_its_algorithm_and_is_reported_as_a_row_of_its_own() {
         svg.contains("lvm-one-critic"),
         "the legend names the variant"
     );
+}
+
+/// Writes a one-point `eval.csv` into `job` whose lateral error is `lateral`.
+fn hand_made_eval(job: &Path, lateral: f64) {
+    let text = format!(
+        "env_step,episodes,return_mean,return_std,lateral_error_mean_m,lateral_error_std_m\n\
+         100,2,{},0,{lateral},0\n",
+        10.0 / lateral
+    );
+    std::fs::write(job.join("eval.csv"), text).unwrap();
+}
+
+/// The final lateral error in `summary.csv` of each row with `label`.
+fn lateral_rows(csv: &str, label: &str) -> Vec<String> {
+    csv.lines()
+        .filter(|l| l.starts_with(&format!("ring-short,{label},final_lateral_error_m,")))
+        .map(|l| l.split(',').nth(4).unwrap().to_string())
+        .collect()
+}
+
+#[test]
+fn report_with_another_run_borrows_the_labels_it_lacks_and_refuses_other_settings() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scenario = short_ring(tmp.path());
+    let ablation = tmp.path().join("ablation");
+    run_ok(&mut smoke_run(
+        &scenario,
+        &ablation,
+        100,
+        &["--variant", ONE_CRITIC],
+    ));
+    let reference = tmp.path().join("reference");
+    run_ok(&mut smoke_run_of(
+        "lvm,dreamer",
+        &scenario,
+        &reference,
+        100,
+        &[],
+    ));
+    for (job, lateral) in [
+        (ablation.join("lvm/seed-0"), 0.5),
+        (ablation.join("lvm-one-critic/seed-0"), 0.25),
+        (reference.join("lvm/seed-0"), 0.9),
+        (reference.join("dreamer/seed-0"), 0.8),
+    ] {
+        hand_made_eval(&job, lateral);
+    }
+
+    run_ok(
+        bench()
+            .arg("report")
+            .arg(&ablation)
+            .arg("--with")
+            .arg(&reference),
+    );
+    let csv = read(&ablation.join("summary.csv"));
+    // LVM is the ablation run's own; only Dreamer, which it lacks, comes from the reference.
+    assert_eq!(lateral_rows(&csv, "lvm"), ["0.5"], "{csv}");
+    assert_eq!(lateral_rows(&csv, "lvm-one-critic"), ["0.25"], "{csv}");
+    assert_eq!(lateral_rows(&csv, "dreamer"), ["0.8"], "{csv}");
+    let md = read(&ablation.join("summary.md"));
+    assert!(
+        md.contains(&format!(
+            "**From another run.** `dreamer` come from `{}`",
+            reference.display()
+        )),
+        "{md}"
+    );
+    assert!(
+        !reference.join("summary.csv").exists(),
+        "written into DIR only"
+    );
+
+    // A run of another evaluation protocol is refused, naming the setting.
+    let other = tmp.path().join("other");
+    std::fs::create_dir_all(&other).unwrap();
+    let text = read(&reference.join("run.toml"));
+    let changed = text.replace("eval_episodes = 2", "eval_episodes = 3");
+    assert_ne!(text, changed, "run.toml has no `eval_episodes = 2` line");
+    std::fs::write(other.join("run.toml"), changed).unwrap();
+    let err = run_err(
+        bench()
+            .arg("report")
+            .arg(&ablation)
+            .arg("--with")
+            .arg(&other),
+    );
+    assert!(
+        err.contains("its run.eval_episodes is 3") && err.contains("is 2"),
+        "{err}"
+    );
+    // A run with nothing to lend is refused too.
+    let err = run_err(
+        bench()
+            .arg("report")
+            .arg(&reference)
+            .arg("--with")
+            .arg(&ablation)
+            .arg("--with")
+            .arg(&ablation),
+    );
+    assert!(err.contains("would add nothing"), "{err}");
 }
 
 #[test]

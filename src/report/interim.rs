@@ -3,10 +3,8 @@
 //! stderr, and the marks that label those jobs' figures as interim (their "final" evaluation
 //! is only their latest so far).
 
-use crate::run::plan::Plan;
 use anyhow::Result;
 use std::collections::BTreeSet;
-use std::path::Path;
 
 #[derive(Debug)]
 pub struct Interim {
@@ -27,16 +25,17 @@ impl Interim {
         }
     }
 
-    pub fn of_run(dir: &Path, plan: &Plan) -> Result<Interim> {
-        let mut out = Interim {
-            total: plan.jobs.len(),
-            ..Interim::none()
-        };
-        for job in &plan.jobs {
-            if !crate::run_job::finished(&dir.join(&job.dir))? {
-                out.jobs
-                    .insert((job.scenario.clone(), job.label(), job.seed));
-                out.dirs.push(job.dir.clone());
+    /// The unfinished jobs among those that the report takes from each run.
+    pub fn of_sources(sources: &[super::sources::Source]) -> Result<Interim> {
+        let mut out = Interim::none();
+        for source in sources {
+            out.total += source.jobs.len();
+            for job in &source.jobs {
+                if !crate::run_job::finished(&source.dir.join(&job.dir))? {
+                    out.jobs
+                        .insert((job.scenario.clone(), job.label(), job.seed));
+                    out.dirs.push(source.shown(&job.dir));
+                }
             }
         }
         Ok(out)

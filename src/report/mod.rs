@@ -14,10 +14,11 @@ mod interim;
 mod load;
 mod plot;
 mod reference;
+mod sources;
 pub mod stats;
 mod summary;
 
-use crate::run::plan::{Plan, RunFile};
+use crate::run::plan::Plan;
 use anyhow::{bail, Context, Result};
 use std::path::{Path, PathBuf};
 
@@ -29,13 +30,28 @@ pub struct ReportArgs {
     /// controller's mean evaluation return on the scenario).
     #[arg(long)]
     pub threshold: Option<f64>,
+    /// Another run of the same preset, evaluation protocol and scenarios, whose algorithms
+    /// and variants that DIR lacks are reported beside DIR's (e.g. an ablation run's
+    /// variants beside the reference run's baselines). Repeatable; the report is written
+    /// into DIR.
+    #[arg(long, value_name = "RUN_DIR")]
+    pub with: Vec<PathBuf>,
 }
 
 pub fn run(args: ReportArgs) -> Result<()> {
     let dir = &args.dir;
-    let file = RunFile::read(dir)?;
-    let plan = &file.plan;
-    let loaded = load::load(dir, &plan.jobs)?;
+    let sources = sources::read(dir, &args.with)?;
+    let plan = &sources[0].file.plan;
+    let mut loaded = load::Loaded::default();
+    for source in &sources {
+        let mut part = load::load(&source.dir, &source.jobs)?;
+        for (job_dir, _) in &mut part.missing {
+            *job_dir = source.shown(job_dir);
+        }
+        loaded.jobs.append(&mut part.jobs);
+        loaded.missing.append(&mut part.missing);
+        loaded.non_finite.append(&mut part.non_finite);
+    }
     let groups = group::group(&loaded.jobs);
     if groups.is_empty() {
         bail!(
@@ -49,7 +65,7 @@ pub fn run(args: ReportArgs) -> Result<()> {
     for w in &loaded.non_finite {
         log::warn!("{w}");
     }
-    let interim = interim::Interim::of_run(dir, plan)?;
+    let interim = interim::Interim::of_sources(&sources)?;
     if !interim.notice().is_empty() {
         eprintln!("warning: {}", interim.notice().trim().replace("**", ""));
     }
@@ -59,7 +75,7 @@ pub fn run(args: ReportArgs) -> Result<()> {
         args.threshold,
         plan.harness.steps,
     );
-    let adapter_warning = adapters::adapter_warning(dir, &file);
+    let adapter_warning = adapters::adapter_warning(&sources);
     if let Some(warning) = &adapter_warning {
         log::warn!("{warning}");
     }
@@ -74,7 +90,14 @@ pub fn run(args: ReportArgs) -> Result<()> {
         non_finite: &loaded.non_finite,
         interim: &interim,
         adapter_warning: adapter_warning.as_deref(),
-        variants: &plan.variants,
+        variants: &sources
+            .iter()
+            .flat_map(|s| s.variants().cloned())
+            .collect::<Vec<_>>(),
+        borrowed: &sources[1..]
+            .iter()
+            .map(|s| (s.dir.display().to_string(), s.labels()))
+            .collect::<Vec<_>>(),
     };
     crate::io::write_text_atomically(&dir.join("summary.csv"), &summary::csv(&stats)?)?;
     crate::io::write_text_atomically(&dir.join("summary.md"), &summary::markdown(&stats, &cx))?;

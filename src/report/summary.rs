@@ -24,6 +24,8 @@ pub struct Context<'a> {
     pub adapter_warning: Option<&'a str>,
     /// The run's `--variant`s (none in most runs, and then nothing is said of them).
     pub variants: &'a [crate::run::variant::Variant],
+    /// Each `--with` run and the labels taken from it (none in most reports).
+    pub borrowed: &'a [(String, Vec<String>)],
 }
 
 pub fn csv(scenarios: &[ScenarioStats]) -> anyhow::Result<String> {
@@ -144,6 +146,7 @@ fn write_markdown(md: &mut String, scenarios: &[ScenarioStats], cx: &Context) ->
         stats::BOOTSTRAP_REPS,
         cx.preset,
     )?;
+    write_borrowed(md, cx.borrowed)?;
     write_variants(md, cx.variants)?;
     write_left_out(md, cx)?;
     for sc in scenarios {
@@ -157,6 +160,21 @@ fn write_markdown(md: &mut String, scenarios: &[ScenarioStats], cx: &Context) ->
          resamples per evaluation point).",
         stats::CURVE_BOOTSTRAP_REPS
     )
+}
+
+/// Where the rows that are not this run's own come from.
+fn write_borrowed(md: &mut String, borrowed: &[(String, Vec<String>)]) -> std::fmt::Result {
+    for (dir, labels) in borrowed {
+        let labels: Vec<String> = labels.iter().map(|l| format!("`{l}`")).collect();
+        writeln!(
+            md,
+            "**From another run.** {} come from `{dir}` (`bench report --with`), a run of the \
+             same preset, evaluation protocol and scenarios; its `run.toml` holds their \
+             settings.\n",
+            labels.join(", ")
+        )?;
+    }
+    Ok(())
 }
 
 /// What each variant is, so that a row labelled `lvm-one-critic` can be read without run.toml.
@@ -462,6 +480,7 @@ mod tests {
             interim: &NO_INTERIM,
             adapter_warning: None,
             variants: &[],
+            borrowed: &[],
         }
     }
 
