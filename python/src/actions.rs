@@ -23,70 +23,40 @@ impl Units {
     }
 }
 
-/// The harness's map between normalised and physical actions (`src/run/actions.rs`, which
-/// says why): where a bound pair holds zero, normalised 0 is physical 0 and each half of
-/// [-1, 1] spans its own side (accel [-4, 2]: 4x below zero, 2x above); bounds without zero
-/// map linearly. The binding cannot depend on the harness (it would load libtorch), so the
-/// rule is restated here and pinned by the pytest suite to the harness's own test values.
+/// Python's actions in the chosen units; normalised ones go through the scenario's
+/// [`sim::ActionScale`], the harness's own map.
 #[derive(Debug, Clone, Copy)]
 pub struct ActionMap {
     pub units: Units,
-    low: [f64; 2],
-    high: [f64; 2],
+    scale: sim::ActionScale,
 }
 
 impl ActionMap {
     pub fn new(units: Units, spec: &sim::EnvSpec) -> ActionMap {
         ActionMap {
             units,
-            low: spec.action_low,
-            high: spec.action_high,
+            scale: sim::ActionScale::new(spec),
         }
-    }
-
-    fn straddles_zero(&self, k: usize) -> bool {
-        self.low[k] < 0.0 && self.high[k] > 0.0
     }
 
     /// Python's action (already checked finite) -> physical; normalised inputs are clipped to
     /// [-1, 1] first, physical ones are clipped by the simulator (and flagged in `info`).
     pub fn to_physical(self, a: [f64; 2]) -> sim::Action {
-        let c = |k: usize| {
-            if self.units == Units::Physical {
-                return a[k];
-            }
-            let x = a[k].clamp(-1.0, 1.0);
-            if !self.straddles_zero(k) {
-                self.low[k] + (x + 1.0) * 0.5 * (self.high[k] - self.low[k])
-            } else if x < 0.0 {
-                -x * self.low[k]
-            } else {
-                x * self.high[k]
-            }
-        };
-        sim::Action {
-            accel: c(0),
-            steer: c(1),
+        match self.units {
+            Units::Physical => sim::Action {
+                accel: a[0],
+                steer: a[1],
+            },
+            Units::Normalised => self.scale.to_physical(a),
         }
     }
 
     /// Physical -> this map's units (for the scripted policies).
     pub fn express(self, a: &sim::Action) -> [f64; 2] {
-        let p = [a.accel, a.steer];
-        if self.units == Units::Physical {
-            return p;
+        match self.units {
+            Units::Physical => [a.accel, a.steer],
+            Units::Normalised => self.scale.to_normalised(a),
         }
-        let n = |k: usize| {
-            let x = p[k];
-            if !self.straddles_zero(k) {
-                (x - self.low[k]) / (self.high[k] - self.low[k]) * 2.0 - 1.0
-            } else if x < 0.0 {
-                -x / self.low[k]
-            } else {
-                x / self.high[k]
-            }
-        };
-        [n(0), n(1)]
     }
 }
 

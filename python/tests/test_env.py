@@ -64,7 +64,7 @@ def test_time_limit_is_the_only_truncation(short_ring):
     env.close()
 
 
-# The harness's own test values (src/run/actions.rs): normalised -> physical on the ring.
+# The map's own test values (sim/src/action_scale.rs): normalised -> physical on the ring.
 HARNESS_MAP = [
     ((-1.0, 1.0), (-4.0, 0.4)),
     ((0.0, 0.0), (0.0, 0.0)),

@@ -4,8 +4,10 @@
 //! ([`road`]) and the city beside it ([`world`]), steps a vehicle ([`vehicle`]), scores it
 //! ([`reward`]), lights ([`lighting`]) and renders ([`render`]) the front camera, and exposes
 //! a seeded, Gymnasium-shaped [`env::Env`], a batched [`vec_env::VecEnv`], scripted
-//! [`policy`] baselines and the env checker [`check::check_env`].
+//! [`policy`] baselines, the env checker [`check::check_env`] and the map between normalised
+//! and physical actions ([`action_scale`]).
 
+pub mod action_scale;
 pub mod check;
 pub mod env;
 pub mod lighting;
@@ -18,6 +20,7 @@ pub mod vec_env;
 pub mod vehicle;
 pub mod world;
 
+pub use action_scale::ActionScale;
 pub use check::check_env;
 pub use env::{Action, DrivingEnv, Env, EnvError, EnvSpec, Info, Obs, Step};
 pub use scenario::{LoadedScenario, Scenario, ScenarioError};
