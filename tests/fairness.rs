@@ -4,10 +4,10 @@
 mod common;
 
 use agents::config::{AgentConfig, Algo, Preset};
-use common::{read, without_wall_clock};
+use common::{bench, read, run_ok, short_ring, without_wall_clock};
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+use std::path::Path;
+use std::process::Command;
 
 /// A config as dotted keys, the imagination section (`lvm` or `dreamer`) written
 /// `imagination`.
@@ -106,41 +106,6 @@ fn lvm_and_dreamer_differ_only_in_the_documented_settings_in_every_preset() {
         }
         assert_eq!(lvm["model.use_cont"], toml::Value::Boolean(true));
     }
-}
-
-fn bench() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_bench"));
-    c.stdin(Stdio::null());
-    c
-}
-
-fn run_ok(cmd: &mut Command) -> String {
-    let out = cmd.output().unwrap();
-    assert!(
-        out.status.success(),
-        "{cmd:?} failed:\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).into_owned()
-}
-
-/// The shipped ring with 60-step episodes, so that evaluations are short.
-fn short_ring(dir: &Path) -> PathBuf {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let text = read(&root.join("scenarios/ring.toml"));
-    let short: Vec<String> = text
-        .lines()
-        .map(|l| {
-            if l.trim_start().starts_with("max_steps") {
-                "max_steps = 60".to_string()
-            } else {
-                l.to_string()
-            }
-        })
-        .collect();
-    let path = dir.join("ring-short.toml");
-    std::fs::write(&path, short.join("\n")).unwrap();
-    path
 }
 
 fn smoke_run(scenario: &Path, out: &Path, algo: &str, extra: &[&str]) -> Command {

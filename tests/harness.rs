@@ -7,7 +7,7 @@ use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-/// `bench run` on the smoke preset; `extra` adds or overrides flags.
+/// `bench run` on the smoke preset ([`common::smoke_run`]); `extra` adds or overrides flags.
 fn smoke_run(
     scenario: &Path,
     out: &Path,
@@ -16,20 +16,8 @@ fn smoke_run(
     steps: u32,
     extra: &[&str],
 ) -> Command {
-    let mut c = bench();
-    c.args(["run", "--preset", "smoke", "--algo", algo])
-        .args(["--seeds", &seeds.to_string(), "--steps", &steps.to_string()])
-        .arg("--scenario")
-        .arg(scenario)
-        .arg("--out")
-        .arg(out)
-        .args([
-            "--set",
-            "run.eval_every=100",
-            "--set",
-            "run.checkpoint_every=100",
-        ])
-        .args(extra);
+    let mut c = common::smoke_run(algo, seeds, steps, scenario, out);
+    c.args(extra);
     c
 }
 

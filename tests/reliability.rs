@@ -4,80 +4,17 @@
 //! feed `docs/reliability.md`.
 
 mod common;
-use common::{read, without_wall_clock};
+use common::{bench, fails_with, read, run_ok, short_ring, stderr, without_wall_clock};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::process::{Command, Stdio};
 use std::time::Duration;
-
-fn bench() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_bench"));
-    c.stdin(Stdio::null()).env_remove("BENCH_FAULT");
-    c
-}
-
-fn stderr(out: &Output) -> String {
-    String::from_utf8_lossy(&out.stderr).into_owned()
-}
-
-fn run_ok(cmd: &mut Command) -> Output {
-    let out = cmd.output().expect("bench starts");
-    assert!(
-        out.status.success(),
-        "{cmd:?} failed ({}):\n{}",
-        out.status,
-        stderr(&out)
-    );
-    out
-}
-
-/// Runs `cmd`, which must fail with every one of `needles` in its stderr; returns stderr.
-fn fails_with(cmd: &mut Command, needles: &[&str]) -> String {
-    let out = cmd.output().expect("bench starts");
-    let err = stderr(&out);
-    assert!(!out.status.success(), "{cmd:?} succeeded:\n{err}");
-    assert!(!err.contains("panicked"), "{cmd:?} panicked:\n{err}");
-    for n in needles {
-        assert!(err.contains(n), "{cmd:?}: stderr lacks `{n}`:\n{err}");
-    }
-    err
-}
-
-/// The shipped ring with 60-step episodes, written into `dir`.
-fn short_ring(dir: &Path) -> PathBuf {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let text = std::fs::read_to_string(root.join("scenarios/ring.toml")).unwrap();
-    let short: Vec<String> = text
-        .lines()
-        .map(|l| {
-            if l.trim_start().starts_with("max_steps") {
-                "max_steps = 60".to_string()
-            } else {
-                l.to_string()
-            }
-        })
-        .collect();
-    let path = dir.join("ring-short.toml");
-    std::fs::write(&path, short.join("\n")).unwrap();
-    path
-}
 
 /// `bench run` of one LVM job on the smoke preset: 400 steps, checkpoints every 100.
 fn smoke_run(scenario: &Path, out: &Path, extra: &[&str]) -> Command {
-    let mut c = bench();
-    c.args(["run", "--preset", "smoke", "--algo", "lvm", "--seeds", "1"])
-        .args(["--steps", "400", "--log-level", "info", "--scenario"])
-        .arg(scenario)
-        .arg("--out")
-        .arg(out)
-        .args([
-            "--set",
-            "run.eval_every=100",
-            "--set",
-            "run.checkpoint_every=100",
-        ])
-        .args(extra);
+    let mut c = common::smoke_run("lvm", 1, 400, scenario, out);
+    c.args(["--log-level", "info"]).args(extra);
     c
 }
 

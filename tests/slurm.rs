@@ -6,16 +6,10 @@
 //! (set by `scripts/test`) says a cluster is expected: then a missing one fails it.
 
 mod common;
-use common::{read, without_wall_clock};
-use std::path::{Path, PathBuf};
+use common::{bench, read, run_ok, short_ring, smoke_run, stdout, without_wall_clock};
+use std::path::Path;
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
-
-fn bench() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_bench"));
-    c.stdin(Stdio::null());
-    c
-}
 
 fn output(cmd: &mut Command) -> (Output, String) {
     let out = cmd.output().unwrap_or_else(|e| panic!("{cmd:?}: {e}"));
@@ -27,16 +21,6 @@ fn output(cmd: &mut Command) -> (Output, String) {
     (out, text)
 }
 
-fn run_ok(cmd: &mut Command) -> String {
-    let (out, text) = output(cmd);
-    assert!(
-        out.status.success(),
-        "{cmd:?} failed ({}):\n{text}",
-        out.status
-    );
-    String::from_utf8_lossy(&out.stdout).into_owned()
-}
-
 fn run_err(cmd: &mut Command) -> String {
     let (out, text) = output(cmd);
     assert!(
@@ -45,44 +29,6 @@ fn run_err(cmd: &mut Command) -> String {
     );
     assert_eq!(out.status.code(), Some(1), "{cmd:?}: {text}");
     text
-}
-
-/// The shipped ring with 60-step episodes, written into `dir`.
-fn short_ring(dir: &Path) -> PathBuf {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let text = read(&root.join("scenarios/ring.toml"));
-    assert!(
-        text.contains("\nmax_steps"),
-        "ring.toml has no max_steps line"
-    );
-    let short: Vec<String> = text
-        .lines()
-        .map(|l| match l.trim_start().starts_with("max_steps") {
-            true => "max_steps = 60".to_string(),
-            false => l.to_string(),
-        })
-        .collect();
-    let path = dir.join("ring-short.toml");
-    std::fs::write(&path, short.join("\n")).unwrap();
-    path
-}
-
-/// A smoke-preset `bench run` of `algo` × `seeds`, `steps` env steps per job, into `out`.
-fn smoke_plan(scenario: &Path, out: &Path, algo: &str, seeds: u32, steps: u32) -> Command {
-    let mut c = bench();
-    c.args(["run", "--preset", "smoke", "--algo", algo])
-        .args(["--seeds", &seeds.to_string(), "--steps", &steps.to_string()])
-        .arg("--scenario")
-        .arg(scenario)
-        .arg("--out")
-        .arg(out)
-        .args([
-            "--set",
-            "run.eval_every=100",
-            "--set",
-            "run.checkpoint_every=100",
-        ]);
-    c
 }
 
 fn files_under(dir: &Path) -> Vec<String> {
@@ -114,8 +60,8 @@ fn emit_slurm_writes_the_run_and_an_array_script_and_trains_nothing() {
     let tmp = tempfile::tempdir().unwrap();
     let scenario = short_ring(tmp.path());
     let out = tmp.path().join("emitted");
-    let said = run_ok(
-        smoke_plan(&scenario, &out, "lvm,dreamer", 2, 200)
+    let said = stdout(&run_ok(
+        smoke_run("lvm,dreamer", 2, 200, &scenario, &out)
             .args(["--emit", "slurm", "--jobs", "3"])
             .args([
                 "--slurm-opt",
@@ -123,7 +69,7 @@ fn emit_slurm_writes_the_run_and_an_array_script_and_trains_nothing() {
                 "--slurm-opt",
                 "time=00:20:00",
             ]),
-    );
+    ));
     assert!(said.contains("sbatch"), "{said}");
     assert_eq!(
         files_under(&out),
@@ -164,7 +110,7 @@ fn emit_slurm_writes_the_run_and_an_array_script_and_trains_nothing() {
 
     // Without --time the estimate applies: at least the start-up allowance, whole 5 minutes.
     let est = tmp.path().join("estimated");
-    run_ok(smoke_plan(&scenario, &est, "lvm", 1, 200).args(["--emit", "slurm"]));
+    run_ok(smoke_run("lvm", 1, 200, &scenario, &est).args(["--emit", "slurm"]));
     let script = read(&est.join("slurm/array.sbatch"));
     let time = sbatch_lines(&script)
         .into_iter()
@@ -184,7 +130,7 @@ fn emit_slurm_refuses_an_existing_directory_and_bad_options_leaving_all_as_it_wa
     let out = tmp.path().join("taken");
     std::fs::create_dir(&out).unwrap();
     std::fs::write(out.join("notes.txt"), "mine").unwrap();
-    let err = run_err(smoke_plan(&scenario, &out, "lvm", 1, 200).args(["--emit", "slurm"]));
+    let err = run_err(smoke_run("lvm", 1, 200, &scenario, &out).args(["--emit", "slurm"]));
     assert!(
         err.contains("already exists") && err.contains("taken"),
         "{err}"
@@ -193,7 +139,7 @@ fn emit_slurm_refuses_an_existing_directory_and_bad_options_leaving_all_as_it_wa
     assert_eq!(read(&out.join("notes.txt")), "mine");
 
     let fresh = tmp.path().join("fresh");
-    let err = run_err(smoke_plan(&scenario, &fresh, "lvm", 1, 200).args([
+    let err = run_err(smoke_run("lvm", 1, 200, &scenario, &fresh).args([
         "--emit",
         "slurm",
         "--slurm-opt",
@@ -201,7 +147,7 @@ fn emit_slurm_refuses_an_existing_directory_and_bad_options_leaving_all_as_it_wa
     ]));
     assert!(err.contains("--slurm-opt `comment=two words`"), "{err}");
     assert!(!fresh.exists(), "a refused option must leave no directory");
-    let err = run_err(smoke_plan(&scenario, &fresh, "lvm", 1, 200).args(["--slurm-opt", "qos=x"]));
+    let err = run_err(smoke_run("lvm", 1, 200, &scenario, &fresh).args(["--slurm-opt", "qos=x"]));
     assert!(err.contains("only applies with --emit slurm"), "{err}");
     assert!(!fresh.exists());
 }
@@ -211,7 +157,7 @@ fn run_job_refuses_an_index_out_of_range_and_a_directory_that_is_not_a_run() {
     let tmp = tempfile::tempdir().unwrap();
     let scenario = short_ring(tmp.path());
     let out = tmp.path().join("run");
-    run_ok(smoke_plan(&scenario, &out, "lvm,dreamer", 2, 200).args(["--emit", "slurm"]));
+    run_ok(smoke_run("lvm,dreamer", 2, 200, &scenario, &out).args(["--emit", "slurm"]));
     let before = files_under(&out);
     let err = run_err(bench().arg("run-job").arg(&out).args(["--index", "4"]));
     assert!(
@@ -247,7 +193,7 @@ fn run_job_refuses_an_index_out_of_range_and_a_directory_that_is_not_a_run() {
 fn wait_for_state(run: &Path, index: usize, state: &str, child: &mut Child) -> String {
     let start = Instant::now();
     loop {
-        let status = run_ok(bench().arg("status").arg(run));
+        let status = stdout(&run_ok(bench().arg("status").arg(run)));
         let line = status
             .lines()
             .find(|l| l.trim_start().starts_with(&format!("{index} ")))
@@ -273,7 +219,7 @@ fn a_second_process_on_a_running_job_is_refused_and_the_first_ends_intact() {
     let tmp = tempfile::tempdir().unwrap();
     let scenario = short_ring(tmp.path());
     let out = tmp.path().join("run");
-    run_ok(smoke_plan(&scenario, &out, "lvm", 1, 300).args(["--emit", "slurm"]));
+    run_ok(smoke_run("lvm", 1, 300, &scenario, &out).args(["--emit", "slurm"]));
     let mut first = bench()
         .arg("run-job")
         .arg(&out)
@@ -291,7 +237,7 @@ fn a_second_process_on_a_running_job_is_refused_and_the_first_ends_intact() {
             && err.contains(&format!("pid {}", first.id())),
         "{err}"
     );
-    let err = run_err(smoke_plan(&scenario, &out, "lvm", 1, 300).arg("--resume"));
+    let err = run_err(smoke_run("lvm", 1, 300, &scenario, &out).arg("--resume"));
     assert!(
         err.contains("--resume: lvm/seed-0 is already running"),
         "{err}"
@@ -303,7 +249,7 @@ fn a_second_process_on_a_running_job_is_refused_and_the_first_ends_intact() {
         "{}",
         String::from_utf8_lossy(&done.stderr)
     );
-    let status = run_ok(bench().arg("status").arg(&out));
+    let status = stdout(&run_ok(bench().arg("status").arg(&out)));
     assert!(
         status
             .contains("1 done, 0 running, 0 failed, 0 not started; 300 of 300 env steps (100.0 %)"),
@@ -319,7 +265,9 @@ fn a_second_process_on_a_running_job_is_refused_and_the_first_ends_intact() {
         steps.len() >= 4 && steps.windows(2).all(|w| w[0] < w[1]),
         "one writer: {steps:?}"
     );
-    let again = run_ok(bench().arg("run-job").arg(&out).args(["--index", "0"]));
+    let again = stdout(&run_ok(
+        bench().arg("run-job").arg(&out).args(["--index", "0"]),
+    ));
     assert!(
         again.contains("job 0 (lvm/seed-0) is already finished: nothing to do"),
         "{again}"
@@ -409,7 +357,7 @@ fn a_slurm_array_ends_as_a_local_run_and_a_cancelled_task_resumes_from_its_check
     ];
     let steps = 600;
     run_ok(
-        smoke_plan(&scenario, &on_slurm, "lvm,dreamer", 2, steps).args([
+        smoke_run("lvm,dreamer", 2, steps, &scenario, &on_slurm).args([
             "--emit",
             "slurm",
             "--slurm-opt",
@@ -431,7 +379,7 @@ fn a_slurm_array_ends_as_a_local_run_and_a_cancelled_task_resumes_from_its_check
     }
     run_tool(Command::new("scancel").arg(format!("{array}_0")));
     wait_for_array(&array, Duration::from_secs(600));
-    let status = run_ok(bench().arg("status").arg(&on_slurm));
+    let status = stdout(&run_ok(bench().arg("status").arg(&on_slurm)));
     let line0 = status.lines().find(|l| l.contains("lvm/seed-0")).unwrap();
     assert!(line0.contains("failed"), "task 0 should have been cut short by scancel (raise the steps if it finished first):\n{status}");
     assert!(
@@ -454,7 +402,7 @@ fn a_slurm_array_ends_as_a_local_run_and_a_cancelled_task_resumes_from_its_check
         log.contains("lvm/seed-0: resuming at env step"),
         "the resubmitted task must resume:\n{log}"
     );
-    let status = run_ok(bench().arg("status").arg(&on_slurm));
+    let status = stdout(&run_ok(bench().arg("status").arg(&on_slurm)));
     assert!(
         status.contains(&format!(
             "4 done, 0 running, 0 failed, 0 not started; {0} of {0} env steps (100.0 %)",
@@ -463,7 +411,7 @@ fn a_slurm_array_ends_as_a_local_run_and_a_cancelled_task_resumes_from_its_check
         "{status}"
     );
 
-    run_ok(smoke_plan(&scenario, &local, "lvm,dreamer", 2, steps).args(["--jobs", "2"]));
+    run_ok(smoke_run("lvm,dreamer", 2, steps, &scenario, &local).args(["--jobs", "2"]));
     let plan = |dir: &Path| {
         toml::from_str::<toml::Table>(&read(&dir.join("run.toml"))).unwrap()["plan"].clone()
     };
@@ -480,7 +428,7 @@ fn sigterm_stops_a_job_at_a_checkpoint_and_the_report_marks_it_interim_until_it_
     let tmp = tempfile::tempdir().unwrap();
     let scenario = short_ring(tmp.path());
     let out = tmp.path().join("run");
-    run_ok(smoke_plan(&scenario, &out, "lvm", 2, 600).args(["--emit", "slurm"]));
+    run_ok(smoke_run("lvm", 2, 600, &scenario, &out).args(["--emit", "slurm"]));
     run_ok(bench().arg("run-job").arg(&out).args(["--index", "0"]));
     let mut second = bench()
         .arg("run-job")
@@ -511,7 +459,7 @@ fn sigterm_stops_a_job_at_a_checkpoint_and_the_report_marks_it_interim_until_it_
         err.contains("lvm/seed-1: stopped by SIGTERM at env step"),
         "{err}"
     );
-    let status = run_ok(bench().arg("status").arg(&out));
+    let status = stdout(&run_ok(bench().arg("status").arg(&out)));
     let line = status.lines().find(|l| l.contains("lvm/seed-1")).unwrap();
     assert!(
         line.contains("failed") && line.contains("stopped by SIGTERM"),
@@ -543,7 +491,9 @@ fn sigterm_stops_a_job_at_a_checkpoint_and_the_report_marks_it_interim_until_it_
         "{md}"
     );
 
-    let resumed = run_ok(bench().arg("run-job").arg(&out).args(["--index", "1"]));
+    let resumed = stdout(&run_ok(
+        bench().arg("run-job").arg(&out).args(["--index", "1"]),
+    ));
     drop(resumed);
     assert!(read(&out.join("lvm/seed-1/job.log")).contains("lvm/seed-1: resuming at env step"));
     let (report, text) = output(bench().arg("report").arg(&out));

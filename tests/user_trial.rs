@@ -3,71 +3,13 @@
 //! so that each takes seconds; one finished two-seed run is shared and copied for damage.
 
 mod common;
-use common::{read, without_wall_clock};
+use common::{
+    bench, fails_with, read, run_ok, short_ring_with, stderr, stdout, without_wall_clock,
+};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::process::{Command, Stdio};
 use std::sync::OnceLock;
 use std::time::Duration;
-
-fn bench() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_bench"));
-    c.stdin(Stdio::null())
-        .env_remove("BENCH_FAULT")
-        .env_remove("BENCH_RENDER_ADAPTER");
-    c
-}
-
-fn stderr(out: &Output) -> String {
-    String::from_utf8_lossy(&out.stderr).into_owned()
-}
-
-fn stdout(out: &Output) -> String {
-    String::from_utf8_lossy(&out.stdout).into_owned()
-}
-
-fn run_ok(cmd: &mut Command) -> Output {
-    let out = cmd.output().expect("bench starts");
-    assert!(
-        out.status.success(),
-        "{cmd:?} failed ({}):\n{}",
-        out.status,
-        stderr(&out)
-    );
-    out
-}
-
-/// Runs `cmd`, which must fail (not panic) with every one of `needles` in its stderr.
-fn fails_with(cmd: &mut Command, needles: &[&str]) -> String {
-    let out = cmd.output().expect("bench starts");
-    let err = stderr(&out);
-    assert!(!out.status.success(), "{cmd:?} succeeded:\n{err}");
-    assert_ne!(out.status.code(), Some(101), "{cmd:?} panicked:\n{err}");
-    assert!(!err.contains("panicked"), "{cmd:?} panicked:\n{err}");
-    for n in needles {
-        assert!(err.contains(n), "{cmd:?}: stderr lacks `{n}`:\n{err}");
-    }
-    err
-}
-
-/// The shipped ring with 60-step episodes and `extra` appended, written into `dir`.
-fn short_ring(dir: &Path, name: &str, extra: &str) -> PathBuf {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let text = std::fs::read_to_string(root.join("scenarios/ring.toml")).unwrap();
-    let mut short: Vec<String> = text
-        .lines()
-        .map(|l| {
-            if l.trim_start().starts_with("max_steps") {
-                "max_steps = 60".to_string()
-            } else {
-                l.to_string()
-            }
-        })
-        .collect();
-    short.push(extra.to_string());
-    let path = dir.join(name);
-    std::fs::write(&path, short.join("\n") + "\n").unwrap();
-    path
-}
 
 /// `bench run` of LVM on the smoke preset, 200 steps, checkpoints every 100.
 fn smoke_run(scenario: &Path, out: &Path, seeds: u32, extra: &[&str]) -> Command {
@@ -75,22 +17,8 @@ fn smoke_run(scenario: &Path, out: &Path, seeds: u32, extra: &[&str]) -> Command
 }
 
 fn smoke_run_steps(scenario: &Path, out: &Path, seeds: u32, steps: u32, extra: &[&str]) -> Command {
-    let mut c = bench();
-    c.args(["run", "--preset", "smoke", "--algo", "lvm", "--seeds"])
-        .arg(seeds.to_string())
-        .arg("--steps")
-        .arg(steps.to_string())
-        .args(["--jobs", "1", "--scenario"])
-        .arg(scenario)
-        .arg("--out")
-        .arg(out)
-        .args([
-            "--set",
-            "run.eval_every=100",
-            "--set",
-            "run.checkpoint_every=100",
-        ])
-        .args(extra);
+    let mut c = common::smoke_run("lvm", seeds, steps, scenario, out);
+    c.args(["--jobs", "1"]).args(extra);
     c
 }
 
@@ -107,7 +35,7 @@ fn fixture() -> &'static Fixture {
     static F: OnceLock<Fixture> = OnceLock::new();
     F.get_or_init(|| {
         let tmp = tempfile::tempdir().unwrap();
-        let scenario = short_ring(tmp.path(), "ring-short.toml", "");
+        let scenario = short_ring_with(tmp.path(), "ring-short.toml", "");
         let run = tmp.path().join("whole");
         let out = run_ok(&mut smoke_run(
             &scenario,
@@ -633,7 +561,7 @@ fn a_run_without_a_terminal_logs_overall_progress_with_an_eta() {
 #[test]
 fn an_eval_seed_range_smaller_than_eval_episodes_is_refused_at_plan_time() {
     let tmp = tempfile::tempdir().unwrap();
-    let one_seed = short_ring(
+    let one_seed = short_ring_with(
         tmp.path(),
         "one-eval-seed.toml",
         "[seeds]\ntrain_seeds = [0, 999999999]\neval_seeds = [1000000000, 1000000000]",

@@ -3,39 +3,15 @@
 //! `bench report`, the refusals of bad variants, and `--resume` of a changed definition.
 
 mod common;
-use common::{bench, read, run_ok, short_ring, without_wall_clock};
+use common::{bench, fails_with, read, run_ok, short_ring, without_wall_clock};
 use std::path::Path;
 use std::process::Command;
 
-/// Runs `cmd`, which must fail, and returns its stderr.
-fn run_err(cmd: &mut Command) -> String {
-    let out = cmd.output().expect("bench starts");
-    let err = String::from_utf8_lossy(&out.stderr).to_string();
-    assert!(!out.status.success(), "{cmd:?} succeeded:\n{err}");
-    err
-}
-
-/// `bench run --preset smoke --algo lvm --seeds 1` with `extra` flags (variants among them).
+/// One LVM seed on the smoke preset ([`common::smoke_run`]) with `extra` flags (variants
+/// among them).
 fn smoke_run(scenario: &Path, out: &Path, steps: u32, extra: &[&str]) -> Command {
-    smoke_run_of("lvm", scenario, out, steps, extra)
-}
-
-/// [`smoke_run`] of the algorithms `algos`.
-fn smoke_run_of(algos: &str, scenario: &Path, out: &Path, steps: u32, extra: &[&str]) -> Command {
-    let mut c = bench();
-    c.args(["run", "--preset", "smoke", "--algo", algos, "--seeds", "1"])
-        .args(["--steps", &steps.to_string()])
-        .arg("--scenario")
-        .arg(scenario)
-        .arg("--out")
-        .arg(out)
-        .args([
-            "--set",
-            "run.eval_every=100",
-            "--set",
-            "run.checkpoint_every=100",
-        ])
-        .args(extra);
+    let mut c = common::smoke_run("lvm", 1, steps, scenario, out);
+    c.args(extra);
     c
 }
 
@@ -166,12 +142,12 @@ fn report_with_another_run_borrows_the_labels_it_lacks_and_refuses_other_setting
         &["--variant", ONE_CRITIC],
     ));
     let reference = tmp.path().join("reference");
-    run_ok(&mut smoke_run_of(
+    run_ok(&mut common::smoke_run(
         "lvm,dreamer",
+        1,
+        100,
         &scenario,
         &reference,
-        100,
-        &[],
     ));
     for (job, lateral) in [
         (ablation.join("lvm/seed-0"), 0.5),
@@ -214,19 +190,20 @@ fn report_with_another_run_borrows_the_labels_it_lacks_and_refuses_other_setting
     let changed = text.replace("eval_episodes = 2", "eval_episodes = 3");
     assert_ne!(text, changed, "run.toml has no `eval_episodes = 2` line");
     std::fs::write(other.join("run.toml"), changed).unwrap();
-    let err = run_err(
+    let err = fails_with(
         bench()
             .arg("report")
             .arg(&ablation)
             .arg("--with")
             .arg(&other),
+        &[],
     );
     assert!(
         err.contains("its run.eval_episodes is 3") && err.contains("is 2"),
         "{err}"
     );
     // A run with nothing to lend is refused too.
-    let err = run_err(
+    let err = fails_with(
         bench()
             .arg("report")
             .arg(&reference)
@@ -234,6 +211,7 @@ fn report_with_another_run_borrows_the_labels_it_lacks_and_refuses_other_setting
             .arg(&ablation)
             .arg("--with")
             .arg(&ablation),
+        &[],
     );
     assert!(err.contains("would add nothing"), "{err}");
 }
@@ -244,7 +222,7 @@ fn bad_variants_are_refused_by_name_before_anything_is_written() {
     let scenario = short_ring(tmp.path());
     let out = tmp.path().join("never");
     let refused = |extra: &[&str], needles: &[&str]| {
-        let err = run_err(&mut smoke_run(&scenario, &out, 10, extra));
+        let err = fails_with(&mut smoke_run(&scenario, &out, 10, extra), &[]);
         for n in needles {
             assert!(err.contains(n), "{extra:?}: stderr lacks `{n}`:\n{err}");
         }
@@ -344,17 +322,15 @@ fn resume_refuses_a_changed_variant_and_continues_the_same_one() {
     let rows = without_wall_clock(&read(&curve));
 
     let changed = "lvm-one-critic=lvm:lvm.n_critics=1,lvm.horizon=3";
-    let err = run_err(&mut smoke_run(
-        &scenario,
-        &out,
-        1,
-        &["--variant", changed, "--resume"],
-    ));
+    let err = fails_with(
+        &mut smoke_run(&scenario, &out, 1, &["--variant", changed, "--resume"]),
+        &[],
+    );
     assert!(
         err.contains("plan differs") && err.contains("agent configs") && err.contains("variants"),
         "{err}"
     );
-    let err = run_err(&mut smoke_run(&scenario, &out, 1, &["--resume"]));
+    let err = fails_with(&mut smoke_run(&scenario, &out, 1, &["--resume"]), &[]);
     assert!(
         err.contains("plan differs") && err.contains("jobs"),
         "{err}"

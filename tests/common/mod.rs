@@ -23,11 +23,25 @@ pub fn without_wall_clock(text: &str) -> String {
         .join("\n")
 }
 
+/// The binary under test, with no stdin and none of the environment variables that change
+/// what it does (fault injection, the render adapter) inherited from the caller's shell.
 #[allow(dead_code)] // not every test binary that includes this module calls it
 pub fn bench() -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_bench"));
-    c.stdin(Stdio::null());
+    c.stdin(Stdio::null())
+        .env_remove("BENCH_FAULT")
+        .env_remove("BENCH_RENDER_ADAPTER");
     c
+}
+
+#[allow(dead_code)] // not every test binary that includes this module calls it
+pub fn stdout(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+#[allow(dead_code)] // not every test binary that includes this module calls it
+pub fn stderr(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stderr).into_owned()
 }
 
 #[allow(dead_code)] // not every test binary that includes this module calls it
@@ -43,13 +57,35 @@ pub fn run_ok(cmd: &mut Command) -> Output {
     out
 }
 
+/// Runs `cmd`, which must fail with a clear error, not a panic, and with every one of
+/// `needles` in its stderr; returns stderr.
+#[allow(dead_code)] // not every test binary that includes this module calls it
+pub fn fails_with(cmd: &mut Command, needles: &[&str]) -> String {
+    let out = cmd.output().expect("bench starts");
+    let err = stderr(&out);
+    assert!(!out.status.success(), "{cmd:?} succeeded:\n{err}");
+    assert_ne!(out.status.code(), Some(101), "{cmd:?} panicked:\n{err}");
+    assert!(!err.contains("panicked"), "{cmd:?} panicked:\n{err}");
+    for n in needles {
+        assert!(err.contains(n), "{cmd:?}: stderr lacks `{n}`:\n{err}");
+    }
+    err
+}
+
 /// The shipped ring with 60-step episodes, written into `dir`.
 #[allow(dead_code)] // not every test binary that includes this module calls it
 pub fn short_ring(dir: &Path) -> PathBuf {
+    short_ring_with(dir, "ring-short.toml", "")
+}
+
+/// The shipped ring with 60-step episodes and the TOML `extra` appended, written into
+/// `dir/name`.
+#[allow(dead_code)] // not every test binary that includes this module calls it
+pub fn short_ring_with(dir: &Path, name: &str, extra: &str) -> PathBuf {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let text = std::fs::read_to_string(root.join("scenarios/ring.toml")).unwrap();
+    let text = read(&root.join("scenarios/ring.toml"));
     let mut found = false;
-    let short: Vec<String> = text
+    let mut short: Vec<String> = text
         .lines()
         .map(|l| {
             if l.trim_start().starts_with("max_steps") {
@@ -61,7 +97,30 @@ pub fn short_ring(dir: &Path) -> PathBuf {
         })
         .collect();
     assert!(found, "scenarios/ring.toml has no max_steps line");
-    let path = dir.join("ring-short.toml");
-    std::fs::write(&path, short.join("\n")).unwrap();
+    if !extra.is_empty() {
+        short.push(extra.to_string());
+    }
+    let path = dir.join(name);
+    std::fs::write(&path, short.join("\n") + "\n").unwrap();
     path
+}
+
+/// `bench run --preset smoke` of `algos` × `seeds`, `steps` env steps per job, on `scenario`
+/// into `out`, evaluating and checkpointing every 100 steps.
+#[allow(dead_code)] // not every test binary that includes this module calls it
+pub fn smoke_run(algos: &str, seeds: u32, steps: u32, scenario: &Path, out: &Path) -> Command {
+    let mut c = bench();
+    c.args(["run", "--preset", "smoke", "--algo", algos])
+        .args(["--seeds", &seeds.to_string(), "--steps", &steps.to_string()])
+        .arg("--scenario")
+        .arg(scenario)
+        .arg("--out")
+        .arg(out)
+        .args([
+            "--set",
+            "run.eval_every=100",
+            "--set",
+            "run.checkpoint_every=100",
+        ]);
+    c
 }
