@@ -34,6 +34,17 @@ pub struct ActorConfig {
     /// preset gives LVM and Dreamer the same value.
     #[serde(default)]
     pub preact_penalty: f64,
+    /// Whether the actor reads imagined states through a stop-gradient (Dreamer v1's
+    /// `actor(stop_gradient(feat))`), so that its gradient reaches it only through its
+    /// actions' effect on the model's states. On for LVM and Dreamer alike in every preset;
+    /// `false` is for the ablation that measures what it does (the rule of
+    /// `results/reference/README.md`). Absent from configs saved before it existed: on.
+    #[serde(default = "stop_gradient_by_default")]
+    pub stop_gradient_input: bool,
+}
+
+fn stop_gradient_by_default() -> bool {
+    true
 }
 
 pub struct Actor {

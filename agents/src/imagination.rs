@@ -65,6 +65,7 @@ impl ImaginationConfig {
                 mean_scale: 5.0,
                 min_std: 1e-4,
                 preact_penalty: 0.0,
+                stop_gradient_input: true,
             },
             critic_units: 400,
             critic_layers: 3,
@@ -181,9 +182,13 @@ impl ImaginationLearner {
         let mut entropies = Vec::new();
         let mut preacts = Vec::new();
         for _ in 0..self.cfg.horizon {
-            // The actor reads the state as a constant (Dreamer v1's stop_gradient): its
-            // gradient reaches it only through its actions' effect on the model's states.
-            let policy = self.actor.imagine(&feats[feats.len() - 1].detach(), rng);
+            let last = &feats[feats.len() - 1];
+            let input = if self.cfg.actor.stop_gradient_input {
+                last.detach()
+            } else {
+                last.shallow_clone()
+            };
+            let policy = self.actor.imagine(&input, rng);
             if let Some(e) = policy.entropy {
                 entropies.push(e.mean(Kind::Float).double_value(&[]));
             }

@@ -773,3 +773,27 @@ fn the_actors_gradient_arrives_only_through_its_actions() {
         assert!(total > 0.0, "{algo}: no actor gradient at all");
     }
 }
+
+#[test]
+fn without_the_stop_gradient_the_actors_input_carries_gradient_too() {
+    setup();
+    for algo in [Algo::Lvm, Algo::Dreamer] {
+        let off = format!("{algo}.actor.stop_gradient_input=false");
+        let grads = |overrides: &[&str]| {
+            let mut agent = wm_agent(&smoke(algo, overrides));
+            let batch = agent.sample_batch().unwrap();
+            let posts = agent.model_step(&batch).unwrap().posts;
+            let l = &agent.learner.learner;
+            let roll = l.imagine(&agent.learner.wm, &posts, &mut TorchRng::new(21));
+            (roll.feats.detach(), actor_grads(&agent, &roll))
+        };
+        let ((feats_on, on), (feats_off, without)) = (grads(&[]), grads(&[off.as_str()]));
+        // The flag changes no forward value: the same rollout, but other gradients.
+        assert!(feats_on.equal(&feats_off), "{algo}: other rollouts");
+        let differs = on
+            .iter()
+            .zip(&without)
+            .any(|(a, b)| !a.allclose(b, 1e-5, 1e-7, false));
+        assert!(differs, "{algo}: the flag changed nothing");
+    }
+}
