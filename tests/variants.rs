@@ -217,6 +217,29 @@ fn report_with_another_run_borrows_the_labels_it_lacks_and_refuses_other_setting
 }
 
 #[test]
+fn a_run_of_variants_alone_needs_no_algo_and_a_run_of_nothing_is_refused() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scenario = short_ring(tmp.path());
+    let out = tmp.path().join("variants-only");
+    let mut plan = bench();
+    plan.args(["run", "--preset", "smoke", "--seeds", "2", "--dry-run"])
+        .args(["--variant", ONE_CRITIC, "--scenario"])
+        .arg(&scenario)
+        .arg("--out")
+        .arg(&out);
+    let listed = common::stdout(&run_ok(&mut plan));
+    assert!(
+        listed.contains("lvm-one-critic/seed-1") && !listed.contains("> lvm/seed-0"),
+        "{listed}"
+    );
+    let err = fails_with(
+        bench().args(["run", "--preset", "smoke", "--seeds", "1", "--dry-run"]),
+        &["--algo"],
+    );
+    assert!(!out.exists(), "a dry run writes nothing: {err}");
+}
+
+#[test]
 fn bad_variants_are_refused_by_name_before_anything_is_written() {
     let tmp = tempfile::tempdir().unwrap();
     let scenario = short_ring(tmp.path());

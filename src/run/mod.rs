@@ -30,8 +30,10 @@ use std::path::{Path, PathBuf};
 
 #[derive(clap::Args, Debug)]
 pub struct RunArgs {
-    /// Algorithms, comma-separated: lvm, dreamer, slac.
-    #[arg(long, value_delimiter = ',', required = true)]
+    /// Algorithms, comma-separated: lvm, dreamer, slac. May be left out when `--variant`s
+    /// are given: a run of variants alone, reported beside another run's algorithms with
+    /// `bench report DIR --with OTHER`.
+    #[arg(long, value_delimiter = ',', required_unless_present = "variants")]
     pub algo: Vec<String>,
     /// Seeds per algorithm and scenario: 0..N.
     #[arg(long, default_value_t = 5)]
@@ -287,8 +289,16 @@ fn provenance() -> Provenance {
 }
 
 fn default_out(args: &RunArgs) -> PathBuf {
-    let algos: Vec<String> = args.algo.iter().map(|a| a.trim().to_string()).collect();
-    PathBuf::from("results").join(format!("{}-{}", algos.join("-"), args.preset))
+    let mut names: Vec<String> = args.algo.iter().map(|a| a.trim().to_string()).collect();
+    if names.is_empty() {
+        // A run of variants alone is named after them.
+        names = args
+            .variants
+            .iter()
+            .map(|v| v.split('=').next().unwrap_or_default().trim().to_string())
+            .collect();
+    }
+    PathBuf::from("results").join(format!("{}-{}", names.join("-"), args.preset))
 }
 
 /// `--render-adapter` (or BENCH_RENDER_ADAPTER) as the run's `run.render_adapter`.
