@@ -105,6 +105,7 @@ pub fn run(args: PerfTrainArgs) -> anyhow::Result<()> {
             "cpu_bf16": agents::precision::cpu_bf16_support(),
             "wm_update_s": r.wm_update_s,
             "imag_update_s": r.imag_update_s,
+            "imag_actor_update_s": r.imag_actor_update_s,
             "wm_gflops_per_s": wm_gflops,
             "imag_gflops_per_s": imag_gflops,
             "peak_rss_mib": r.peak_rss_mib,
@@ -144,6 +145,11 @@ pub fn run(args: PerfTrainArgs) -> anyhow::Result<()> {
             r.imag_update_s,
             r.imag_flops / 1e9,
             imag_gflops
+        );
+        println!(
+            "{:<22} {:>12.4}   (the actor's half alone: the PyTorch script's imagination \
+             step, plus reward/continuation heads and λ-returns)",
+            "  actor step alone", r.imag_actor_update_s
         );
         if let Some(m) = r.peak_rss_mib {
             println!("peak resident memory: {m:.0} MiB");

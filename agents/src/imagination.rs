@@ -253,8 +253,6 @@ impl ImaginationLearner {
         rng: &mut TorchRng,
         poison: &Poison,
     ) -> Result<ImagMetrics> {
-        let n_starts = start.deter.size()[0];
-        let per_chunk = (self.cfg.max_rollouts / self.cfg.traj_num).max(1);
         self.actor_opt.zero_grad();
         self.critic_opt.zero_grad();
         let mut m = ImagMetrics {
@@ -262,30 +260,9 @@ impl ImaginationLearner {
             ..Default::default()
         };
         let mut entropy = Vec::new();
-        let mut first = 0;
-        while first < n_starts {
-            let len = per_chunk.min(n_starts - first);
-            // This chunk's share of the batch mean.
-            let share = len as f64 / n_starts as f64;
-            let chunk = LatentState {
-                deter: start.deter.narrow(0, first, len),
-                stoch: start.stoch.narrow(0, first, len),
-            };
-            // Frozen: gradients reach the actor through the model and critics, but the model's
-            // and critics' weights get none (and their weight gradients are not even computed).
-            wm.vs.freeze();
-            self.critic_vs.freeze();
-            let rollout = self.imagine(wm, &chunk, rng);
-            let (actor_loss, target, weights) = self.actor_loss(wm, &rollout);
-            let actor_loss = poison.apply("actor", actor_loss);
-            let checked = check_loss("actor", &actor_loss);
-            if checked.is_ok() {
-                (&actor_loss * share).backward();
-            }
-            wm.vs.unfreeze();
-            self.critic_vs.unfreeze();
-            checked?;
-
+        for (chunk, share) in self.chunks(start) {
+            let (rollout, actor_loss, target, weights) =
+                self.actor_backward(wm, &chunk, share, rng, poison)?;
             let h = self.cfg.horizon;
             let size = rollout.feats.size();
             let states = rollout
@@ -302,10 +279,9 @@ impl ImaginationLearner {
                 (&loss * share).backward();
                 m.critic_losses[i] += loss.double_value(&[]) * share;
             }
-            m.actor_loss += actor_loss.double_value(&[]) * share;
+            m.actor_loss += actor_loss * share;
             m.value_mean += target.mean(Kind::Float).double_value(&[]) * share;
             entropy.extend(rollout.entropy.map(|e| e * share));
-            first += len;
         }
         // Both checked before either steps: a bad critic gradient leaves the actor as it was.
         for opt in [&self.actor_opt, &self.critic_opt] {
@@ -317,6 +293,77 @@ impl ImaginationLearner {
         self.critic_opt.step_with_grads()?;
         m.entropy = (!entropy.is_empty()).then(|| entropy.iter().sum());
         Ok(m)
+    }
+
+    /// The actor's half of [`Self::update`] alone (no critic fit): the workload of the
+    /// PyTorch reference script's imagination step, for `bench perf train`. Returns the
+    /// actor loss.
+    pub fn actor_update(
+        &mut self,
+        wm: &mut WorldModel,
+        start: &LatentState,
+        rng: &mut TorchRng,
+    ) -> Result<f64> {
+        self.actor_opt.zero_grad();
+        let mut total = 0.0;
+        for (chunk, share) in self.chunks(start) {
+            let (_, loss, _, _) =
+                self.actor_backward(wm, &chunk, share, rng, &Poison::default())?;
+            total += loss * share;
+        }
+        if !self.actor_opt.grad_norm().is_finite() {
+            return Err(self.actor_opt.nonfinite_gradient());
+        }
+        self.actor_opt.step_with_grads()?;
+        Ok(total)
+    }
+
+    /// The start states in chunks of at most `max_rollouts` trajectories, each with its share
+    /// of the batch mean.
+    fn chunks(&self, start: &LatentState) -> Vec<(LatentState, f64)> {
+        let n_starts = start.deter.size()[0];
+        let per_chunk = (self.cfg.max_rollouts / self.cfg.traj_num).max(1);
+        let mut out = Vec::new();
+        let mut first = 0;
+        while first < n_starts {
+            let len = per_chunk.min(n_starts - first);
+            let chunk = LatentState {
+                deter: start.deter.narrow(0, first, len),
+                stoch: start.stoch.narrow(0, first, len),
+            };
+            out.push((chunk, len as f64 / n_starts as f64));
+            first += len;
+        }
+        out
+    }
+
+    /// Imagines from `chunk` and back-propagates its share of the actor loss into the
+    /// actor's gradients. Returns the rollout, the actor loss, and the detached critic
+    /// target and weights.
+    fn actor_backward(
+        &mut self,
+        wm: &mut WorldModel,
+        chunk: &LatentState,
+        share: f64,
+        rng: &mut TorchRng,
+        poison: &Poison,
+    ) -> Result<(Rollout, f64, Tensor, Tensor)> {
+        // Frozen: gradients reach the actor through the model and critics, but the model's
+        // and critics' weights get none (and their weight gradients are not even computed).
+        wm.vs.freeze();
+        self.critic_vs.freeze();
+        let rollout = self.imagine(wm, chunk, rng);
+        let (actor_loss, target, weights) = self.actor_loss(wm, &rollout);
+        let actor_loss = poison.apply("actor", actor_loss);
+        let checked = check_loss("actor", &actor_loss);
+        if checked.is_ok() {
+            (&actor_loss * share).backward();
+        }
+        wm.vs.unfreeze();
+        self.critic_vs.unfreeze();
+        checked?;
+        let loss = actor_loss.double_value(&[]);
+        Ok((rollout, loss, target, weights))
     }
 
     /// Forward FLOPs of one update for `starts` start states (rollout + targets + critic fit).

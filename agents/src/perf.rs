@@ -34,6 +34,10 @@ pub struct PerfResult {
     pub wm_update_s: f64,
     /// Median seconds of one imagination update (actor step through the model, critic step).
     pub imag_update_s: f64,
+    /// Median seconds of the actor's half alone: imagination, reward and continuation heads,
+    /// λ-returns of every critic, backward through the frozen model, actor step. The PyTorch
+    /// script's imagination step does this work less the heads and the λ-returns.
+    pub imag_actor_update_s: f64,
     /// Counted conv + matmul FLOPs per update (forward × 3 for forward + backward).
     pub wm_flops: f64,
     pub imag_flops: f64,
@@ -158,9 +162,16 @@ pub fn run(s: &PerfSetup, sanity_updates: usize) -> PerfResult {
             .update(&mut wm, &starts, &mut rng, &Default::default())
             .expect("finite losses on synthetic data");
     });
+    let imag_actor_update_s = time_median(s.reps, s.warmup, || {
+        let _precision = crate::precision::AutocastGuard::new(precision, device);
+        learner
+            .actor_update(&mut wm, &starts, &mut rng)
+            .expect("finite losses on synthetic data");
+    });
     PerfResult {
         wm_update_s,
         imag_update_s,
+        imag_actor_update_s,
         wm_flops: 3.0 * wm.loss_flops(b, t),
         // Imagination's backward is about one forward, not two: the model and the critics are
         // frozen and the actor reads its input through a stop-gradient, so each network

@@ -775,6 +775,38 @@ fn the_actors_gradient_arrives_only_through_its_actions() {
 }
 
 #[test]
+fn the_actor_step_alone_moves_the_actor_and_leaves_the_critics_and_model_as_they_were() {
+    setup();
+    let mut agent = wm_agent(&smoke(Algo::Lvm, &[]));
+    let batch = agent.sample_batch().unwrap();
+    let posts = agent.model_step(&batch).unwrap().posts.detach();
+    let snapshot = |vs: &tch::nn::VarStore| -> Vec<Tensor> {
+        let mut vars: Vec<(String, Tensor)> = vs.variables().into_iter().collect();
+        vars.sort_by(|a, b| a.0.cmp(&b.0));
+        vars.iter().map(|(_, v)| v.copy()).collect()
+    };
+    let inner = &mut agent.learner;
+    let (learner, wm) = (&mut inner.learner, &mut inner.wm);
+    let before = (
+        snapshot(&learner.actor_vs),
+        snapshot(&learner.critic_vs),
+        snapshot(&wm.vs),
+    );
+    learner
+        .actor_update(wm, &posts, &mut TorchRng::new(3))
+        .unwrap();
+    let after = (
+        snapshot(&learner.actor_vs),
+        snapshot(&learner.critic_vs),
+        snapshot(&wm.vs),
+    );
+    let same = |a: &[Tensor], b: &[Tensor]| a.iter().zip(b).all(|(x, y)| x.equal(y));
+    assert!(!same(&before.0, &after.0), "the actor did not move");
+    assert!(same(&before.1, &after.1), "a critic moved");
+    assert!(same(&before.2, &after.2), "the world model moved");
+}
+
+#[test]
 fn without_the_stop_gradient_the_actors_input_carries_gradient_too() {
     setup();
     for algo in [Algo::Lvm, Algo::Dreamer] {
