@@ -6,7 +6,7 @@
 
 use numpy::ndarray::{Array1, Array2, Array3, Array4, ShapeError};
 use numpy::{IntoPyArray, PyArray1};
-use pyo3::exceptions::{PyKeyError, PyRuntimeError};
+use pyo3::exceptions::{PyKeyError, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
 use sim::render::IMAGE_SIZE;
@@ -278,6 +278,17 @@ pub fn batch_obs<'py>(
             d.set_item("state", state)?;
             Ok(d.into_any())
         }
+    }
+}
+
+/// `render(scale)`'s scale: 1 to 16 (a 1024-pixel square at most).
+pub fn check_render_scale(scale: usize) -> PyResult<()> {
+    if (1..=16).contains(&scale) {
+        Ok(())
+    } else {
+        Err(PyValueError::new_err(format!(
+            "render scale must be 1 to 16, not {scale}"
+        )))
     }
 }
 

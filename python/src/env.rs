@@ -163,11 +163,7 @@ impl CoreEnv {
     /// 3)` u8; rendered now if the env observes only the state.
     #[pyo3(signature = (scale = 4))]
     fn render<'py>(&self, py: Python<'py>, scale: usize) -> PyResult<Bound<'py, PyAny>> {
-        if !(1..=16).contains(&scale) {
-            return Err(PyValueError::new_err(format!(
-                "render scale must be 1 to 16, not {scale}"
-            )));
-        }
+        convert::check_render_scale(scale)?;
         if !self.has_camera {
             return Err(PyValueError::new_err(
                 "this env was made without a camera: pass render_mode=\"rgb_array\"",

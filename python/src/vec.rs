@@ -202,11 +202,7 @@ impl CoreVecEnv {
     /// 64·scale, 3)` u8 arrays.
     #[pyo3(signature = (scale = 4))]
     fn render<'py>(&self, py: Python<'py>, scale: usize) -> PyResult<Vec<Bound<'py, PyAny>>> {
-        if !(1..=16).contains(&scale) {
-            return Err(PyValueError::new_err(format!(
-                "render scale must be 1 to 16, not {scale}"
-            )));
-        }
+        convert::check_render_scale(scale)?;
         if !self.keep_frames {
             return Err(PyValueError::new_err(
                 "this vector env keeps no frames: pass render_mode=\"rgb_array\"",
