@@ -3,7 +3,8 @@
 //! a return threshold, the reference policies, and the paper's Table II beside ours;
 //! `summary.csv`, `summary.md`, `curves.png`, `curves.svg`.
 //!
-//! In stages, each testable alone: [`load`] (the jobs' CSVs) → [`group`] (per scenario and
+//! In stages, each testable alone: [`sources`] (the run, and any `--with` runs it borrows
+//! algorithms and variants from) → [`load`] (the jobs' CSVs) → [`group`] (per scenario and
 //! algorithm) → [`analysis`] (the statistics) → [`summary`] (`summary.csv`, `summary.md`)
 //! → [`plot`] (the curves).
 
