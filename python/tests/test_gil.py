@@ -92,10 +92,11 @@ def test_two_threads_take_clearly_less_than_twice_one():
     if control >= BOUND:
         pytest.skip(f"no free core: two threads of GIL-free hashing took {control:.2f}x one")
     steps = CAMERA_STEPS
-    # Up to three tries, the best one counts. On a 2-vCPU VM with busy neighbours a released
-    # GIL has measured anywhere from 1.5x to 2.2x (the machine, not the code: the test above
-    # shows the release itself), while a held GIL makes the threads take turns in every try,
-    # so no try can come in under the bound.
+    # Up to three tries, the best one counts. The envs of one process share one render
+    # device and queue (`sim::render::gpu`), so their frames are drawn one after the other
+    # even with the GIL released; on a 2-vCPU VM that put a released GIL anywhere from 1.5x
+    # to 2.2x, steady within a process (the test above shows the release itself). A held GIL
+    # makes the threads take turns in every try, so no try can come in under the bound.
     tries = []
     for _ in range(3):
         tries.append(ratio(drive, [(envs[0], steps)], [(envs[0], steps), (envs[1], steps)]))
