@@ -77,6 +77,23 @@ pub fn load(dir: &Path, jobs: &[Job]) -> Result<Loaded> {
     Ok(out)
 }
 
+/// [`load`] of each source's jobs, one [`Loaded`]; a borrowed run's jobs left out are named
+/// under its directory.
+pub fn load_sources(sources: &[super::sources::Source]) -> Result<Loaded> {
+    let mut out = Loaded::default();
+    for source in sources {
+        let part = load(&source.dir, &source.jobs)?;
+        out.jobs.extend(part.jobs);
+        out.missing.extend(
+            part.missing
+                .into_iter()
+                .map(|(dir, why)| (source.shown(&dir), why)),
+        );
+        out.non_finite.extend(part.non_finite);
+    }
+    Ok(out)
+}
+
 /// `None` until the job has finished a training episode.
 fn throughput(job_dir: &Path, non_finite: &mut Vec<NonFinite>) -> Result<Option<Throughput>> {
     let curve = job_dir.join("curve.csv");

@@ -43,16 +43,7 @@ pub fn run(args: ReportArgs) -> Result<()> {
     let dir = &args.dir;
     let sources = sources::read(dir, &args.with)?;
     let plan = &sources[0].file.plan;
-    let mut loaded = load::Loaded::default();
-    for source in &sources {
-        let mut part = load::load(&source.dir, &source.jobs)?;
-        for (job_dir, _) in &mut part.missing {
-            *job_dir = source.shown(job_dir);
-        }
-        loaded.jobs.append(&mut part.jobs);
-        loaded.missing.append(&mut part.missing);
-        loaded.non_finite.append(&mut part.non_finite);
-    }
+    let loaded = load::load_sources(&sources)?;
     let groups = group::group(&loaded.jobs);
     if groups.is_empty() {
         bail!(
