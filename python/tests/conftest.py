@@ -6,7 +6,7 @@ from pathlib import Path
 
 # One rasteriser thread per camera, as `bench` jobs render (Mesa reads this when the first
 # device is made, so before any test module creates an env): otherwise lavapipe's own worker
-# threads compete for the cores the GIL test needs.
+# threads compete for the cores that the timing tests measure.
 os.environ.setdefault("LP_NUM_THREADS", "1")
 
 import pytest

@@ -2,8 +2,8 @@
 
 Two tests. The first cannot be fooled by the machine's load: with Python's forced GIL switches
 turned off, another thread can run during `step` only if `step` itself lets go of the GIL.
-The second is the timing the issue asks for: two threads stepping two envs take clearly less
-than twice as long as one thread stepping one. Held, the GIL makes the threads take turns
+The second is the timing the issue asks for: two threads stepping two vector envs take clearly
+less than twice as long as one thread stepping one. Held, the GIL makes the threads take turns
 (a ratio of 2 or more); released, the ratio is 1 plus the share of a step spent in Python.
 That needs two free cores: Linux schedules this process's threads as one group (autogroup),
 so on a busy machine no code, GIL or not, runs two threads faster than one. The test
@@ -21,7 +21,8 @@ import pytest
 import lvmdrive
 
 STEPS = 6000
-CAMERA_STEPS = 1500
+VEC_ENVS = 16
+VEC_STEPS = 750
 BOUND = 1.6
 
 
@@ -54,13 +55,11 @@ def test_python_runs_while_the_simulator_steps():
     assert during > 0, "no Python ran while the simulator stepped: step() holds the GIL"
 
 
-def drive(env, steps: int) -> None:
-    action = np.array([0.5, 0.02])
-    env.reset(seed=1)
+def drive(envs, steps: int) -> None:
+    actions = np.tile(np.array([0.5, 0.02]), (envs.num_envs, 1))
+    envs.reset(seed=1)
     for _ in range(steps):
-        _, _, terminated, truncated, _ = env.step(action)
-        if terminated or truncated:
-            env.reset()
+        envs.step(actions)  # ended envs reset themselves
 
 
 def hash_work(steps: int) -> None:
@@ -84,29 +83,23 @@ def ratio(work, one, two) -> float:
 
 
 def test_two_threads_take_clearly_less_than_twice_one():
-    # With the camera, as the binding is used: a state-only step is a few microseconds of
-    # physics beside Python's own per-step work, which holds the GIL by definition.
-    envs = [lvmdrive.DrivingEnv("ring") for _ in range(2)]
-    drive(envs[0], 100)  # warm caches and allocations
-    control = ratio(hash_work, [(STEPS,)], [(STEPS,), (STEPS,)])
-    if control >= BOUND:
-        pytest.skip(f"no free core: two threads of GIL-free hashing took {control:.2f}x one")
-    steps = CAMERA_STEPS
-    # Up to three tries, the best one counts. The envs of one process share one render
-    # device and queue (`sim::render::gpu`), so their frames are drawn one after the other
-    # even with the GIL released; on a 2-vCPU VM that put a released GIL anywhere from 1.5x
-    # to 2.2x, steady within a process (the test above shows the release itself). A held GIL
-    # makes the threads take turns in every try, so no try can come in under the bound.
-    tries = []
-    for _ in range(3):
-        tries.append(ratio(drive, [(envs[0], steps)], [(envs[0], steps), (envs[1], steps)]))
-        if tries[-1] < BOUND:
-            break
+    # Each thread steps a vector env of state observations: one call is then VEC_ENVS cars'
+    # physics against one call's worth of Python, so what the threads share is small. Camera
+    # frames would measure something else: every renderer of a process submits to one device
+    # queue (`sim::render::gpu`), which lavapipe drains on one thread, so two threads' frames
+    # are drawn one after the other whether the GIL is held or not (1.5x-2.2x on a 2-vCPU VM).
+    # A single env's step is mostly Python's own per-step work (1.83x on an idle 2-core VM).
+    envs = [lvmdrive.DrivingVectorEnv(VEC_ENVS, obs_mode="state") for _ in range(2)]
+    try:
+        drive(envs[0], 20)  # warm caches and allocations
+        control = ratio(hash_work, [(STEPS,)], [(STEPS,), (STEPS,)])
+        if control >= BOUND:
+            pytest.skip(f"no free core: two threads of GIL-free hashing took {control:.2f}x one")
+        measured = ratio(drive, [(envs[0], VEC_STEPS)], [(envs[0], VEC_STEPS), (envs[1], VEC_STEPS)])
+    finally:
         for env in envs:
             env.close()
-        envs = [lvmdrive.DrivingEnv("ring") for _ in range(2)]  # new renderers too
-        drive(envs[0], 100)
-    assert min(tries) < BOUND, (
-        f"two threads stepping two envs took {', '.join(f'{t:.2f}x' for t in tries)} one "
-        f"thread in {len(tries)} tries (GIL-free hashing: {control:.2f}x)"
+    assert measured < BOUND, (
+        f"two threads stepping two vector envs took {measured:.2f}x one thread "
+        f"(GIL-free hashing: {control:.2f}x): step() holds the GIL, or the envs share a lock"
     )
