@@ -375,7 +375,11 @@ fn save_load_gives_identical_actions_and_next_update_slac() {
 }
 
 fn first_losses(algo: Algo, seed: u64, n: usize) -> Vec<Vec<u64>> {
-    let cfg = smoke(algo, &[&format!("seed={seed}")]);
+    first_losses_with(algo, &[&format!("seed={seed}")], n)
+}
+
+fn first_losses_with(algo: Algo, overrides: &[&str], n: usize) -> Vec<Vec<u64>> {
+    let cfg = smoke(algo, overrides);
     let mut a = agents::build(&cfg, &ObsSpec::default(), &ActionSpec::default()).unwrap();
     for t in road_episodes(3, 20, 1) {
         a.observe(&t).unwrap();
@@ -393,6 +397,23 @@ fn same_seed_same_first_20_updates_bit_for_bit() {
             first_losses(algo, 8, 2),
             a[..2].to_vec(),
             "{algo}: the seed has no effect"
+        );
+    }
+}
+
+/// bf16 runs repeat themselves on one machine too (README, "Determinism"), and bf16 is not
+/// fp32 under another name: autocast changes the losses.
+#[test]
+fn bf16_same_seed_same_first_10_updates_bit_for_bit() {
+    setup();
+    for algo in [Algo::Lvm, Algo::Dreamer, Algo::Slac] {
+        let bf16 = || first_losses_with(algo, &["seed=7", "precision=bf16"], 10);
+        let a = bf16();
+        assert_eq!(a, bf16(), "{algo}: same seed in bf16, different losses");
+        assert_ne!(
+            first_losses(algo, 7, 2),
+            a[..2].to_vec(),
+            "{algo}: bf16 gives fp32's losses"
         );
     }
 }
