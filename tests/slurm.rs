@@ -506,4 +506,41 @@ fn sigterm_stops_a_job_at_a_checkpoint_and_the_report_marks_it_interim_until_it_
         !md.contains("interim") && !md.contains("Partial run"),
         "{md}"
     );
+
+    // Committed as a reference run is, without its checkpoints, it is still finished: its
+    // evaluations say so. Without its final evaluation a job is interim again.
+    for seed in 0..2 {
+        let job = out.join(format!("lvm/seed-{seed}"));
+        for entry in std::fs::read_dir(&job).unwrap() {
+            let path = entry.unwrap().path();
+            if path
+                .file_name()
+                .unwrap()
+                .to_string_lossy()
+                .starts_with("checkpoint")
+            {
+                if path.is_dir() {
+                    std::fs::remove_dir_all(&path).unwrap();
+                } else {
+                    std::fs::remove_file(&path).unwrap();
+                }
+            }
+        }
+    }
+    let (report, text) = output(bench().arg("report").arg(&out));
+    assert!(
+        report.status.success() && !text.contains("Partial run"),
+        "{text}"
+    );
+    assert!(!read(&out.join("summary.md")).contains("interim"));
+    let evals = out.join("lvm/seed-1/eval.csv");
+    let rows = read(&evals);
+    let kept: Vec<&str> = rows.lines().collect();
+    std::fs::write(&evals, kept[..kept.len() - 1].join("\n") + "\n").unwrap();
+    let (report, text) = output(bench().arg("report").arg(&out));
+    assert!(
+        report.status.success()
+            && text.contains("warning: Partial run: 1 of 2 jobs are unfinished (lvm/seed-1)"),
+        "{text}"
+    );
 }
