@@ -42,6 +42,27 @@ pub fn finished(job_dir: &Path) -> Result<bool> {
         .is_some_and(|s| s.counters.finished))
 }
 
+/// Whether the job in `job_dir` has finished, as far as its folder shows. Its checkpoint says
+/// so where it has one. A committed run has none (checkpoints are never committed), so a
+/// folder without any is judged by its evaluations: see [`final_evaluation_written`].
+pub fn finished_as_shown(job_dir: &Path, steps: u64) -> Result<bool> {
+    if state::find(job_dir)?.is_some() {
+        return finished(job_dir);
+    }
+    final_evaluation_written(job_dir, steps)
+}
+
+/// Whether `eval.csv` ends with the final evaluation: the only one taken at or past `steps`
+/// env steps.
+pub fn final_evaluation_written(job_dir: &Path, steps: u64) -> Result<bool> {
+    let path = job_dir.join("eval.csv");
+    if !path.is_file() {
+        return Ok(false);
+    }
+    let evals = crate::records::read::<crate::records::EvalRow>(&path)?;
+    Ok(evals.rows.last().is_some_and(|row| row.env_step >= steps))
+}
+
 pub fn run(args: RunJobArgs) -> Result<()> {
     // One Mesa rasteriser thread, as `bench run` gives its workers (`run::pool`), unless set:
     // the job then renders and trains the same wherever it runs. Set before any thread starts.

@@ -1,6 +1,6 @@
 //! `bench status DIR`: where each job of a run stands, read from the run directory alone,
 //! so it is the same for a local `bench run` and a Slurm array: done (its checkpoint says
-//! finished), running (a process holds its lock), failed (started, neither done nor running:
+//! finished, or, in a run committed without checkpoints, its final evaluation is written), running (a process holds its lock), failed (started, neither done nor running:
 //! its last log line says why) or not started; the env steps done and the run's share.
 
 use crate::run::job::JOB_LOG;
@@ -68,6 +68,17 @@ pub fn job_status(job_dir: &Path, total_steps: u64) -> Result<JobStatus> {
     };
     let checkpoint_step = ckpt.as_ref().map(|s| s.counters.env_step);
     if ckpt.as_ref().is_some_and(|s| s.counters.finished) {
+        return Ok(JobStatus {
+            state: State::Done,
+            env_steps: total_steps,
+            checkpoint_step,
+        });
+    }
+    // A committed run has no checkpoints: its evaluations show which jobs ended.
+    if ckpt.is_none()
+        && running.is_none()
+        && crate::run_job::final_evaluation_written(job_dir, total_steps)?
+    {
         return Ok(JobStatus {
             state: State::Done,
             env_steps: total_steps,

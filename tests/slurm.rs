@@ -533,6 +533,8 @@ fn sigterm_stops_a_job_at_a_checkpoint_and_the_report_marks_it_interim_until_it_
         "{text}"
     );
     assert!(!read(&out.join("summary.md")).contains("interim"));
+    let status = stdout(&run_ok(bench().arg("status").arg(&out)));
+    assert!(status.contains("2 done, 0 running, 0 failed"), "{status}");
     let evals = out.join("lvm/seed-1/eval.csv");
     let rows = read(&evals);
     let kept: Vec<&str> = rows.lines().collect();
@@ -543,4 +545,6 @@ fn sigterm_stops_a_job_at_a_checkpoint_and_the_report_marks_it_interim_until_it_
             && text.contains("warning: Partial run: 1 of 2 jobs are unfinished (lvm/seed-1)"),
         "{text}"
     );
+    let status = stdout(&run_ok(bench().arg("status").arg(&out)));
+    assert!(status.contains("1 done, 0 running, 1 failed"), "{status}");
 }

@@ -5,7 +5,6 @@
 
 use anyhow::Result;
 use std::collections::BTreeSet;
-use std::path::Path;
 
 #[derive(Debug)]
 pub struct Interim {
@@ -33,7 +32,7 @@ impl Interim {
             out.total += source.jobs.len();
             for job in &source.jobs {
                 let steps = source.file.plan.harness.steps;
-                if !finished(&source.dir.join(&job.dir), steps)? {
+                if !crate::run_job::finished_as_shown(&source.dir.join(&job.dir), steps)? {
                     out.jobs
                         .insert((job.scenario.clone(), job.label(), job.seed));
                     out.dirs.push(source.shown(&job.dir));
@@ -78,20 +77,4 @@ impl Interim {
             ""
         }
     }
-}
-
-/// Whether a job has finished, as far as its folder shows. Its checkpoint says so where it has
-/// one. A committed run has none (checkpoints are never committed), so a folder without any
-/// is judged by its evaluations instead: the final one is taken at or past `steps` env steps,
-/// and no earlier one is.
-fn finished(job_dir: &Path, steps: u64) -> Result<bool> {
-    if crate::run::state::find(job_dir)?.is_some() {
-        return crate::run_job::finished(job_dir);
-    }
-    let path = job_dir.join("eval.csv");
-    if !path.is_file() {
-        return Ok(false);
-    }
-    let evals = crate::records::read::<crate::records::EvalRow>(&path)?;
-    Ok(evals.rows.last().is_some_and(|row| row.env_step >= steps))
 }
