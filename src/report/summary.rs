@@ -5,7 +5,7 @@
 use super::analysis::{AlgoStats, ScenarioStats, PAPER_TABLE_II};
 use super::load::Missing;
 use super::stats;
-use crate::records::{self, NonFinite, SummaryMetric, SummaryRow};
+use crate::records::{self, EvalRow, NonFinite, SummaryMetric, SummaryRow};
 use std::fmt::Write as _;
 
 /// What `summary.md` says besides the statistics.
@@ -242,6 +242,7 @@ fn write_scenario(
         writeln!(md, "{}", algo_line(a, mark))?;
     }
     write_per_seed_finals(md, sc, interim)?;
+    write_against_base(md, sc, interim)?;
     writeln!(
         md,
         "\nReference policies on ground truth, same seeds and episodes:\n"
@@ -293,6 +294,90 @@ fn algo_line(a: &AlgoStats, mark: &str) -> String {
         fmt(a.mean_final_speed, 2),
         steps_text
     )
+}
+
+/// Each variant against its algorithm as `--algo` ran it, seed by seed. A variant's seed k
+/// trains on the same episode seeds as its algorithm's seed k, so with 3 seeds the paired
+/// difference says more than two rows of means whose spread is mostly seed to seed.
+fn write_against_base(
+    md: &mut String,
+    sc: &ScenarioStats,
+    interim: &super::interim::Interim,
+) -> std::fmt::Result {
+    let pairs: Vec<(&AlgoStats, &AlgoStats)> = sc
+        .algos
+        .iter()
+        .filter(|v| v.label != v.algo.to_string())
+        .filter_map(|v| {
+            let base = sc.algos.iter().find(|b| b.label == v.algo.to_string())?;
+            Some((v, base))
+        })
+        .collect();
+    if pairs.is_empty() {
+        return Ok(());
+    }
+    writeln!(
+        md,
+        "\nEach variant against its algorithm, on the seeds both have finished: variant minus \
+         algorithm, each seed's final evaluation, then the mean over those seeds:\n"
+    )?;
+    writeln!(
+        md,
+        "| variant | against | seeds | Δ final return, by seed | mean Δ return | Δ final lateral error (m), by seed | mean Δ lateral error (m) |"
+    )?;
+    writeln!(md, "|---|---|---|---|---|---|---|")?;
+    for (v, base) in pairs {
+        let unfinished = |seed: u64| {
+            !interim.seed_mark(&sc.name, &v.label, seed).is_empty()
+                || !interim.seed_mark(&sc.name, &base.label, seed).is_empty()
+        };
+        let mut left_out = 0;
+        let both: Vec<(u64, &EvalRow, &EvalRow)> = v
+            .finals
+            .iter()
+            .filter_map(|(seed, row)| {
+                let (_, b) = base.finals.iter().find(|(s, _)| s == seed)?;
+                if unfinished(*seed) {
+                    left_out += 1;
+                    return None;
+                }
+                Some((*seed, row, b))
+            })
+            .collect();
+        let column = |f: fn(&EvalRow) -> f64, digits: usize| -> (String, f64) {
+            let deltas: Vec<(u64, f64)> = both.iter().map(|(s, a, b)| (*s, f(a) - f(b))).collect();
+            let text: Vec<String> = deltas
+                .iter()
+                .map(|(s, d)| format!("{s}: {}", signed(*d, digits)))
+                .collect();
+            let mean = deltas.iter().map(|(_, d)| d).sum::<f64>() / deltas.len() as f64;
+            (text.join(", "), mean)
+        };
+        let seeds = match left_out {
+            0 => both.len().to_string(),
+            n => format!("{} ({n} unfinished left out)", both.len()),
+        };
+        let (ret, ret_mean) = column(|r| r.return_mean, 1);
+        let (lat, lat_mean) = column(|r| r.lateral_error_mean_m, 3);
+        writeln!(
+            md,
+            "| {} | {} | {seeds} | {ret} | {} | {lat} | {} |",
+            v.label,
+            base.label,
+            signed(ret_mean, 1),
+            signed(lat_mean, 3)
+        )?;
+    }
+    Ok(())
+}
+
+/// `x` with its sign, `digits` decimals ("–" when not finite).
+fn signed(x: f64, digits: usize) -> String {
+    if x.is_finite() {
+        format!("{x:+.digits$}")
+    } else {
+        "–".into()
+    }
 }
 
 /// One row per seed: its final evaluation, so that a target every seed must meet can be read
@@ -485,6 +570,30 @@ mod tests {
     }
 
     static NO_INTERIM: crate::report::interim::Interim = crate::report::interim::Interim::none();
+
+    #[test]
+    fn variants_are_set_against_their_algorithm_seed_by_seed() {
+        let mut sc = scenario();
+        let mut variant = sc.algos[0].clone();
+        variant.label = "lvm-k1".into();
+        variant.finals[0].1.return_mean = 7.5;
+        variant.finals[0].1.lateral_error_mean_m = 0.3;
+        let mut unpaired = variant.clone();
+        unpaired.finals[0].0 = 4; // a seed the algorithm does not have
+        unpaired.label = "lvm-one-critic".into();
+        sc.algos.extend([variant, unpaired]);
+        let md = markdown(&[sc], &context(&[], &[]));
+        assert!(
+            md.contains("| lvm-k1 | lvm | 1 | 0: -2.5 | -2.5 | 0: +0.050 | +0.050 |"),
+            "{md}"
+        );
+        assert!(
+            md.contains("| lvm-one-critic | lvm | 0 |  | – |  | – |"),
+            "{md}"
+        );
+        let plain = markdown(&[scenario()], &context(&[], &[]));
+        assert!(!plain.contains("Each variant against"), "{plain}");
+    }
 
     #[test]
     fn summary_csv_rows_leave_absent_fields_empty() {
