@@ -46,10 +46,11 @@ pub fn finished(job_dir: &Path) -> Result<bool> {
 /// so where it has one. A committed run has none (checkpoints are never committed), so a
 /// folder without any is judged by its evaluations: see [`final_evaluation_written`].
 pub fn finished_as_shown(job_dir: &Path, steps: u64) -> Result<bool> {
-    if state::find(job_dir)?.is_some() {
-        return finished(job_dir);
+    // One `find`: it verifies the checkpoint's CRCs, which reads every file of it.
+    match state::find(job_dir)? {
+        Some(checkpoint) => Ok(state::read(&checkpoint)?.counters.finished),
+        None => final_evaluation_written(job_dir, steps),
     }
-    final_evaluation_written(job_dir, steps)
 }
 
 /// Whether `eval.csv` ends with the final evaluation: the only one taken at or past `steps`

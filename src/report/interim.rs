@@ -57,12 +57,15 @@ impl Interim {
         )
     }
 
+    /// Whether the job of (scenario, label, seed) is unfinished.
+    pub fn unfinished(&self, scenario: &str, algo: &str, seed: u64) -> bool {
+        self.jobs
+            .contains(&(scenario.to_string(), algo.to_string(), seed))
+    }
+
     /// ` (interim)` after a seed's figures when that job is unfinished.
     pub fn seed_mark(&self, scenario: &str, algo: &str, seed: u64) -> &'static str {
-        if self
-            .jobs
-            .contains(&(scenario.to_string(), algo.to_string(), seed))
-        {
+        if self.unfinished(scenario, algo, seed) {
             " (interim)"
         } else {
             ""

@@ -328,8 +328,8 @@ fn write_against_base(
     writeln!(md, "|---|---|---|---|---|---|---|")?;
     for (v, base) in pairs {
         let unfinished = |seed: u64| {
-            !interim.seed_mark(&sc.name, &v.label, seed).is_empty()
-                || !interim.seed_mark(&sc.name, &base.label, seed).is_empty()
+            interim.unfinished(&sc.name, &v.label, seed)
+                || interim.unfinished(&sc.name, &base.label, seed)
         };
         let mut left_out = 0;
         let both: Vec<(u64, &EvalRow, &EvalRow)> = v
@@ -371,12 +371,12 @@ fn write_against_base(
     Ok(())
 }
 
-/// `x` with its sign, `digits` decimals ("–" when not finite).
+/// [`fmt`] with the sign shown.
 fn signed(x: f64, digits: usize) -> String {
     if x.is_finite() {
         format!("{x:+.digits$}")
     } else {
-        "–".into()
+        fmt(x, digits)
     }
 }
 
