@@ -2,7 +2,7 @@
 //! line between `<!-- quote: PATH -->` and `<!-- /quote -->` must appear verbatim in PATH
 //! (relative to the repository root), so a hand-edited or stale figure fails here.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 fn quoted_blocks(text: &str) -> Vec<(String, Vec<String>)> {
     let mut blocks = Vec::new();
@@ -54,15 +54,26 @@ fn check(readme: &Path) -> usize {
 
 #[test]
 fn readme_figures_are_quoted_verbatim_from_committed_reports() {
-    let mut quoted = 0;
-    for readme in ["README.md", "results/reference/ring-cpu/README.md"] {
-        if Path::new(env!("CARGO_MANIFEST_DIR")).join(readme).is_file() {
-            quoted += check(Path::new(readme));
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    // The top-level README, the reference runs' index and every committed run's write-up.
+    let mut readmes = vec![
+        PathBuf::from("README.md"),
+        PathBuf::from("results/reference/README.md"),
+    ];
+    for run in std::fs::read_dir(root.join("results/reference")).unwrap() {
+        let readme = Path::new("results/reference")
+            .join(run.unwrap().file_name())
+            .join("README.md");
+        if root.join(&readme).is_file() {
+            readmes.push(readme);
         }
     }
+    let mut quoted = 0;
+    for readme in &readmes {
+        quoted += check(readme);
+    }
     // Once a reference run is committed, the top-level README quotes it.
-    let reference =
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("results/reference/ring-cpu/summary.md");
+    let reference = root.join("results/reference/ring-cpu/summary.md");
     if reference.is_file() {
         assert!(
             quoted > 0,
