@@ -36,10 +36,14 @@ pub fn read_run(dir: &Path) -> Result<RunFile> {
 
 /// Whether the job in `job_dir` has finished (its checkpoint says so).
 pub fn finished(job_dir: &Path) -> Result<bool> {
-    Ok(state::find(job_dir)?
-        .map(|c| state::read(&c))
-        .transpose()?
-        .is_some_and(|s| s.counters.finished))
+    match state::find(job_dir)? {
+        Some(checkpoint) => checkpoint_says_finished(&checkpoint),
+        None => Ok(false),
+    }
+}
+
+fn checkpoint_says_finished(checkpoint: &Path) -> Result<bool> {
+    Ok(state::read(checkpoint)?.counters.finished)
 }
 
 /// Whether the job in `job_dir` has finished, as far as its folder shows. Its checkpoint says
@@ -48,7 +52,7 @@ pub fn finished(job_dir: &Path) -> Result<bool> {
 pub fn finished_as_shown(job_dir: &Path, steps: u64) -> Result<bool> {
     // One `find`: it verifies the checkpoint's CRCs, which reads every file of it.
     match state::find(job_dir)? {
-        Some(checkpoint) => Ok(state::read(&checkpoint)?.counters.finished),
+        Some(checkpoint) => checkpoint_says_finished(&checkpoint),
         None => final_evaluation_written(job_dir, steps),
     }
 }
