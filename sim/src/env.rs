@@ -22,7 +22,7 @@ pub struct Action {
 
 /// What the agent sees. `state` is ground truth for debugging and ablations only; the
 /// paper's agents see the image alone.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct Obs {
     /// 64×64×3 RGB, row-major from the top-left (HWC).
     pub image: Vec<u8>,
@@ -130,7 +130,18 @@ pub enum EnvError {
 pub trait Env {
     fn spec(&self) -> EnvSpec;
     fn reset(&mut self, seed: u64) -> Result<(Obs, Info), EnvError>;
-    fn step(&mut self, action: &Action) -> Result<Step, EnvError>;
+    /// One step, with the camera frame of the state it ends in.
+    fn step(&mut self, action: &Action) -> Result<Step, EnvError> {
+        let mut step = self.step_unrendered(action)?;
+        step.obs = self.observe()?;
+        Ok(step)
+    }
+    /// One step without drawing the camera: `obs.image` is empty, the rest is `step`'s.
+    /// Action repeat takes it for the steps whose frame the agent never sees, since drawing
+    /// is most of a step's cost; the next frame drawn is the same either way.
+    fn step_unrendered(&mut self, action: &Action) -> Result<Step, EnvError>;
+    /// The observation of the current state, drawn now, as a step ending here returns it.
+    fn observe(&mut self) -> Result<Obs, EnvError>;
 }
 
 /// The static part of a scenario, built once and shared by every env of a batch.
@@ -436,10 +447,10 @@ impl DrivingEnv {
     /// Starts an episode from an explicit state rather than one drawn from a seed.
     pub fn reset_to(&mut self, start: &StartState) -> Result<(Obs, Info), EnvError> {
         let info = self.car.reset_to(start, 0);
-        Ok((self.observe(true)?, info))
+        Ok((self.draw(true)?, info))
     }
 
-    fn observe(&mut self, is_first: bool) -> Result<Obs, EnvError> {
+    fn draw(&mut self, is_first: bool) -> Result<Obs, EnvError> {
         let view = self.car.camera_view();
         self.renderer.render(&[view], &mut self.frame)?;
         Ok(Obs {
@@ -457,17 +468,25 @@ impl Env for DrivingEnv {
 
     fn reset(&mut self, seed: u64) -> Result<(Obs, Info), EnvError> {
         let info = self.car.reset(seed);
-        Ok((self.observe(true)?, info))
+        Ok((self.draw(true)?, info))
     }
 
-    fn step(&mut self, action: &Action) -> Result<Step, EnvError> {
+    fn step_unrendered(&mut self, action: &Action) -> Result<Step, EnvError> {
         let (reward, terminated, truncated) = self.car.advance(action)?;
         Ok(Step {
-            obs: self.observe(false)?,
+            obs: Obs {
+                image: Vec::new(),
+                state: self.car.state_vector(),
+                is_first: false,
+            },
             reward,
             terminated,
             truncated,
             info: self.car.info,
         })
+    }
+
+    fn observe(&mut self) -> Result<Obs, EnvError> {
+        self.draw(false)
     }
 }

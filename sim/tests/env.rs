@@ -362,6 +362,37 @@ fn vec_env_matches_single_envs_and_auto_resets() {
 }
 
 #[test]
+fn skipping_frames_changes_nothing_but_the_frames() {
+    // Action repeat draws only the last frame of a decision; the states, rewards and the
+    // frame that is drawn must be those of an env that drew every step.
+    let sc = Scenario::ring();
+    let (mut every, mut skipping) = (DrivingEnv::new(&sc).unwrap(), DrivingEnv::new(&sc).unwrap());
+    let (first, mut info) = every.reset(7).unwrap();
+    assert_eq!(skipping.reset(7).unwrap().0, first);
+    let mut policy = LaneFollow::new(&sc);
+    for t in 0..40 {
+        let action = policy.act(&info);
+        let drawn = every.step(&action).unwrap();
+        let blind = skipping.step_unrendered(&action).unwrap();
+        assert!(blind.obs.image.is_empty());
+        assert_eq!(
+            (blind.reward, blind.terminated, blind.truncated, blind.info),
+            (drawn.reward, drawn.terminated, drawn.truncated, drawn.info),
+            "step {t}"
+        );
+        assert_eq!(blind.obs.state, drawn.obs.state);
+        if t % 3 == 2 {
+            let late = skipping.observe().unwrap();
+            assert_eq!(
+                late, drawn.obs,
+                "frame of step {t}, drawn after skipped ones"
+            );
+        }
+        info = drawn.info;
+    }
+}
+
+#[test]
 fn vec_env_without_camera_steps_like_the_one_with() {
     let mut sc = Scenario::ring();
     sc.task.max_steps = 4;

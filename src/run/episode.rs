@@ -49,11 +49,7 @@ pub fn step_repeated(
 ) -> Result<Repeated> {
     let t0 = Instant::now();
     let mut out = Repeated {
-        obs: Obs {
-            image: Vec::new(),
-            state: Vec::new(),
-            is_first: false,
-        },
+        obs: Obs::default(),
         reward: 0.0,
         terminated: false,
         truncated: false,
@@ -64,7 +60,7 @@ pub fn step_repeated(
         speed_sum: 0.0,
     };
     for _ in 0..repeat.max(1) {
-        let step = env.step(action).context("env step")?;
+        let step = env.step_unrendered(action).context("env step")?;
         out.reward += step.reward;
         out.steps += 1;
         out.abs_lateral_sum += step.info.lateral_error_m.abs();
@@ -75,11 +71,12 @@ pub fn step_repeated(
         if out.steps == 1 {
             out.hour = step.info.hour;
         }
-        out.obs = step.obs;
         if step.terminated || step.truncated {
             break;
         }
     }
+    // Only the frame the decision ends on is drawn: the agent never sees the others.
+    out.obs = env.observe().context("env render")?;
     time.env_s += t0.elapsed().as_secs_f64();
     Ok(out)
 }
