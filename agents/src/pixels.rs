@@ -30,16 +30,43 @@ const SPREAD_FLOOR: f64 = 1.0 / 255.0;
 impl PixelScaling {
     /// u8 frames [..., C, H, W] -> float of the same shape.
     pub fn apply(self, u8_images: &Tensor) -> Tensor {
-        let x = u8_images.to_kind(Kind::Float) / 255.0;
+        self.apply_given(u8_images, None)
+    }
+
+    /// As [`PixelScaling::apply`], with each frame's `(std, mean)` ([..., 1, 1, 1], from
+    /// [`frame_stats`]) when they are at hand; `fixed` does not use them.
+    fn apply_given(self, u8_images: &Tensor, stats: Option<(Tensor, Tensor)>) -> Tensor {
+        let x = unit(u8_images);
         match self {
             PixelScaling::Fixed => x - 0.5,
             PixelScaling::PerFrame => {
-                let frame_dims = [-3i64, -2, -1];
-                let (std, mean) = x.std_mean_dim(&frame_dims[..], false, true);
+                let (std, mean) = stats.unwrap_or_else(|| std_mean(&x));
                 (x - mean) / (std + SPREAD_FLOOR) * FRAME_SPREAD
             }
         }
     }
+}
+
+fn unit(u8_images: &Tensor) -> Tensor {
+    u8_images.to_kind(Kind::Float) / 255.0
+}
+
+/// Each frame's (std, mean) over its C × H × W values, keeping those dims.
+fn std_mean(unit_frames: &Tensor) -> (Tensor, Tensor) {
+    unit_frames.std_mean_dim(&[-3i64, -2, -1][..], false, true)
+}
+
+/// Each of the HWC u8 frames `bytes`' mean and std as `per_frame` computes them, interleaved
+/// (mean₀, std₀, mean₁, …). The replay keeps them beside its frames: a frame is sampled
+/// some forty times under the `cpu` preset, and this reduction (libtorch's Welford, not
+/// vectorised) was about 5 % of every update. Computed frame by frame on the CPU, they are
+/// the bits a batch's reduction gives.
+pub fn frame_stats(bytes: &[u8], image: crate::spec::ImageSpec) -> Vec<f32> {
+    let frames = (bytes.len() / image.len().max(1)) as i64;
+    let x = unit(&camera_frames(bytes, &[frames], image, tch::Device::Cpu));
+    let (std, mean) = std_mean(&x);
+    let stats = Tensor::stack(&[mean.view([frames]), std.view([frames])], 1);
+    Vec::<f32>::try_from(stats.flatten(0, -1)).expect("float statistics")
 }
 
 /// Camera bytes to network input: HWC u8 frames laid out behind the leading dims `lead`
@@ -52,6 +79,38 @@ pub fn camera_input(
     scaling: PixelScaling,
     device: tch::Device,
 ) -> Tensor {
+    scaling.apply(&camera_frames(bytes, lead, image, device))
+}
+
+/// As [`camera_input`], with each frame's statistics from [`frame_stats`] (`stats`, two per
+/// frame), so that `per_frame` does not reduce the frames again.
+pub fn camera_input_given(
+    bytes: &[u8],
+    stats: &[f32],
+    lead: &[i64],
+    image: crate::spec::ImageSpec,
+    scaling: PixelScaling,
+    device: tch::Device,
+) -> Tensor {
+    let pairs: Vec<i64> = lead.iter().copied().chain([2]).collect();
+    let per_frame: Vec<i64> = lead.iter().copied().chain([1, 1, 1]).collect();
+    let stats = Tensor::from_slice(stats)
+        .to_device(device)
+        .view(pairs.as_slice());
+    let [mean, std] = [0, 1].map(|k| stats.select(-1, k).view(per_frame.as_slice()));
+    scaling.apply_given(
+        &camera_frames(bytes, lead, image, device),
+        Some((std, mean)),
+    )
+}
+
+/// HWC u8 frames behind the leading dims `lead` -> u8 [lead.., C, H, W] (a permuted view).
+fn camera_frames(
+    bytes: &[u8],
+    lead: &[i64],
+    image: crate::spec::ImageSpec,
+    device: tch::Device,
+) -> Tensor {
     let (h, w, c) = (
         image.height as i64,
         image.width as i64,
@@ -60,11 +119,10 @@ pub fn camera_input(
     let n = lead.len() as i64;
     let shape: Vec<i64> = lead.iter().copied().chain([h, w, c]).collect();
     let channels_first: Vec<i64> = (0..n).chain([n + 2, n, n + 1]).collect();
-    let frames = Tensor::from_slice(bytes)
+    Tensor::from_slice(bytes)
         .to_device(device)
         .view(shape.as_slice())
-        .permute(channels_first.as_slice());
-    scaling.apply(&frames)
+        .permute(channels_first.as_slice())
 }
 
 /// Decoder output [T, C, H, W] float -> T×H×W×C u8, read as `fixed` pixels (a `per_frame`
@@ -118,6 +176,34 @@ mod tests {
         // Under the fixed scaling the dim frame's contrast is five times smaller.
         let fixed = values(&PixelScaling::Fixed.apply(&frame(&[10, 50, 10, 50])));
         assert!((fixed[1] - fixed[0] - 40.0 / 255.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn stored_frame_statistics_give_the_bits_of_reducing_the_batch() {
+        // The replay computes each frame's statistics alone; a batch scaled with them must be
+        // the batch `per_frame` scales by reducing it, bit for bit.
+        let image = crate::spec::ImageSpec::RGB64;
+        let mut bytes = vec![0u8; 6 * image.len()];
+        let mut x = 12345u32;
+        for (i, b) in bytes.iter_mut().enumerate() {
+            x = x.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            // Frames of different brightness and contrast.
+            *b = ((x >> 24) as usize % (40 + 40 * (i / image.len()))) as u8;
+        }
+        let stats: Vec<f32> = bytes
+            .chunks_exact(image.len())
+            .flat_map(|f| frame_stats(f, image))
+            .collect();
+        let cpu = tch::Device::Cpu;
+        let reduced = camera_input(&bytes, &[2, 3], image, PixelScaling::PerFrame, cpu);
+        let given = camera_input_given(&bytes, &stats, &[2, 3], image, PixelScaling::PerFrame, cpu);
+        assert_eq!(given.size(), reduced.size());
+        assert!(
+            given.equal(&reduced),
+            "stored statistics changed the inputs"
+        );
+        let means: Vec<f32> = stats.iter().step_by(2).copied().collect();
+        assert!(means.windows(2).all(|m| m[0] < m[1]), "{means:?}");
     }
 
     #[test]

@@ -26,6 +26,10 @@ pub struct Episode {
     pub rewards: Vec<f32>,
     /// 1.0 where the step ended the episode inside the task (no bootstrap past it).
     pub terminals: Vec<f32>,
+    /// len × 2: each frame's mean and std for `per_frame` pixels ([`crate::pixels::frame_stats`]),
+    /// where the replay keeps them; derived from `images`, so never saved.
+    #[serde(skip)]
+    pub frame_stats: Vec<f32>,
     pub len: usize,
     /// Closed: its last step was terminal or truncated; no more steps will be appended.
     pub closed: bool,
@@ -48,6 +52,8 @@ pub struct SequenceBatch {
     pub states: Vec<f32>,
     /// B × L: 1.0 where the step is the first of an episode (the model's state starts afresh).
     pub is_first: Vec<f32>,
+    /// B × L × 2, each frame's mean and std, where the replay keeps them; else empty.
+    pub frame_stats: Vec<f32>,
     /// (episode id, start step) of each sequence's first step; ids count episodes ever added.
     pub origins: Vec<(u64, usize)>,
 }
@@ -69,6 +75,8 @@ pub struct Replay {
     total_steps: usize,
     seed: u64,
     rng: ChaCha8Rng,
+    /// Keeps each frame's `per_frame` statistics beside it ([`Replay::keeping_frame_stats`]).
+    keeps_frame_stats: bool,
 }
 
 impl Replay {
@@ -82,7 +90,16 @@ impl Replay {
             total_steps: 0,
             seed,
             rng: ChaCha8Rng::seed_from_u64(seed),
+            keeps_frame_stats: false,
         }
+    }
+
+    /// Computes each frame's `per_frame` statistics once, as it is stored, and hands them out
+    /// with every batch ([`SequenceBatch::frame_stats`]), instead of each update reducing
+    /// every sampled frame again.
+    pub fn keeping_frame_stats(mut self) -> Replay {
+        self.keeps_frame_stats = !self.obs.image.is_empty();
+        self
     }
 
     /// Steps stored, over all episodes.
@@ -122,6 +139,10 @@ impl Replay {
         }
         let ep = self.episodes.back_mut().expect("an open episode exists");
         ep.images.extend_from_slice(&t.obs.image);
+        if self.keeps_frame_stats {
+            ep.frame_stats
+                .extend(crate::pixels::frame_stats(&t.obs.image, self.obs.image));
+        }
         ep.states.extend_from_slice(&t.obs.state);
         ep.actions.extend_from_slice(&t.action.0);
         ep.rewards.push(t.reward);
@@ -192,6 +213,7 @@ impl Replay {
             terminals: Vec::with_capacity(steps),
             states: Vec::with_capacity(steps * self.obs.state_dim),
             is_first: Vec::with_capacity(steps),
+            frame_stats: Vec::with_capacity(if self.keeps_frame_stats { 2 * steps } else { 0 }),
             origins: Vec::with_capacity(batch),
         }
     }
@@ -202,6 +224,10 @@ impl Replay {
         let ep = &self.episodes[idx];
         out.images
             .extend_from_slice(&ep.images[start * img..end * img]);
+        if self.keeps_frame_stats {
+            out.frame_stats
+                .extend_from_slice(&ep.frame_stats[2 * start..2 * end]);
+        }
         out.states
             .extend_from_slice(&ep.states[start * sd..end * sd]);
         out.actions
@@ -332,12 +358,23 @@ impl Replay {
         };
         let mut episodes = VecDeque::with_capacity(header.episodes.len());
         for &(len, closed) in &header.episodes {
+            let images = read(len * img)?;
+            let frame_stats = if self.keeps_frame_stats {
+                // Frame by frame, as `push` computed them.
+                images
+                    .chunks_exact(img)
+                    .flat_map(|frame| crate::pixels::frame_stats(frame, self.obs.image))
+                    .collect()
+            } else {
+                Vec::new()
+            };
             episodes.push_back(Episode {
-                images: read(len * img)?,
+                images,
                 states: floats(read(len * sd * 4)?),
                 actions: floats(read(len * ad * 4)?),
                 rewards: floats(read(len * 4)?),
                 terminals: floats(read(len * 4)?),
+                frame_stats,
                 len,
                 closed,
             });
@@ -552,6 +589,39 @@ mod tests {
         assert_eq!((sa.origins, sa.rewards), (sb.origins, sb.rewards));
         std::fs::write(&path, b"not a replay").unwrap();
         assert!(b.load(&path).unwrap_err().to_string().contains("replay"));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn kept_frame_statistics_follow_their_frames_through_sampling_and_reload() {
+        let image = spec().image;
+        let mut a = Replay::new(spec(), &ActionSpec::default(), 100, 5).keeping_frame_stats();
+        fill(&mut a, &[4, 7]);
+        let check = |b: &SequenceBatch| {
+            assert_eq!(b.frame_stats.len(), 2 * b.batch * b.seq_len);
+            for (k, frame) in b.images.chunks_exact(image.len()).enumerate() {
+                let own = crate::pixels::frame_stats(frame, image);
+                assert_eq!(
+                    &b.frame_stats[2 * k..2 * k + 2],
+                    own.as_slice(),
+                    "frame {k}"
+                );
+            }
+        };
+        check(&a.sample_stream(6, 5).unwrap());
+        check(&a.sample(6, 3).unwrap());
+        let dir = std::env::temp_dir().join(format!("replay-stats-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("replay.bin");
+        a.save(&path).unwrap();
+        let mut b = Replay::new(spec(), &ActionSpec::default(), 100, 5).keeping_frame_stats();
+        b.load(&path).unwrap();
+        for (x, y) in a.episodes().zip(b.episodes()) {
+            assert_eq!(x.frame_stats, y.frame_stats);
+        }
+        let mut plain = Replay::new(spec(), &ActionSpec::default(), 100, 5);
+        plain.load(&path).unwrap();
+        assert!(plain.sample(2, 3).unwrap().frame_stats.is_empty());
         std::fs::remove_dir_all(&dir).unwrap();
     }
 

@@ -156,6 +156,15 @@ impl WmBatch {
         let (bs, t) = (b.batch as i64, b.seq_len as i64);
         let images = if image.is_empty() {
             Tensor::zeros([bs, t, 0], (Kind::Float, device))
+        } else if !b.frame_stats.is_empty() {
+            crate::pixels::camera_input_given(
+                &b.images,
+                &b.frame_stats,
+                &[bs, t],
+                image,
+                pixels,
+                device,
+            )
         } else {
             crate::pixels::camera_input(&b.images, &[bs, t], image, pixels, device)
         };

@@ -14,7 +14,7 @@ use crate::config::AgentConfig;
 use crate::error::{AgentError, Result};
 use crate::guard::Poison;
 use crate::optim::Adam;
-use crate::pixels::{camera_input, decoded_to_u8};
+use crate::pixels::{camera_input, decoded_to_u8, PixelScaling};
 use crate::replay::{Replay, ReplayRngState};
 use crate::rng::{mix, TorchRng};
 use crate::rssm::WmBatch;
@@ -246,13 +246,20 @@ impl<L: Learner> AgentShell<L> {
                 rng: &mut init_rng,
             },
         )?;
+        let replay = Replay::new(
+            obs.clone(),
+            action,
+            cfg.train.replay_capacity,
+            mix(cfg.seed ^ REPLAY_SALT),
+        );
+        // On the CPU only: a GPU reduces the frames in no time, and its bits are its own.
+        let cache_stats = cfg.pixels == PixelScaling::PerFrame && inputs.device == Device::Cpu;
         Ok(AgentShell {
-            replay: Replay::new(
-                obs.clone(),
-                action,
-                cfg.train.replay_capacity,
-                mix(cfg.seed ^ REPLAY_SALT),
-            ),
+            replay: if cache_stats {
+                replay.keeping_frame_stats()
+            } else {
+                replay
+            },
             train_rng: TorchRng::new(mix(cfg.seed ^ TRAIN_SALT)),
             act_rng: TorchRng::new(mix(cfg.seed ^ ACT_SALT)),
             eval_rng: eval_stream(cfg.seed, 0),
