@@ -83,7 +83,8 @@ pub fn camera_input(
 }
 
 /// As [`camera_input`], with each frame's statistics from [`frame_stats`] (`stats`, two per
-/// frame), so that `per_frame` does not reduce the frames again.
+/// frame), so that `per_frame` does not reduce the frames again; empty `stats` (a replay that
+/// keeps none) is [`camera_input`].
 pub fn camera_input_given(
     bytes: &[u8],
     stats: &[f32],
@@ -92,6 +93,9 @@ pub fn camera_input_given(
     scaling: PixelScaling,
     device: tch::Device,
 ) -> Tensor {
+    if stats.is_empty() {
+        return camera_input(bytes, lead, image, scaling, device);
+    }
     let pairs: Vec<i64> = lead.iter().copied().chain([2]).collect();
     let per_frame: Vec<i64> = lead.iter().copied().chain([1, 1, 1]).collect();
     let stats = Tensor::from_slice(stats)

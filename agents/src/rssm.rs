@@ -156,7 +156,7 @@ impl WmBatch {
         let (bs, t) = (b.batch as i64, b.seq_len as i64);
         let images = if image.is_empty() {
             Tensor::zeros([bs, t, 0], (Kind::Float, device))
-        } else if !b.frame_stats.is_empty() {
+        } else {
             crate::pixels::camera_input_given(
                 &b.images,
                 &b.frame_stats,
@@ -165,8 +165,6 @@ impl WmBatch {
                 pixels,
                 device,
             )
-        } else {
-            crate::pixels::camera_input(&b.images, &[bs, t], image, pixels, device)
         };
         let state_dim = b.states.len() / (b.batch * b.seq_len).max(1);
         WmBatch {
