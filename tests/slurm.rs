@@ -220,10 +220,17 @@ fn a_second_process_on_a_running_job_is_refused_and_the_first_ends_intact() {
     let scenario = short_ring(tmp.path());
     let out = tmp.path().join("run");
     run_ok(smoke_run("lvm", 1, 300, &scenario, &out).args(["--emit", "slurm"]));
+    // The first process waits after its second update until the refusals have been checked:
+    // otherwise a fast machine finishes the job before the second process looks.
+    let release = tmp.path().join("release");
     let mut first = bench()
         .arg("run-job")
         .arg(&out)
         .args(["--index", "0"])
+        .env(
+            "BENCH_FAULT",
+            format!("hold-at:update:2:{}", release.display()),
+        )
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -242,7 +249,9 @@ fn a_second_process_on_a_running_job_is_refused_and_the_first_ends_intact() {
         err.contains("--resume: lvm/seed-0 is already running"),
         "{err}"
     );
+    assert!(first.try_wait().unwrap().is_none(), "the hold did not hold");
 
+    std::fs::write(&release, "").unwrap();
     let done = first.wait_with_output().unwrap();
     assert!(
         done.status.success(),
