@@ -30,17 +30,11 @@ const SPREAD_FLOOR: f64 = 1.0 / 255.0;
 impl PixelScaling {
     /// u8 frames [..., C, H, W] -> float of the same shape.
     pub fn apply(self, u8_images: &Tensor) -> Tensor {
-        self.apply_given(u8_images, None)
-    }
-
-    /// As [`PixelScaling::apply`], with each frame's `(std, mean)` ([..., 1, 1, 1], from
-    /// [`frame_stats`]) when they are at hand; `fixed` does not use them.
-    fn apply_given(self, u8_images: &Tensor, stats: Option<(Tensor, Tensor)>) -> Tensor {
         let x = unit(u8_images);
         match self {
             PixelScaling::Fixed => x - 0.5,
             PixelScaling::PerFrame => {
-                let (std, mean) = stats.unwrap_or_else(|| std_mean(&x));
+                let (std, mean) = std_mean(&x);
                 (x - mean) / (std + SPREAD_FLOOR) * FRAME_SPREAD
             }
         }
@@ -93,19 +87,48 @@ pub fn camera_input_given(
     scaling: PixelScaling,
     device: tch::Device,
 ) -> Tensor {
-    if stats.is_empty() {
+    if stats.is_empty() || scaling != PixelScaling::PerFrame {
         return camera_input(bytes, lead, image, scaling, device);
     }
-    let pairs: Vec<i64> = lead.iter().copied().chain([2]).collect();
-    let per_frame: Vec<i64> = lead.iter().copied().chain([1, 1, 1]).collect();
-    let stats = Tensor::from_slice(stats)
-        .to_device(device)
-        .view(pairs.as_slice());
-    let [mean, std] = [0, 1].map(|k| stats.select(-1, k).view(per_frame.as_slice()));
-    scaling.apply_given(
-        &camera_frames(bytes, lead, image, device),
-        Some((std, mean)),
-    )
+    let mut scaled = Tensor::empty([bytes.len() as i64], (Kind::Float, tch::Device::Cpu));
+    per_frame_scaled(bytes, stats, image.len(), host_values(&mut scaled));
+    channels_first(scaled, lead, image).to_device(device)
+}
+
+/// The values of a new contiguous f32 CPU tensor, to be written in place: a batch's 25 MB
+/// then needs no second copy into libtorch.
+#[allow(unsafe_code)]
+fn host_values(t: &mut Tensor) -> &mut [f32] {
+    assert!(
+        t.kind() == Kind::Float && t.device() == tch::Device::Cpu && t.is_contiguous(),
+        "host_values needs a contiguous f32 CPU tensor"
+    );
+    let len = t.numel();
+    if len == 0 {
+        return &mut [];
+    }
+    // SAFETY: the tensor holds `len` contiguous, aligned f32s on the host (checked above), and
+    // the only caller has just made it with `Tensor::empty`, so no other tensor shares its
+    // storage; the exclusive borrow of `t` outlives the slice.
+    unsafe { std::slice::from_raw_parts_mut(t.data_ptr() as *mut f32, len) }
+}
+
+/// `per_frame` scaling of HWC frames given their statistics, in one pass on the host, in the
+/// frames' own layout. The libtorch chain it stands for (to float, /255, −mean, /(std +
+/// floor), ×0.25: [`PixelScaling::apply`]) made five passes over a batch's 6.3 M
+/// values, about 5 % of a `cpu`-preset update. Every value goes through the same f32
+/// operations in the same order, so the bits are the chain's (tested).
+fn per_frame_scaled(bytes: &[u8], stats: &[f32], frame_len: usize, out: &mut [f32]) {
+    let (floor, spread) = (SPREAD_FLOOR as f32, FRAME_SPREAD as f32);
+    let frames = bytes
+        .chunks_exact(frame_len)
+        .zip(out.chunks_exact_mut(frame_len));
+    for ((frame, scaled), mean_std) in frames.zip(stats.chunks_exact(2)) {
+        let (mean, denominator) = (mean_std[0], mean_std[1] + floor);
+        for (y, &b) in scaled.iter_mut().zip(frame) {
+            *y = (f32::from(b) / 255.0 - mean) / denominator * spread;
+        }
+    }
 }
 
 /// HWC u8 frames behind the leading dims `lead` -> u8 [lead.., C, H, W] (a permuted view).
@@ -115,6 +138,12 @@ fn camera_frames(
     image: crate::spec::ImageSpec,
     device: tch::Device,
 ) -> Tensor {
+    channels_first(Tensor::from_slice(bytes).to_device(device), lead, image)
+}
+
+/// The flat HWC values of frames behind the leading dims `lead` as [lead.., C, H, W], a
+/// permuted view: the convolutions see the camera's channels-last layout either way.
+fn channels_first(flat: Tensor, lead: &[i64], image: crate::spec::ImageSpec) -> Tensor {
     let (h, w, c) = (
         image.height as i64,
         image.width as i64,
@@ -122,11 +151,8 @@ fn camera_frames(
     );
     let n = lead.len() as i64;
     let shape: Vec<i64> = lead.iter().copied().chain([h, w, c]).collect();
-    let channels_first: Vec<i64> = (0..n).chain([n + 2, n, n + 1]).collect();
-    Tensor::from_slice(bytes)
-        .to_device(device)
-        .view(shape.as_slice())
-        .permute(channels_first.as_slice())
+    let order: Vec<i64> = (0..n).chain([n + 2, n, n + 1]).collect();
+    flat.view(shape.as_slice()).permute(order.as_slice())
 }
 
 /// Decoder output [T, C, H, W] float -> T×H×W×C u8, read as `fixed` pixels (a `per_frame`
@@ -194,19 +220,24 @@ mod tests {
             // Frames of different brightness and contrast.
             *b = ((x >> 24) as usize % (40 + 40 * (i / image.len()))) as u8;
         }
+        // And the extremes: a uniform frame (std 0: the floor alone) and one of 0s and 255s.
+        bytes.extend(std::iter::repeat_n(77u8, image.len()));
+        bytes.extend((0..image.len()).map(|i| if i % 7 < 3 { 0u8 } else { 255 }));
         let stats: Vec<f32> = bytes
             .chunks_exact(image.len())
             .flat_map(|f| frame_stats(f, image))
             .collect();
         let cpu = tch::Device::Cpu;
-        let reduced = camera_input(&bytes, &[2, 3], image, PixelScaling::PerFrame, cpu);
-        let given = camera_input_given(&bytes, &stats, &[2, 3], image, PixelScaling::PerFrame, cpu);
+        let reduced = camera_input(&bytes, &[2, 4], image, PixelScaling::PerFrame, cpu);
+        let given = camera_input_given(&bytes, &stats, &[2, 4], image, PixelScaling::PerFrame, cpu);
         assert_eq!(given.size(), reduced.size());
+        // The layout too: a convolution's low bits depend on it.
+        assert_eq!(given.stride(), reduced.stride());
         assert!(
             given.equal(&reduced),
             "stored statistics changed the inputs"
         );
-        let means: Vec<f32> = stats.iter().step_by(2).copied().collect();
+        let means: Vec<f32> = stats.iter().step_by(2).take(6).copied().collect();
         assert!(means.windows(2).all(|m| m[0] < m[1]), "{means:?}");
     }
 
