@@ -3,7 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 use tch::nn::{self, Module};
-use tch::Tensor;
+use tch::{Kind, Tensor};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -205,8 +205,12 @@ impl ConvDecoder {
 
     pub fn forward(&self, feat: &Tensor) -> Tensor {
         let mut h = Self::from_one_pixel(&self.deconvs[0], &self.fc.forward(feat));
-        for d in &self.deconvs[1..] {
-            h = Self::transposed_conv(d, &h.relu());
+        let last = self.deconvs.len() - 1;
+        for (i, d) in self.deconvs.iter().enumerate().skip(1) {
+            // The image comes out in fp32, as the loss that reads it runs: its bias gradient
+            // is then an fp32 sum, where a bf16 one first copies the whole gradient to fp32.
+            let out = if i == last { Kind::Float } else { h.kind() };
+            h = Self::transposed_conv(d, &h.relu(), out);
         }
         h
     }
@@ -214,7 +218,7 @@ impl ConvDecoder {
     /// `deconv.forward(x)` with the bias added outside oneDNN: its bias gradient for
     /// transposed convs runs on a reference kernel (3.5 % of a bf16 `cpu`-preset update in
     /// `perf`), where a broadcast add's gradient is a plain sum.
-    fn transposed_conv(deconv: &nn::ConvTranspose2D, x: &Tensor) -> Tensor {
+    fn transposed_conv(deconv: &nn::ConvTranspose2D, x: &Tensor, out: Kind) -> Tensor {
         // As built in `new`: stride 2, no padding, one group, no dilation.
         let h = x.conv_transpose2d(
             &deconv.ws,
@@ -225,8 +229,20 @@ impl ConvDecoder {
             1,
             [1, 1],
         );
-        match &deconv.bs {
-            Some(b) => h + b.view([1, -1, 1, 1]),
+        Self::add_bias(h.to_kind(out), deconv.bs.as_ref())
+    }
+
+    /// `h + bias` per channel, in h's precision. Under bf16 autocast h is bf16 and the bias
+    /// fp32: a mixed add would promote the whole activation to fp32, which the next layer
+    /// then casts back (libtorch's profiler: a sixth of a bf16 world-model update went to
+    /// those casts and their gradients'). bf16 is what a transposed conv with its bias inside
+    /// gives under autocast; in fp32 the cast is a no-op.
+    fn add_bias(h: Tensor, bias: Option<&Tensor>) -> Tensor {
+        match bias {
+            Some(b) => {
+                let b = b.view([1, -1, 1, 1]).to_kind(h.kind());
+                h + b
+            }
             None => h,
         }
     }
@@ -239,11 +255,7 @@ impl ConvDecoder {
             unreachable!("a 2-D transposed conv has a 4-D weight")
         };
         let h = x.matmul(&deconv.ws.view([c_in, c_out * kh * kw]));
-        let h = h.view([-1, c_out, kh, kw]);
-        match &deconv.bs {
-            Some(b) => h + b.view([1, c_out, 1, 1]),
-            None => h,
-        }
+        Self::add_bias(h.view([-1, c_out, kh, kw]), deconv.bs.as_ref())
     }
 
     pub fn flops(&self) -> f64 {
@@ -309,12 +321,38 @@ mod tests {
     }
 
     #[test]
+    fn under_bf16_the_decoder_stays_in_bf16_inside_and_gives_an_fp32_image() {
+        use crate::precision::{AutocastGuard, Precision};
+        let vs = nn::VarStore::new(Device::Cpu);
+        let dec = ConvDecoder::new(&vs.root(), 12, 4, 3);
+        let feat = Tensor::randn([3, 12], (Kind::Float, Device::Cpu));
+        let fp32 = dec.forward(&feat);
+        let _bf16 = AutocastGuard::new(Precision::Bf16, Device::Cpu);
+        let x = Tensor::randn([3, 16, 5, 5], (Kind::Float, Device::Cpu));
+        let inner = ConvDecoder::transposed_conv(&dec.deconvs[1], &x, Kind::BFloat16);
+        assert_eq!(
+            inner.kind(),
+            Kind::BFloat16,
+            "a mixed add promoted the activation"
+        );
+        let image = dec.forward(&feat);
+        assert_eq!(image.kind(), Kind::Float);
+        assert_eq!(image.size(), [3, 3, 64, 64]);
+        let err = (&image - &fp32).abs().max().double_value(&[]);
+        let scale = fp32.abs().max().double_value(&[]);
+        assert!(
+            err < 0.05 * scale,
+            "bf16 image off by {err} (scale {scale})"
+        );
+    }
+
+    #[test]
     fn the_transposed_convs_with_the_bias_outside_match_the_layers() {
         let vs = nn::VarStore::new(Device::Cpu);
         let dec = ConvDecoder::new(&vs.root(), 12, 4, 3);
         let x = Tensor::randn([5, 16, 5, 5], (Kind::Float, Device::Cpu));
         let by_layer = dec.deconvs[1].forward(&x);
-        let outside = ConvDecoder::transposed_conv(&dec.deconvs[1], &x);
+        let outside = ConvDecoder::transposed_conv(&dec.deconvs[1], &x, Kind::Float);
         assert_eq!(by_layer.size(), outside.size());
         let diff = (by_layer - outside).abs().max().double_value(&[]);
         assert!(diff < 1e-5, "largest difference {diff}");
