@@ -7,7 +7,8 @@ less than twice as long as one thread stepping one. Held, the GIL makes the thre
 (a ratio of 2 or more); released, the ratio is 1 plus the share of a step spent in Python.
 That needs two free cores: Linux schedules this process's threads as one group (autogroup),
 so on a busy machine no code, GIL or not, runs two threads faster than one. The test
-measures that first with GIL-free hashing and is skipped, saying so, when it finds no free core.
+measures that too, with GIL-free hashing in turns with the stepping, and is skipped, saying
+so, when it finds no free core.
 """
 
 import hashlib
@@ -78,10 +79,6 @@ def timed(work, args) -> float:
     return time.perf_counter() - start
 
 
-def ratio(work, one, two) -> float:
-    return min(timed(work, two) for _ in range(5)) / min(timed(work, one) for _ in range(5))
-
-
 def test_two_threads_take_clearly_less_than_twice_one():
     # Each thread steps a vector env of state observations: one call is then VEC_ENVS cars'
     # physics against one call's worth of Python, so what the threads share is small. Camera
@@ -89,16 +86,26 @@ def test_two_threads_take_clearly_less_than_twice_one():
     # queue (`sim::render::gpu`), which lavapipe drains on one thread, so two threads' frames
     # are drawn one after the other whether the GIL is held or not (1.5x-2.2x on a 2-vCPU VM).
     # A single env's step is mostly Python's own per-step work (1.83x on an idle 2-core VM).
+    # The control and the measurement take turns, round by round, so that both see the same
+    # load: measured one after the other, a busy spell that starts between them (another job's
+    # update) fails the test where the control passed (1.44x hashing, then 1.99x stepping).
     envs = [lvmdrive.DrivingVectorEnv(VEC_ENVS, obs_mode="state") for _ in range(2)]
+    one_env, two_envs = [(envs[0], VEC_STEPS)], [(envs[0], VEC_STEPS), (envs[1], VEC_STEPS)]
+    times = {"hash 1": [], "hash 2": [], "drive 1": [], "drive 2": []}
     try:
         drive(envs[0], 20)  # warm caches and allocations
-        control = ratio(hash_work, [(STEPS,)], [(STEPS,), (STEPS,)])
-        if control >= BOUND:
-            pytest.skip(f"no free core: two threads of GIL-free hashing took {control:.2f}x one")
-        measured = ratio(drive, [(envs[0], VEC_STEPS)], [(envs[0], VEC_STEPS), (envs[1], VEC_STEPS)])
+        for _ in range(5):
+            times["hash 1"].append(timed(hash_work, [(STEPS,)]))
+            times["hash 2"].append(timed(hash_work, [(STEPS,), (STEPS,)]))
+            times["drive 1"].append(timed(drive, one_env))
+            times["drive 2"].append(timed(drive, two_envs))
     finally:
         for env in envs:
             env.close()
+    control = min(times["hash 2"]) / min(times["hash 1"])
+    measured = min(times["drive 2"]) / min(times["drive 1"])
+    if control >= BOUND:
+        pytest.skip(f"no free core: two threads of GIL-free hashing took {control:.2f}x one")
     assert measured < BOUND, (
         f"two threads stepping two vector envs took {measured:.2f}x one thread "
         f"(GIL-free hashing: {control:.2f}x): step() holds the GIL, or the envs share a lock"
