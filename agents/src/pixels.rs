@@ -90,6 +90,12 @@ pub fn camera_input_given(
     if stats.is_empty() || scaling != PixelScaling::PerFrame {
         return camera_input(bytes, lead, image, scaling, device);
     }
+    // Every value of the tensor below is written only if every frame has its two statistics.
+    assert_eq!(
+        (bytes.len() % image.len(), stats.len()),
+        (0, 2 * bytes.len() / image.len()),
+        "camera_input_given: frames and statistics do not match"
+    );
     let mut scaled = Tensor::empty([bytes.len() as i64], (Kind::Float, tch::Device::Cpu));
     per_frame_scaled(bytes, stats, image.len(), host_values(&mut scaled));
     channels_first(scaled, lead, image).to_device(device)
