@@ -85,6 +85,7 @@ pub fn run(args: PerfTrainArgs) -> anyhow::Result<()> {
         threads: args.threads,
         device: args.device.resolve()?,
         precision,
+        camera_layout: args.algo.is_some(),
     };
     let machine = crate::machine::Machine::probe(
         args.threads,

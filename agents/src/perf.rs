@@ -26,6 +26,10 @@ pub struct PerfSetup {
     /// the PyTorch script, or an algorithm's preset (e.g. LVM's paper sizes, K = 4).
     pub model: RssmConfig,
     pub imagination: ImaginationConfig,
+    /// Images as a job's replay gives them: HWC frames viewed as [B, T, C, H, W], so stored
+    /// channels-last, where the PyTorch script feeds contiguous NCHW. The layout decides which
+    /// kernels oneDNN picks, so an algorithm's workload, which stands for a job, uses it.
+    pub camera_layout: bool,
 }
 
 #[derive(Clone, Debug)]
@@ -130,7 +134,11 @@ pub fn run(s: &PerfSetup, sanity_updates: usize) -> PerfResult {
     let opts = (Kind::Float, s.device);
     let batch = rng.with_seeded(|| WmBatch {
         // The baseline feeds rand() in [0, 1); ours are centred like real preprocessed pixels.
-        images: Tensor::rand([b, t, 3, 64, 64], opts) - 0.5,
+        images: if s.camera_layout {
+            (Tensor::rand([b, t, 64, 64, 3], opts) - 0.5).permute([0, 1, 4, 2, 3])
+        } else {
+            Tensor::rand([b, t, 3, 64, 64], opts) - 0.5
+        },
         states: Tensor::zeros([b, t, 0], opts),
         actions: Tensor::rand([b, t, 2], opts) * 2.0 - 1.0,
         rewards: Tensor::randn([b, t], opts),
