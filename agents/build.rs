@@ -1,9 +1,12 @@
-//! Compiles the CPU-autocast shim (csrc/autocast.cpp) against the headers of the libtorch that
-//! tch links (`LIBTORCH`, which .cargo/config.toml points at the venv's torch).
+//! Compiles the C++ shims (csrc/: CPU autocast, the bf16 ELU kernel) against the headers of the
+//! libtorch that tch links (`LIBTORCH`, which .cargo/config.toml points at the venv's torch).
 use std::path::PathBuf;
 
 fn main() {
-    println!("cargo:rerun-if-changed=csrc/autocast.cpp");
+    const SOURCES: [&str; 2] = ["csrc/autocast.cpp", "csrc/elu_bf16.cpp"];
+    for source in SOURCES {
+        println!("cargo:rerun-if-changed={source}");
+    }
     println!("cargo:rerun-if-env-changed=LIBTORCH");
     let Some(root) = std::env::var_os("LIBTORCH").map(PathBuf::from) else {
         panic!("LIBTORCH is not set: run scripts/setup (it installs libtorch into .venv/)");
@@ -11,11 +14,15 @@ fn main() {
     let include = root.join("include");
     cc::Build::new()
         .cpp(true)
-        .file("csrc/autocast.cpp")
+        .files(SOURCES)
         .include(&include)
         .include(include.join("torch/csrc/api/include"))
         .flag("-std=c++17")
         .flag("-D_GLIBCXX_USE_CXX11_ABI=1")
+        // The ELU loops must vectorise in every profile, dev and test included, with fused
+        // multiply-adds where the CPU has them.
+        .opt_level(3)
+        .flag("-ffp-contract=fast")
         .warnings(false)
         .compile("agents_autocast");
 }

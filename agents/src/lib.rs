@@ -10,6 +10,7 @@ pub mod checkpoint;
 pub mod config;
 pub mod device;
 pub mod dist;
+pub mod elu;
 pub mod error;
 pub mod factory;
 pub mod guard;

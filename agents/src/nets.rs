@@ -16,7 +16,7 @@ impl Activation {
     pub fn apply(self, x: &Tensor) -> Tensor {
         match self {
             Activation::Relu => x.relu(),
-            Activation::Elu => x.elu(),
+            Activation::Elu => crate::elu::elu(x),
         }
     }
 }

@@ -305,10 +305,11 @@ impl WorldModel {
     /// One prior step: h_t = GRU(h_{t-1}, [s_{t-1}, a_{t-1}]), p(s_t | h_t).
     /// Returns the new deterministic state [N, deter] and the prior.
     pub fn prior_step(&self, prev: &LatentState, action: &Tensor) -> (Tensor, DiagGaussian) {
-        let x = self
-            .img_in
-            .forward(&Tensor::cat(&[&prev.stoch, action], -1))
-            .elu();
+        let x = Activation::Elu.apply(
+            &self
+                .img_in
+                .forward(&Tensor::cat(&[&prev.stoch, action], -1)),
+        );
         let deter = self.gru.forward(&x, &prev.deter);
         let prior = DiagGaussian::from_raw(&self.prior_net.forward(&deter), self.cfg.min_std);
         (deter, prior)
