@@ -21,6 +21,21 @@ impl Activation {
     }
 }
 
+/// Whether `x` is on the CPU with bf16 autocast on: the convolutions then run channels-last
+/// (NHWC). oneDNN's bf16 kernels work in that layout and, given NCHW tensors, reorder each
+/// activation in and out of every conv, forward and backward: on the `cpu` preset that made
+/// a bf16 world-model update 0.36–0.50 s instead of 0.30–0.32 s (`bench perf train`, Xeon with
+/// AMX). fp32 stays NCHW, so that its results do not change.
+fn bf16_cpu_autocast(x: &Tensor) -> bool {
+    x.device() == tch::Device::Cpu && crate::precision::autocast_enabled()
+}
+
+/// The same [N, C, H, W] tensor, stored channels-last. Differentiable: the gradient passes
+/// back in whatever layout it arrives in.
+fn channels_last(x: &Tensor) -> Tensor {
+    x.permute([0, 2, 3, 1]).contiguous().permute([0, 3, 1, 2])
+}
+
 /// `layers` hidden dense layers of `units` with an activation, then a linear output.
 #[derive(Debug)]
 pub struct Mlp {
@@ -147,7 +162,13 @@ impl ConvEncoder {
     }
 
     pub fn forward(&self, x: &Tensor) -> Tensor {
-        let mut h = x.shallow_clone();
+        // Cast before the layout copy, so that it moves half the bytes (autocast would cast
+        // the first conv's input anyway).
+        let mut h = if bf16_cpu_autocast(x) {
+            channels_last(&x.to_kind(Kind::BFloat16))
+        } else {
+            x.shallow_clone()
+        };
         for c in &self.convs {
             h = c.forward(&h).relu();
         }
@@ -205,6 +226,9 @@ impl ConvDecoder {
 
     pub fn forward(&self, feat: &Tensor) -> Tensor {
         let mut h = Self::from_one_pixel(&self.deconvs[0], &self.fc.forward(feat));
+        if bf16_cpu_autocast(&h) {
+            h = channels_last(&h);
+        }
         let last = self.deconvs.len() - 1;
         for (i, d) in self.deconvs.iter().enumerate().skip(1) {
             // The image comes out in fp32, as the loss that reads it runs: its bias gradient
