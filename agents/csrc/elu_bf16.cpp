@@ -6,10 +6,14 @@
 // Here the negative branch is expm1 from a short polynomial, good to a few float ulps, far
 // inside bf16's rounding step, so the result rounds to the same bf16 value as libtorch's but
 // for the rare input whose float result lies within those ulps of a rounding boundary (the
-// tests bound how rare). The gradient is g * exp(x) for x <= 0, from the saved input, as libtorch does it.
+// tests bound how rare; on a Xeon with AVX-512 no bf16 input from -20 to 8 is one). The gradient is g * exp(x) for x <= 0, from the saved input, as
+// libtorch computes it.
 //
-// `target_clones` compiles each loop for AVX-512, AVX2 and plain x86-64 and picks one when the
-// library loads, so the same binary runs (and vectorises) on every x86-64 CPU.
+// On x86-64, `target_clones` compiles each loop for x86-64-v4 (AVX-512), v3 (AVX2, FMA) and
+// plain x86-64 and picks one when the program loads, so the same binary runs, vectorised, on
+// every x86-64 CPU. The three give the same values but for FMA rounding: like bf16 itself,
+// results are only promised identical on the same CPU. Elsewhere the compiler's own target
+// is used.
 #include <ATen/ATen.h>
 #include <ATen/Parallel.h>
 #include <torch/csrc/autograd/custom_function.h>
@@ -17,6 +21,13 @@
 #include <cstdint>
 #include <cstring>
 #include <exception>
+
+#if defined(__x86_64__)
+#define AGENTS_EACH_X86_64_LEVEL \
+  __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
+#else
+#define AGENTS_EACH_X86_64_LEVEL
+#endif
 
 namespace {
 
@@ -90,14 +101,14 @@ inline float elu_grad(float v, float g) {
   return select(v < 0.0f, g * slope, g);
 }
 
-__attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
+AGENTS_EACH_X86_64_LEVEL
 void forward_bf16(const uint16_t* x, uint16_t* y, int64_t n) {
   for (int64_t i = 0; i < n; ++i) {
     y[i] = float_to_bf16(elu(bf16_to_float(x[i])));
   }
 }
 
-__attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
+AGENTS_EACH_X86_64_LEVEL
 void backward_bf16(const uint16_t* x, const uint16_t* g, uint16_t* out, int64_t n) {
   for (int64_t i = 0; i < n; ++i) {
     out[i] = float_to_bf16(elu_grad(bf16_to_float(x[i]), bf16_to_float(g[i])));

@@ -24,8 +24,9 @@ impl Activation {
 /// Whether `x` is on the CPU with bf16 autocast on: the convolutions then run channels-last
 /// (NHWC). oneDNN's bf16 kernels work in that layout and, given NCHW tensors, reorder each
 /// activation in and out of every conv, forward and backward: on the `cpu` preset that made
-/// a bf16 world-model update 0.36–0.50 s instead of 0.30–0.32 s (`bench perf train`, Xeon with
-/// AMX). fp32 stays NCHW, so that its results do not change.
+/// a bf16 world-model update 0.34–0.40 s instead of 0.30–0.32 s (`bench perf train --algo
+/// lvm --preset cpu --B 16 --T 32 --threads 1`, Xeon with AMX). fp32 stays NCHW, so that its
+/// results do not change.
 fn bf16_cpu_autocast(x: &Tensor) -> bool {
     x.device() == tch::Device::Cpu && crate::precision::autocast_enabled()
 }
@@ -367,6 +368,38 @@ mod tests {
         assert!(
             err < 0.05 * scale,
             "bf16 image off by {err} (scale {scale})"
+        );
+    }
+
+    #[test]
+    fn under_bf16_the_convs_run_channels_last_and_fp32_stays_nchw() {
+        use crate::precision::{AutocastGuard, Precision};
+        let vs = nn::VarStore::new(Device::Cpu);
+        let enc = ConvEncoder::new(&(vs.root() / "enc"), 3, 4);
+        let dec = ConvDecoder::new(&(vs.root() / "dec"), 12, 4, 3);
+        let x = Tensor::rand([2, 3, 64, 64], (Kind::Float, Device::Cpu)) - 0.5;
+        let feat = Tensor::randn([2, 12], (Kind::Float, Device::Cpu));
+        let (embed32, image32) = (enc.forward(&x), dec.forward(&feat));
+        assert!(
+            image32.is_contiguous(),
+            "fp32 image strides {:?}",
+            image32.stride()
+        );
+        let _bf16 = AutocastGuard::new(Precision::Bf16, Device::Cpu);
+        let (embed16, image16) = (enc.forward(&x), dec.forward(&feat));
+        let strides = image16.stride();
+        assert_eq!(
+            strides[1], 1,
+            "bf16 image not channels-last: strides {strides:?}"
+        );
+        let err = (embed16.to_kind(Kind::Float) - &embed32)
+            .abs()
+            .max()
+            .double_value(&[]);
+        let scale = embed32.abs().max().double_value(&[]);
+        assert!(
+            err < 0.05 * scale,
+            "bf16 embedding off by {err} (scale {scale})"
         );
     }
 
