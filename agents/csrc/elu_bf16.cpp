@@ -6,8 +6,8 @@
 // Here the negative branch is expm1 from a short polynomial, good to a few float ulps, far
 // inside bf16's rounding step, so the result rounds to the same bf16 value as libtorch's but
 // for the rare input whose float result lies within those ulps of a rounding boundary (the
-// tests bound how rare; on a Xeon with AVX-512 no bf16 input from -20 to 8 is one). The gradient is g * exp(x) for x <= 0, from the saved input, as
-// libtorch computes it.
+// tests bound how rare; on a Xeon with AVX-512 no bf16 input from -20 to 8 is one). The
+// gradient is g * exp(x) for x <= 0, from the saved input, as libtorch computes it.
 //
 // On x86-64, `target_clones` compiles each loop for x86-64-v4 (AVX-512), v3 (AVX2, FMA) and
 // plain x86-64 and picks one when the program loads, so the same binary runs, vectorised, on
