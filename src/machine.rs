@@ -88,6 +88,28 @@ impl Machine {
         serde_json::to_value(self).unwrap_or(serde_json::Value::Null)
     }
 
+    /// What decides which libtorch kernels a job runs: the CPU, its features and the torch
+    /// device (`AMD EPYC (AVX2, no AVX-512, no AVX512-BF16, no AMX-BF16; cpu)`). Cores are
+    /// left out: a job fixes its thread count.
+    pub fn kernel_key(&self) -> String {
+        let has = |b: bool, name: &str| {
+            if b {
+                name.to_string()
+            } else {
+                format!("no {name}")
+            }
+        };
+        format!(
+            "{} ({}, {}, {}, {}; {})",
+            self.cpu_model,
+            has(self.cpu_flags.avx2, "AVX2"),
+            has(self.cpu_flags.avx512f, "AVX-512"),
+            has(self.cpu_flags.avx512_bf16, "AVX512-BF16"),
+            has(self.cpu_flags.amx_bf16, "AMX-BF16"),
+            self.torch_device
+        )
+    }
+
     /// `Intel Xeon ..., AMX-BF16 yes, AVX512-BF16 yes`.
     pub fn describe_cpu(&self) -> String {
         let yes = |b: bool| if b { "yes" } else { "no" };

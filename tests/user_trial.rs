@@ -227,6 +227,28 @@ fn report_warns_when_jobs_were_drawn_by_different_adapters() {
     );
 }
 
+#[test]
+fn report_names_the_cpus_when_jobs_ran_on_more_than_one() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = copy_run(&tmp.path().join("two-cpus"));
+    run_ok(bench().arg("report").arg(&run));
+    assert!(!read(&run.join("summary.md")).contains("**Machines:**"));
+    let path = run.join("lvm/seed-1/machine.toml");
+    let text = read(&path);
+    let edited = text.replacen("cpu_model = \"", "cpu_model = \"Other CPU ", 1);
+    assert_ne!(edited, text);
+    std::fs::write(&path, edited).unwrap();
+    run_ok(bench().arg("report").arg(&run));
+    let md = read(&run.join("summary.md"));
+    let note = md
+        .lines()
+        .find(|l| l.starts_with("**Machines:**"))
+        .unwrap_or_else(|| panic!("no CPU note in {md}"));
+    assert!(note.contains("ran on more than one CPU"), "{note}");
+    assert!(note.contains("Other CPU "), "{note}");
+    assert_eq!(note.matches("`lvm` (1 job)").count(), 2, "{note}");
+}
+
 // ---- 3, 5, 6: resume and eval with deleted, torn or damaged job data ----
 
 #[test]

@@ -8,11 +8,11 @@
 //! algorithm) → [`analysis`] (the statistics) → [`summary`] (`summary.csv`, `summary.md`)
 //! → [`plot`] (the curves).
 
-mod adapters;
 mod analysis;
 mod group;
 mod interim;
 mod load;
+mod machines;
 mod plot;
 mod reference;
 mod sources;
@@ -67,9 +67,13 @@ pub fn run(args: ReportArgs) -> Result<()> {
         args.threshold,
         plan.harness.steps,
     );
-    let adapter_warning = adapters::adapter_warning(&sources);
+    let machines = machines::JobMachineKeys::of_sources(&sources);
+    let adapter_warning = machines.adapter_warning();
     if let Some(warning) = &adapter_warning {
         log::warn!("{warning}");
+    }
+    if let Some(note) = machines.cpu_note() {
+        log::info!("{note}");
     }
     let cx = summary::Context {
         dir: &dir.display().to_string(),
@@ -82,6 +86,7 @@ pub fn run(args: ReportArgs) -> Result<()> {
         non_finite: &loaded.non_finite,
         interim: &interim,
         adapter_warning: adapter_warning.as_deref(),
+        machines: &machines,
         variants: &sources
             .iter()
             .flat_map(|s| s.variants().cloned())

@@ -20,8 +20,10 @@ pub struct Context<'a> {
     pub non_finite: &'a [NonFinite],
     /// The jobs not yet finished, whose figures are marked interim.
     pub interim: &'a super::interim::Interim,
-    /// Set when the jobs were drawn by different render adapters (`adapters.rs`).
+    /// Set when the jobs were drawn by different render adapters (`machines.rs`).
     pub adapter_warning: Option<&'a str>,
+    /// The CPUs each job ran on, for the note on mixed CPUs and the paired table's marks.
+    pub machines: &'a super::machines::JobMachineKeys,
     /// The run's `--variant`s (none in most runs, and then nothing is said of them).
     pub variants: &'a [crate::run::variant::Variant],
     /// Each `--with` run and the labels taken from it (none in most reports).
@@ -129,6 +131,9 @@ fn write_markdown(md: &mut String, scenarios: &[ScenarioStats], cx: &Context) ->
     if let Some(warning) = cx.adapter_warning {
         writeln!(md, "**Warning:** {warning}.\n")?;
     }
+    if let Some(note) = cx.machines.cpu_note() {
+        writeln!(md, "**Machines:** {note}.\n")?;
+    }
     writeln!(
         md,
         "**Evaluation protocol.** Every {} env steps (at the first episode end after each \
@@ -150,7 +155,7 @@ fn write_markdown(md: &mut String, scenarios: &[ScenarioStats], cx: &Context) ->
     write_variants(md, cx.variants)?;
     write_left_out(md, cx)?;
     for sc in scenarios {
-        write_scenario(md, sc, cx.interim)?;
+        write_scenario(md, sc, cx)?;
     }
     write_steadiness(md, scenarios, cx.steps)?;
     write_table_ii(md, scenarios)?;
@@ -225,11 +230,8 @@ fn write_left_out(md: &mut String, cx: &Context) -> std::fmt::Result {
     Ok(())
 }
 
-fn write_scenario(
-    md: &mut String,
-    sc: &ScenarioStats,
-    interim: &super::interim::Interim,
-) -> std::fmt::Result {
+fn write_scenario(md: &mut String, sc: &ScenarioStats, cx: &Context) -> std::fmt::Result {
+    let interim = cx.interim;
     writeln!(md, "## Scenario `{}` ({})\n", sc.name, sc.id)?;
     writeln!(
         md,
@@ -242,7 +244,7 @@ fn write_scenario(
         writeln!(md, "{}", algo_line(a, mark))?;
     }
     write_per_seed_finals(md, sc, interim)?;
-    write_against_base(md, sc, interim)?;
+    write_against_base(md, sc, interim, cx.machines)?;
     writeln!(
         md,
         "\nReference policies on ground truth, same seeds and episodes:\n"
@@ -298,11 +300,13 @@ fn algo_line(a: &AlgoStats, mark: &str) -> String {
 
 /// Each variant against its algorithm as `--algo` ran it, seed by seed. A variant's seed k
 /// trains on the same episode seeds as its algorithm's seed k, so with 3 seeds the paired
-/// difference says more than two rows of means whose spread is mostly seed to seed.
+/// difference says more than two rows of means whose spread is mostly seed to seed. Pairs
+/// whose jobs ran on different CPUs are marked: there the same seed is a second training.
 fn write_against_base(
     md: &mut String,
     sc: &ScenarioStats,
     interim: &super::interim::Interim,
+    machines: &super::machines::JobMachineKeys,
 ) -> std::fmt::Result {
     let pairs: Vec<(&AlgoStats, &AlgoStats)> = sc
         .algos
@@ -319,13 +323,16 @@ fn write_against_base(
     writeln!(
         md,
         "\nEach variant against its algorithm, on the seeds both have finished: variant minus \
-         algorithm, each seed's final evaluation, then the mean over those seeds:\n"
+         algorithm, each seed's final evaluation, then the mean over those seeds; how many of \
+         those seeds end with a lower lateral error; and the final evaluation's episodes \
+         completed, summed over those seeds:\n"
     )?;
     writeln!(
         md,
-        "| variant | against | seeds | Δ final return, by seed | mean Δ return | Δ final lateral error (m), by seed | mean Δ lateral error (m) |"
+        "| variant | against | seeds | Δ final return, by seed | mean Δ return | Δ final lateral error (m), by seed | mean Δ lateral error (m) | seeds with lower lateral error | completed, variant / algorithm |"
     )?;
-    writeln!(md, "|---|---|---|---|---|---|---|")?;
+    writeln!(md, "|---|---|---|---|---|---|---|---|---|")?;
+    let mut any_across_cpus = false;
     for (v, base) in pairs {
         let unfinished = |seed: u64| {
             interim.unfinished(&sc.name, &v.label, seed)
@@ -344,28 +351,57 @@ fn write_against_base(
                 Some((*seed, row, b))
             })
             .collect();
+        let across_cpus = |seed: u64| machines.cpus_differ(&sc.name, &v.label, &base.label, seed);
         let column = |f: fn(&EvalRow) -> f64, digits: usize| -> (String, f64) {
             let deltas: Vec<(u64, f64)> = both.iter().map(|(s, a, b)| (*s, f(a) - f(b))).collect();
             let text: Vec<String> = deltas
                 .iter()
-                .map(|(s, d)| format!("{s}: {}", signed(*d, digits)))
+                .map(|(s, d)| {
+                    let mark = if across_cpus(*s) { " †" } else { "" };
+                    format!("{s}: {}{mark}", signed(*d, digits))
+                })
                 .collect();
             let mean = deltas.iter().map(|(_, d)| d).sum::<f64>() / deltas.len() as f64;
             (text.join(", "), mean)
         };
+        any_across_cpus |= both.iter().any(|(s, _, _)| across_cpus(*s));
         let seeds = match left_out {
             0 => both.len().to_string(),
             n => format!("{} ({n} unfinished left out)", both.len()),
         };
         let (ret, ret_mean) = column(|r| r.return_mean, 1);
         let (lat, lat_mean) = column(|r| r.lateral_error_mean_m, 3);
+        let lower = both
+            .iter()
+            .filter(|(_, a, b)| a.lateral_error_mean_m < b.lateral_error_mean_m)
+            .count();
+        let completed = |of_variant: bool| -> String {
+            let rows: Vec<&EvalRow> = both
+                .iter()
+                .map(|(_, a, b)| if of_variant { *a } else { *b })
+                .collect();
+            match rows.iter().map(|r| r.completed).sum::<Option<u64>>() {
+                Some(c) => format!("{c}/{}", rows.iter().map(|r| r.episodes).sum::<u64>()),
+                None => "–".into(),
+            }
+        };
         writeln!(
             md,
-            "| {} | {} | {seeds} | {ret} | {} | {lat} | {} |",
+            "| {} | {} | {seeds} | {ret} | {} | {lat} | {} | {lower} of {} | {} / {} |",
             v.label,
             base.label,
             signed(ret_mean, 1),
-            signed(lat_mean, 3)
+            signed(lat_mean, 3),
+            both.len(),
+            completed(true),
+            completed(false),
+        )?;
+    }
+    if any_across_cpus {
+        writeln!(
+            md,
+            "\n† The variant's job and its algorithm's ran on different CPUs (see *Machines* \
+             above): the same seed, trained twice, not a paired difference."
         )?;
     }
     Ok(())
@@ -564,35 +600,68 @@ mod tests {
             non_finite: bad,
             interim: &NO_INTERIM,
             adapter_warning: None,
+            machines: &NO_MACHINES,
             variants: &[],
             borrowed: &[],
         }
     }
 
     static NO_INTERIM: crate::report::interim::Interim = crate::report::interim::Interim::none();
+    static NO_MACHINES: std::sync::LazyLock<crate::report::machines::JobMachineKeys> =
+        std::sync::LazyLock::new(crate::report::machines::JobMachineKeys::none);
 
-    #[test]
-    fn variants_are_set_against_their_algorithm_seed_by_seed() {
+    /// The scenario with an `lvm-k1` variant (seed 0: return 7.5, lateral error 0.3 m, every
+    /// episode completed) and an `lvm-one-critic` whose only seed the algorithm lacks.
+    fn scenario_with_variants() -> ScenarioStats {
         let mut sc = scenario();
         let mut variant = sc.algos[0].clone();
         variant.label = "lvm-k1".into();
         variant.finals[0].1.return_mean = 7.5;
         variant.finals[0].1.lateral_error_mean_m = 0.3;
+        variant.finals[0].1.completed = Some(2);
         let mut unpaired = variant.clone();
         unpaired.finals[0].0 = 4; // a seed the algorithm does not have
         unpaired.label = "lvm-one-critic".into();
         sc.algos.extend([variant, unpaired]);
-        let md = markdown(&[sc], &context(&[], &[]));
+        sc
+    }
+
+    #[test]
+    fn variants_are_set_against_their_algorithm_seed_by_seed() {
+        let md = markdown(&[scenario_with_variants()], &context(&[], &[]));
         assert!(
-            md.contains("| lvm-k1 | lvm | 1 | 0: -2.5 | -2.5 | 0: +0.050 | +0.050 |"),
+            md.contains(
+                "| lvm-k1 | lvm | 1 | 0: -2.5 | -2.5 | 0: +0.050 | +0.050 | 0 of 1 | 2/2 / 1/2 |"
+            ),
             "{md}"
         );
         assert!(
-            md.contains("| lvm-one-critic | lvm | 0 |  | – |  | – |"),
+            md.contains("| lvm-one-critic | lvm | 0 |  | – |  | – | 0 of 0 | 0/0 / 0/0 |"),
             "{md}"
         );
+        assert!(!md.contains('†') && !md.contains("**Machines:**"), "{md}");
         let plain = markdown(&[scenario()], &context(&[], &[]));
         assert!(!plain.contains("Each variant against"), "{plain}");
+    }
+
+    #[test]
+    fn a_pair_trained_on_different_cpus_is_marked_and_the_cpus_are_named() {
+        let machines = crate::report::machines::JobMachineKeys::none()
+            .with_cpu("ring", "lvm", 0, "Xeon (AVX-512; cpu)")
+            .with_cpu("ring", "lvm-k1", 0, "EPYC (no AVX-512; cpu)");
+        let cx = Context {
+            machines: &machines,
+            ..context(&[], &[])
+        };
+        let md = markdown(&[scenario_with_variants()], &cx);
+        assert!(md.contains("| 0: -2.5 † | -2.5 | 0: +0.050 † |"), "{md}");
+        assert!(md.contains("† The variant's job and its algorithm's ran on different CPUs"));
+        assert!(
+            md.contains(
+                "EPYC (no AVX-512; cpu): `lvm-k1` (1 job); Xeon (AVX-512; cpu): `lvm` (1 job)"
+            ),
+            "{md}"
+        );
     }
 
     #[test]
