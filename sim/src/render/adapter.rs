@@ -7,9 +7,8 @@
 //! ([`AdapterChoice::Hardware`]), and neither choice ever falls back silently to the other or
 //! to OpenGL. `WGPU_BACKEND` applies to the hardware choice only.
 
-use super::RenderError;
+use super::error::RenderError;
 use serde::{Deserialize, Serialize};
-use std::sync::Mutex;
 
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -91,31 +90,6 @@ impl AdapterRecord {
             self.name, self.backend, self.driver, self.driver_info
         )
     }
-}
-
-static CHOICE: Mutex<Option<AdapterChoice>> = Mutex::new(None);
-
-/// Sets the adapter for this process; must come before the first frame. Setting it again to
-/// the same choice is fine; to another once the device is open is an error.
-pub fn set_adapter_choice(choice: AdapterChoice) -> Result<(), RenderError> {
-    let mut current = CHOICE.lock().unwrap_or_else(|e| e.into_inner());
-    if super::gpu_opened() && current.unwrap_or_default() != choice {
-        return Err(RenderError::Device(format!(
-            "the render adapter is already open as `{}`; `{choice}` must be chosen before \
-             the first frame",
-            current.unwrap_or_default()
-        )));
-    }
-    *current = Some(choice);
-    Ok(())
-}
-
-/// The adapter this process draws with (software unless set).
-pub fn adapter_choice() -> AdapterChoice {
-    CHOICE
-        .lock()
-        .unwrap_or_else(|e| e.into_inner())
-        .unwrap_or_default()
 }
 
 /// The adapter for `choice`, or an error that names what was found and how to choose another.

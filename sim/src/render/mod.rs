@@ -6,16 +6,20 @@
 //! on every machine; a hardware adapter is an explicit choice (see [`adapter`]).
 
 pub mod adapter;
+mod device;
+mod error;
 pub mod mesh;
 
-pub use adapter::{adapter_choice, set_adapter_choice, AdapterChoice, AdapterRecord};
+pub use adapter::{AdapterChoice, AdapterRecord};
+pub use device::{adapter_choice, gpu, set_adapter_choice, Gpu};
+pub use error::RenderError;
 
 use crate::lighting::Light;
 use crate::scenario::CameraConfig;
 use bytemuck::{Pod, Zeroable};
 use glam::{Quat, Vec3};
 use mesh::{Chunk, SceneMesh, Vertex};
-use std::sync::{Arc, OnceLock};
+use std::sync::Arc;
 
 /// Side of the square camera image in pixels.
 pub const IMAGE_SIZE: u32 = 64;
@@ -24,36 +28,6 @@ pub const IMAGE_BYTES: usize = (IMAGE_SIZE * IMAGE_SIZE * 3) as usize;
 const NEAR_M: f32 = 0.1;
 const COLOUR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
 const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
-
-#[derive(Debug, Clone, thiserror::Error)]
-pub enum RenderError {
-    #[error(
-        "no graphics adapter: {0} (run scripts/setup to install Mesa's software Vulkan driver)"
-    )]
-    NoAdapter(String),
-    #[error(
-        "no software Vulkan adapter (Mesa lavapipe): {found}. Frames are drawn by lavapipe by \
-         default so that pixels are identical across machines, and the renderer does not fall \
-         back to another adapter or to OpenGL, which draw other pixels. Install lavapipe \
-         (scripts/setup; Debian: mesa-vulkan-drivers libvulkan1), or choose another adapter \
-         explicitly with `--render-adapter hardware` (or BENCH_RENDER_ADAPTER=hardware; in a \
-         run, `--set run.render_adapter=hardware`)"
-    )]
-    NoSoftwareAdapter { found: String },
-    #[error("cannot open the graphics device: {0}")]
-    Device(String),
-    #[error("reading the frame back failed: {0}")]
-    Readback(String),
-}
-
-/// The process-wide device: opening one costs ~100 ms, every renderer shares it.
-pub struct Gpu {
-    pub device: wgpu::Device,
-    pub queue: wgpu::Queue,
-    pub adapter_info: wgpu::AdapterInfo,
-    /// The adapter as the run records it.
-    pub record: AdapterRecord,
-}
 
 /// Mesa's drivers complain on stderr when `XDG_RUNTIME_DIR` is unset, as it is on servers and
 /// in containers. A program should call this first thing, before it starts threads.
@@ -70,34 +44,6 @@ pub fn prepare_headless_environment() {
             std::env::set_var("XDG_RUNTIME_DIR", &dir);
         }
     }
-}
-
-static GPU: OnceLock<Result<Arc<Gpu>, RenderError>> = OnceLock::new();
-
-/// Opens (once, with [`adapter_choice`]) and returns the shared headless device.
-pub fn gpu() -> Result<Arc<Gpu>, RenderError> {
-    GPU.get_or_init(|| open_gpu(adapter_choice())).clone()
-}
-
-fn gpu_opened() -> bool {
-    GPU.get().is_some()
-}
-
-fn open_gpu(choice: AdapterChoice) -> Result<Arc<Gpu>, RenderError> {
-    let adapter = adapter::pick(choice)?;
-    let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
-        label: Some("sim"),
-        required_limits: wgpu::Limits::downlevel_defaults().using_resolution(adapter.limits()),
-        ..Default::default()
-    }))
-    .map_err(|e| RenderError::Device(e.to_string()))?;
-    let info = adapter.get_info();
-    Ok(Arc::new(Gpu {
-        device,
-        queue,
-        record: AdapterRecord::from_info(choice, &info),
-        adapter_info: info,
-    }))
 }
 
 /// Where one camera is and what light it sees.
@@ -443,27 +389,7 @@ impl Renderer {
             }
         }
         let rows_used = (views.len() as u32).div_ceil(self.cols);
-        encoder.copy_texture_to_buffer(
-            wgpu::TexelCopyTextureInfo {
-                texture: &self.atlas,
-                mip_level: 0,
-                origin: wgpu::Origin3d::ZERO,
-                aspect: wgpu::TextureAspect::All,
-            },
-            wgpu::TexelCopyBufferInfo {
-                buffer: &self.readback,
-                layout: wgpu::TexelCopyBufferLayout {
-                    offset: 0,
-                    bytes_per_row: Some(self.bytes_per_row),
-                    rows_per_image: None,
-                },
-            },
-            wgpu::Extent3d {
-                width: self.cols * IMAGE_SIZE,
-                height: rows_used * IMAGE_SIZE,
-                depth_or_array_layers: 1,
-            },
-        );
+        self.copy_atlas_rows(&mut encoder, rows_used);
         let submission = gpu.queue.submit([encoder.finish()]);
         let used = self.bytes_per_row as u64 * (rows_used * IMAGE_SIZE) as u64;
         let slice = self.readback.slice(..used);
@@ -488,6 +414,31 @@ impl Renderer {
         }
         self.readback.unmap();
         Ok(())
+    }
+
+    /// Queues the copy of the atlas's first `rows_used` rows of tiles into the readback buffer.
+    fn copy_atlas_rows(&self, encoder: &mut wgpu::CommandEncoder, rows_used: u32) {
+        encoder.copy_texture_to_buffer(
+            wgpu::TexelCopyTextureInfo {
+                texture: &self.atlas,
+                mip_level: 0,
+                origin: wgpu::Origin3d::ZERO,
+                aspect: wgpu::TextureAspect::All,
+            },
+            wgpu::TexelCopyBufferInfo {
+                buffer: &self.readback,
+                layout: wgpu::TexelCopyBufferLayout {
+                    offset: 0,
+                    bytes_per_row: Some(self.bytes_per_row),
+                    rows_per_image: None,
+                },
+            },
+            wgpu::Extent3d {
+                width: self.cols * IMAGE_SIZE,
+                height: rows_used * IMAGE_SIZE,
+                depth_or_array_layers: 1,
+            },
+        );
     }
 
     /// Cuts the read-back atlas (RGBA rows of `bytes_per_row`) into one RGB image per camera.

@@ -1,8 +1,8 @@
 //! Turning a road description (ring, oval, list of segments) into a chain of segments, and
 //! the checks that the chain is a proper closed road: it closes, and it never overlaps itself.
 
+use super::angle::wrap_angle;
 use super::segment::Segment;
-use super::{wrap_angle, Road};
 use crate::scenario::{RoadShape, SegmentSpec};
 use std::f64::consts::{PI, TAU};
 
@@ -16,9 +16,6 @@ pub struct RoadError {
 
 /// Heading error allowed where a track closes (the position's tolerance is the scenario's).
 const CLOSURE_HEADING_TOLERANCE_DEG: f64 = 0.5;
-
-/// Shoulder kept clear between two stretches of road that pass near each other.
-const SELF_CLEARANCE_M: f64 = 1.0;
 
 pub(super) fn segments(shape: &RoadShape) -> Result<Vec<Segment>, RoadError> {
     match *shape {
@@ -137,40 +134,6 @@ fn check_closure(segs: &[Segment], tolerance_m: f64) -> Result<(), RoadError> {
                 end[0], end[1], start[0], start[1]
             ),
         });
-    }
-    Ok(())
-}
-
-/// The road's own edges, and a shoulder beyond them, must be nearest to their own stretch of
-/// centre-line: otherwise two stretches overlap (a track crossing itself, or legs too close).
-pub(super) fn check_no_self_overlap(road: &Road, shape: &RoadShape) -> Result<(), RoadError> {
-    if let RoadShape::Ring { .. } = shape {
-        return Ok(());
-    }
-    let reach = road.half_width() + SELF_CLEARANCE_M;
-    let samples = (road.length() / 2.0).ceil() as usize;
-    for k in 0..samples {
-        let s = road.length() * k as f64 / samples as f64;
-        for offset in [-reach, reach] {
-            let (p, heading) = road.point_at(s, offset);
-            let f = road.frenet(p, heading);
-            let other = f.s;
-            if road.arc_distance(s, other).abs() > 0.5 || (f.offset - offset).abs() > 0.05 {
-                let field = match shape {
-                    RoadShape::Track { .. } => "road.segments",
-                    _ => "road.radius_m",
-                };
-                return Err(RoadError {
-                    field: field.into(),
-                    reason: format!(
-                        "the road overlaps itself: {:.1} m {} of s = {s:.1} m lies within \
-                         {SELF_CLEARANCE_M} m of the road's edge near s = {other:.1} m",
-                        offset.abs(),
-                        if offset > 0.0 { "left" } else { "right" },
-                    ),
-                });
-            }
-        }
     }
     Ok(())
 }

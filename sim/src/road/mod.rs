@@ -5,23 +5,14 @@
 //! from +x, lateral offsets positive to the LEFT of the direction of travel, curvature positive
 //! for left-hand bends.
 
+mod angle;
 mod centre_line;
 mod segment;
 
-use crate::scenario::RoadConfig;
+use crate::scenario::{RoadConfig, RoadShape};
+pub use angle::wrap_angle;
 pub use centre_line::RoadError;
 use segment::Segment;
-use std::f64::consts::{PI, TAU};
-
-/// Wraps an angle to (−π, π].
-pub fn wrap_angle(a: f64) -> f64 {
-    let w = a.rem_euclid(TAU);
-    if w > PI {
-        w - TAU
-    } else {
-        w
-    }
-}
 
 /// Where a point lies relative to the road.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -78,7 +69,7 @@ impl Road {
             lane_width: cfg.lane_width_m,
             target_lane: cfg.target_lane,
         };
-        centre_line::check_no_self_overlap(&road, &cfg.shape)?;
+        check_no_self_overlap(&road, &cfg.shape)?;
         Ok(road)
     }
 
@@ -157,10 +148,48 @@ impl Road {
     }
 }
 
+/// Shoulder kept clear between two stretches of road that pass near each other.
+const SELF_CLEARANCE_M: f64 = 1.0;
+
+/// The road's own edges, and a shoulder beyond them, must be nearest to their own stretch of
+/// centre-line: otherwise two stretches overlap (a track crossing itself, or legs too close).
+fn check_no_self_overlap(road: &Road, shape: &RoadShape) -> Result<(), RoadError> {
+    if let RoadShape::Ring { .. } = shape {
+        return Ok(());
+    }
+    let reach = road.half_width() + SELF_CLEARANCE_M;
+    let samples = (road.length() / 2.0).ceil() as usize;
+    for k in 0..samples {
+        let s = road.length() * k as f64 / samples as f64;
+        for offset in [-reach, reach] {
+            let (p, heading) = road.point_at(s, offset);
+            let f = road.frenet(p, heading);
+            let other = f.s;
+            if road.arc_distance(s, other).abs() > 0.5 || (f.offset - offset).abs() > 0.05 {
+                let field = match shape {
+                    RoadShape::Track { .. } => "road.segments",
+                    _ => "road.radius_m",
+                };
+                return Err(RoadError {
+                    field: field.into(),
+                    reason: format!(
+                        "the road overlaps itself: {:.1} m {} of s = {s:.1} m lies within \
+                         {SELF_CLEARANCE_M} m of the road's edge near s = {other:.1} m",
+                        offset.abs(),
+                        if offset > 0.0 { "left" } else { "right" },
+                    ),
+                });
+            }
+        }
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::scenario::Scenario;
+    use std::f64::consts::{PI, TAU};
 
     fn ring() -> Road {
         Road::from_config(&Scenario::ring().road)

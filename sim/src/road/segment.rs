@@ -1,6 +1,6 @@
 //! One piece of a centre-line: a straight or a circular arc, with its pose and projection.
 
-use super::wrap_angle;
+use super::angle::wrap_angle;
 use std::f64::consts::{PI, TAU};
 
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -2,10 +2,12 @@
 //! consistency, then the geometry (track closure, self-overlap, obstacles clear of the target
 //! lane). Which fields a road kind takes is settled before, when the file is read.
 
-use super::{Range, RoadShape, Scenario};
+use super::{RoadShape, Scenario};
+use validator::Validator;
 
 mod geometry;
 mod road;
+mod validator;
 
 /// The longest episode a scenario may ask for: 100 000 steps, 83 minutes of driving at the
 /// paper's 0.05 s, a hundred times the shipped scenarios'. Beyond it a typo (4e9) would make
@@ -332,57 +334,6 @@ impl Scenario {
                     ),
                 );
             }
-        }
-    }
-}
-
-/// Collects the first failed check: a scenario reports one problem at a time.
-#[derive(Default)]
-pub(super) struct Validator {
-    pub(super) first: Option<(String, String)>,
-}
-
-impl Validator {
-    pub(super) fn check(&mut self, field: &str, ok: bool, reason: &str) {
-        if !ok && self.first.is_none() {
-            self.first = Some((field.to_string(), reason.to_string()));
-        }
-    }
-    pub(super) fn positive(&mut self, field: &str, x: f64) {
-        self.check(
-            field,
-            x.is_finite() && x > 0.0,
-            &format!("must be positive and finite, got {x}"),
-        );
-    }
-    pub(super) fn non_negative(&mut self, field: &str, x: f64) {
-        self.check(
-            field,
-            x.is_finite() && x >= 0.0,
-            &format!("must be non-negative and finite, got {x}"),
-        );
-    }
-    fn at_most(&mut self, field: &str, x: f64, max: f64, unit: &str) {
-        self.check(
-            field,
-            x <= max,
-            &format!("must be at most {max} {unit}, got {x}"),
-        );
-    }
-    fn range(&mut self, field: &str, r: Range) {
-        self.check(
-            field,
-            r.min.is_finite() && r.max.is_finite() && r.min <= r.max,
-            &format!(
-                "must be [min, max] with min <= max, got [{}, {}]",
-                r.min, r.max
-            ),
-        );
-    }
-    fn finish(self) -> Result<(), (String, String)> {
-        match self.first {
-            None => Ok(()),
-            Some(e) => Err(e),
         }
     }
 }

@@ -6,7 +6,7 @@
 //! Below 1 m/s the slip angles are ill-conditioned: there the model follows kinematic
 //! (no-slip) steering instead.
 
-use super::{rest_height, Dynamics, VehicleState};
+use super::dynamics::{rest_height, Dynamics, VehicleState};
 use crate::scenario::VehicleConfig;
 use crate::world::Building;
 use glam::{Quat, Vec3};

@@ -1,6 +1,6 @@
 //! The rapier3d car: a box chassis on rapier's `DynamicRayCastVehicleController`.
 
-use super::{attach_depth, rest_height, Dynamics, VehicleState};
+use super::dynamics::{attach_depth, rest_height, Dynamics, VehicleState};
 use crate::scenario::VehicleConfig;
 use crate::world::Building;
 use rapier3d::control::{DynamicRayCastVehicleController, WheelTuning};

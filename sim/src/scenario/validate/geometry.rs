@@ -1,7 +1,7 @@
 //! Checks that need the road built: the track closes and does not overlap itself, and every
 //! obstacle stands on the road or its shoulder without blocking the target lane.
 
-use super::Validator;
+use super::validator::Validator;
 use crate::road::Road;
 use crate::scenario::Scenario;
 use crate::world::place_obstacle;

@@ -1,6 +1,6 @@
 //! `[road]`: lanes and markings, then the numbers of each kind's shape.
 
-use super::Validator;
+use super::validator::Validator;
 use crate::scenario::{RoadConfig, RoadShape, SegmentSpec};
 
 /// The longest lap a scenario may describe. Validation and meshing walk the centre-line at a
