@@ -203,12 +203,17 @@ fn parse_reference(body: &str, mean: bool) -> Reference {
 
 /// The cell a row key and column name point at: exactly one table may hold both.
 fn lookup(tables: &[Table], r: &Reference, key: &[String]) -> Result<String, String> {
+    // A row label may hold `, ` itself (`Error [m], paper (Webots ring)`): then the whole
+    // ROW is its one key cell.
+    let whole = [key.join(", ")];
     let hits: Vec<String> = tables
         .iter()
-        .filter(|t| key.len() >= t.key_len())
         .filter_map(|t| {
             let col = t.column(&r.column, r.nth_column - 1)?;
-            let row = t.row(key)?;
+            let row = [key, &whole[..]]
+                .into_iter()
+                .filter(|k| k.len() >= t.key_len())
+                .find_map(|k| t.row(k))?;
             row.get(col).cloned()
         })
         .collect();
@@ -383,6 +388,107 @@ fn check_blocks(readme: &str, text: &str) -> usize {
         }
     }
     n
+}
+
+/// The write-ups whose every figure is held: a decimal with three or more places, or with two
+/// and a unit of metres (`0.25 m`, `12.45 m/s`), in prose must carry a marker. Settings and
+/// thresholds (`0.2 m`, `0.05 s`) and versions are not figures; code spans and quoted blocks
+/// are checked as quotes.
+const HELD_WHOLE: &[&str] = &[
+    "README.md",
+    "results/reference/ring-cpu-ablations/README.md",
+    "results/reference/ring-cpu-ablations2/README.md",
+];
+
+/// `text` with code fences, quote blocks, code spans and comments blanked out, line by line.
+fn prose(text: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    let (mut fence, mut quote) = (false, false);
+    for line in text.lines() {
+        let t = line.trim();
+        if t.starts_with("```") {
+            fence = !fence;
+        } else if t.starts_with("<!-- quote:") {
+            quote = true;
+        } else if t == "<!-- /quote -->" {
+            quote = false;
+        } else if !fence && !quote {
+            let spans: Vec<&str> = line.split('`').step_by(2).collect();
+            out.push(spans.join(" "));
+        }
+    }
+    out
+}
+
+/// The figures of `line` that no marker follows.
+fn unmarked_figures(line: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    let bytes = line.as_bytes();
+    let mut i = 0;
+    while i < bytes.len() {
+        if !line.is_char_boundary(i) {
+            i += 1;
+            continue;
+        }
+        if line[i..].starts_with("<!--") {
+            i += line[i..].find("-->").map_or(bytes.len() - i, |e| e + 3);
+            continue;
+        }
+        let starts = bytes[i].is_ascii_digit()
+            && (i == 0 || !bytes[i - 1].is_ascii_alphanumeric() && bytes[i - 1] != b'.');
+        if !starts {
+            i += 1;
+            continue;
+        }
+        let mut end = i;
+        while end < bytes.len() && (bytes[end].is_ascii_digit() || bytes[end] == b'.') {
+            end += 1;
+        }
+        let number = &line[i..end];
+        let rest = &line[end..];
+        let places = decimals(number);
+        let metres = rest.starts_with(" m")
+            && rest[2..]
+                .chars()
+                .next()
+                .is_none_or(|c| !c.is_alphabetic() || c == '/');
+        let figure = number.matches('.').count() == 1 && (places >= 3 || (places == 2 && metres));
+        let marked = rest.starts_with("<!-- v:") || rest.starts_with("<!-- mean:");
+        if figure && !marked {
+            out.push(number.to_string());
+        }
+        i = end;
+    }
+    out
+}
+
+#[test]
+fn every_figure_of_the_held_write_ups_carries_a_marker() {
+    for readme in HELD_WHOLE {
+        let text = read(readme);
+        let bare: Vec<String> = prose(&text)
+            .iter()
+            .flat_map(|l| unmarked_figures(l))
+            .collect();
+        assert!(
+            bare.is_empty(),
+            "{readme}: figures without a marker naming their source: {bare:?}"
+        );
+    }
+}
+
+#[test]
+fn a_bare_figure_is_found_and_a_setting_is_not() {
+    assert_eq!(
+        unmarked_figures("LVM ends at 0.248 m, Dreamer at 13.71 m/s"),
+        ["0.248", "13.71"]
+    );
+    assert!(unmarked_figures("under 0.2 m at 0.05 s, PyTorch 2.13, rev 1.89").is_empty());
+    assert!(unmarked_figures("0.248<!-- v: a.md | lvm | e --> m").is_empty());
+    assert_eq!(
+        prose("a\n```\n0.123\n```\n`0.456` b 0.789\n"),
+        ["a", "  b 0.789"]
+    );
 }
 
 /// The write-ups: the top-level README, docs/, and every README under results/.
