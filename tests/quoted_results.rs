@@ -393,9 +393,11 @@ fn check_blocks(readme: &str, text: &str) -> usize {
 /// The write-ups whose every figure is held: a decimal with three or more places, or with two
 /// and a unit of metres (`0.25 m`, `12.45 m/s`), in prose must carry a marker. Settings and
 /// thresholds (`0.2 m`, `0.05 s`) and versions are not figures; code spans and quoted blocks
-/// are checked as quotes.
+/// are checked as quotes. A figure from outside the tree carries `<!-- not committed -->` or
+/// `<!-- git: REV -->` instead (a run in git history), and its sentence says so.
 const HELD_WHOLE: &[&str] = &[
     "README.md",
+    "results/reference/ring-cpu/README.md",
     "results/reference/ring-cpu-ablations/README.md",
     "results/reference/ring-cpu-ablations2/README.md",
 ];
@@ -453,7 +455,9 @@ fn unmarked_figures(line: &str) -> Vec<String> {
                 .next()
                 .is_none_or(|c| !c.is_alphabetic() || c == '/');
         let figure = number.matches('.').count() == 1 && (places >= 3 || (places == 2 && metres));
-        let marked = rest.starts_with("<!-- v:") || rest.starts_with("<!-- mean:");
+        let marked = ["<!-- v:", "<!-- mean:", "<!-- not committed", "<!-- git:"]
+            .iter()
+            .any(|m| rest.starts_with(m));
         if figure && !marked {
             out.push(number.to_string());
         }
@@ -485,6 +489,9 @@ fn a_bare_figure_is_found_and_a_setting_is_not() {
     );
     assert!(unmarked_figures("under 0.2 m at 0.05 s, PyTorch 2.13, rev 1.89").is_empty());
     assert!(unmarked_figures("0.248<!-- v: a.md | lvm | e --> m").is_empty());
+    assert!(
+        unmarked_figures("0.126<!-- git: 3716796 --> m, 0.309<!-- not committed --> m").is_empty()
+    );
     assert_eq!(
         prose("a\n```\n0.123\n```\n`0.456` b 0.789\n"),
         ["a", "  b 0.789"]
