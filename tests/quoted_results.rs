@@ -15,7 +15,7 @@
 //!   rounded to the digits quoted.
 //!
 //! PATH is relative to the repository root, or, when it starts with `./` or `../`, to the
-//! write-up's own folder.
+//! write-up's own folder. In the write-ups of `HELD_WHOLE` every figure must carry a marker.
 
 use std::path::{Path, PathBuf};
 
@@ -264,8 +264,46 @@ fn resolve(r: &Reference, quoted: &str) -> Result<String, String> {
     Ok(format!("{value:.*}", decimals(quoted)))
 }
 
+/// `text` without fenced code and code spans (a marker shown as an example is none), keeping
+/// the backticks inside comments (a row label may hold some).
+fn without_code(text: &str) -> String {
+    let mut out = String::new();
+    let mut fence = false;
+    for line in text.lines() {
+        if line.trim_start().starts_with("```") {
+            fence = !fence;
+            out.push('\n');
+            continue;
+        }
+        if fence {
+            out.push('\n');
+            continue;
+        }
+        let (mut code, mut comment) = (false, false);
+        let mut rest = line;
+        while let Some(c) = rest.chars().next() {
+            if !code && rest.starts_with("<!--") {
+                comment = true;
+            } else if comment && rest.starts_with("-->") {
+                comment = false;
+            }
+            if c == '`' && !comment {
+                code = !code;
+                out.push(' ');
+            } else if !code {
+                out.push(c);
+            }
+            rest = &rest[c.len_utf8()..];
+        }
+        out.push('\n');
+    }
+    out
+}
+
 /// Checks every inline marker of `text`; returns how many it checked.
 fn check_inline(readme: &str, text: &str) -> usize {
+    let stripped = without_code(text);
+    let text = stripped.as_str();
     let mut n = 0;
     for (kind, mean) in [("<!-- v:", false), ("<!-- mean:", true)] {
         let mut rest = text;
@@ -489,6 +527,10 @@ fn a_bare_figure_is_found_and_a_setting_is_not() {
     );
     assert!(unmarked_figures("under 0.2 m at 0.05 s, PyTorch 2.13, rev 1.89").is_empty());
     assert!(unmarked_figures("0.248<!-- v: a.md | lvm | e --> m").is_empty());
+    assert_eq!(
+        without_code("a `0.1<!-- v: X -->` b 0.2<!-- v: s.md | `ring` | c -->\n"),
+        "a    b 0.2<!-- v: s.md | `ring` | c -->\n"
+    );
     assert!(
         unmarked_figures("0.126<!-- git: 3716796 --> m, 0.309<!-- not committed --> m").is_empty()
     );
