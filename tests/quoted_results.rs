@@ -520,6 +520,16 @@ fn every_figure_of_the_held_write_ups_carries_a_marker() {
 }
 
 #[test]
+fn the_readme_stays_a_short_guide() {
+    // The README is a user's guide; history and measurements go to docs/.
+    let lines = read("README.md").lines().count();
+    assert!(
+        lines < 220,
+        "README.md has {lines} lines; keep it under 220"
+    );
+}
+
+#[test]
 fn a_bare_figure_is_found_and_a_setting_is_not() {
     assert_eq!(
         unmarked_figures("LVM ends at 0.248 m, Dreamer at 13.71 m/s"),
