@@ -25,6 +25,7 @@ pub mod precision;
 pub mod replay;
 pub mod returns;
 pub mod rng;
+pub mod roofline;
 pub mod rssm;
 pub mod shell;
 pub mod slac;

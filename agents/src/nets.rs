@@ -34,7 +34,7 @@ fn bf16_cpu_autocast(x: &Tensor) -> bool {
 
 /// The same [N, C, H, W] tensor, stored channels-last. Differentiable: the gradient passes
 /// back in whatever layout it arrives in.
-fn channels_last(x: &Tensor) -> Tensor {
+pub(crate) fn channels_last(x: &Tensor) -> Tensor {
     x.permute([0, 2, 3, 1]).contiguous().permute([0, 3, 1, 2])
 }
 
