@@ -5,7 +5,8 @@
 //! compiled into the binary. A versioned id `NAME-vN` loads `NAME` and must match its `id`
 //! exactly: `ring-v7` is refused, not quietly read as `ring-v1`.
 
-use super::{LoadedScenario, Scenario, ScenarioError};
+use super::errors::ScenarioError;
+use super::schema::{LoadedScenario, Scenario};
 use std::path::{Path, PathBuf};
 
 /// The scenario that `--scenario` defaults to.
@@ -155,4 +156,13 @@ pub fn load_file(path: &Path) -> Result<LoadedScenario, ScenarioError> {
         source: file,
         text,
     })
+}
+
+impl Scenario {
+    /// The paper's ring, embedded in the binary.
+    pub fn ring() -> Scenario {
+        load(DEFAULT_SCENARIO)
+            .expect("the embedded ring scenario is valid")
+            .scenario
+    }
 }
