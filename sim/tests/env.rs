@@ -539,3 +539,73 @@ fn camera_frame_matches_the_reference_image() {
         );
     }
 }
+
+/// Every camera of a 16-env batch draws the bytes a lone camera draws, at every step of
+/// random driving (different poses, hours and distances in every frame). Tiles of a shared
+/// atlas once differed from a lone frame by an edge pixel now and then.
+#[test]
+fn every_frame_of_a_16_env_batch_is_a_lone_cameras_frame() {
+    let mut sc = Scenario::ring();
+    sc.task.max_steps = 40;
+    let n = 16;
+    let base = 7;
+    let mut venv = VecEnv::new(&sc, n).unwrap();
+    let mut singles: Vec<DrivingEnv> = (0..n).map(|_| DrivingEnv::new(&sc).unwrap()).collect();
+    let first = venv.reset(base).unwrap();
+    for (i, (obs, _)) in first.iter().enumerate() {
+        let (lone, _) = singles[i].reset(base + i as u64).unwrap();
+        assert_same_frame(&obs.image, &lone.image, &format!("env {i}, first frame"));
+    }
+    let spec = venv.spec();
+    let mut policies: Vec<sim::policy::RandomPolicy> = (0..n)
+        .map(|i| sim::policy::RandomPolicy::new(&spec, 1000 + i as u64))
+        .collect();
+    let mut infos: Vec<sim::Info> = first.into_iter().map(|(_, info)| info).collect();
+    let mut compared = 0;
+    for t in 0..20 {
+        let actions: Vec<Action> = policies
+            .iter_mut()
+            .zip(&infos)
+            .map(|(p, info)| p.act(info))
+            .collect();
+        let steps = venv.step(&actions).unwrap();
+        for (i, s) in steps.iter().enumerate() {
+            if s.obs.is_first {
+                // The batch auto-reset this env: the lone one follows it onto the same seed.
+                let (lone, _) = singles[i].reset(s.info.seed).unwrap();
+                assert_same_frame(
+                    &s.obs.image,
+                    &lone.image,
+                    &format!("env {i}, step {t}, reset"),
+                );
+            } else {
+                let lone = singles[i].step(&actions[i]).unwrap();
+                assert_eq!(s.reward, lone.reward, "env {i}, step {t}: reward");
+                assert_same_frame(&s.obs.image, &lone.obs.image, &format!("env {i}, step {t}"));
+            }
+            compared += 1;
+        }
+        infos = steps.into_iter().map(|s| s.info).collect();
+    }
+    assert_eq!(compared, 20 * n);
+}
+
+/// Frames compared byte for byte, reported by how many pixels differ and where the first is.
+fn assert_same_frame(batched: &[u8], lone: &[u8], what: &str) {
+    assert_eq!(batched.len(), lone.len(), "{what}: frame sizes");
+    let differ: Vec<usize> = (0..batched.len() / 3)
+        .filter(|&p| batched[3 * p..3 * p + 3] != lone[3 * p..3 * p + 3])
+        .collect();
+    if let Some(&p) = differ.first() {
+        let side = IMAGE_SIZE as usize;
+        panic!(
+            "{what}: {} pixel(s) of the batched frame differ from the lone camera's, the first \
+             at (x {}, y {}): {:?} against {:?}",
+            differ.len(),
+            p % side,
+            p / side,
+            &batched[3 * p..3 * p + 3],
+            &lone[3 * p..3 * p + 3]
+        );
+    }
+}

@@ -1,7 +1,7 @@
 //! Off-screen wgpu renderer for the 64×64 front camera.
 //!
-//! All cameras of a batch render into one atlas texture (one 64×64 tile each) in a single
-//! render pass and come back in one readback. Headless: no window, no display. Mesa's
+//! The cameras of a batch render in turn into one 64×64 target, each pass copied into its
+//! slot of one buffer, all in one submission with one readback. Headless: no window, no display. Mesa's
 //! software Vulkan driver (lavapipe) draws by default, GPU or not, so that pixels are the same
 //! on every machine; a hardware adapter is an explicit choice (see [`adapter`]).
 
@@ -115,7 +115,6 @@ pub struct Renderer {
     gpu: Arc<Gpu>,
     camera: CameraConfig,
     capacity: usize,
-    cols: u32,
     uniform_stride: u64,
     uniforms: wgpu::Buffer,
     bind_group: wgpu::BindGroup,
@@ -126,7 +125,11 @@ pub struct Renderer {
     chunks: Vec<Chunk>,
     colour_view: wgpu::TextureView,
     depth_view: wgpu::TextureView,
-    atlas: wgpu::Texture,
+    /// The one 64×64 target every camera draws into in turn, at the same pixel coordinates:
+    /// tiles of a shared atlas put each camera's triangles at another offset, and the
+    /// rasteriser's fixed-point snapping then drew some edge pixels differently from a lone
+    /// camera's frame.
+    frame: wgpu::Texture,
     readback: wgpu::Buffer,
     bytes_per_row: u32,
     staging: Vec<u8>,
@@ -141,9 +144,7 @@ impl Renderer {
         let gpu = gpu()?;
         let device = &gpu.device;
         let capacity = capacity.max(1);
-        let cols = (capacity as f64).sqrt().ceil() as u32;
-        let rows = (capacity as u32).div_ceil(cols);
-        let (width, height) = (cols * IMAGE_SIZE, rows * IMAGE_SIZE);
+        let (width, height) = (IMAGE_SIZE, IMAGE_SIZE);
         let align = device.limits().min_uniform_buffer_offset_alignment as u64;
         let uniform_stride = (std::mem::size_of::<CameraUniform>() as u64).div_ceil(align) * align;
 
@@ -264,8 +265,8 @@ impl Renderer {
                 view_formats: &[],
             })
         };
-        let atlas = target(
-            "atlas",
+        let frame = target(
+            "frame",
             COLOUR_FORMAT,
             wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
         );
@@ -278,14 +279,13 @@ impl Renderer {
             * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
         let readback = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("readback"),
-            size: bytes_per_row as u64 * height as u64,
+            size: bytes_per_row as u64 * height as u64 * capacity as u64,
             usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
         Ok(Renderer {
             camera: camera.clone(),
             capacity,
-            cols,
             uniform_stride,
             uniforms,
             bind_group,
@@ -294,9 +294,9 @@ impl Renderer {
             vertices,
             indices,
             chunks: scene.chunks.clone(),
-            colour_view: atlas.create_view(&Default::default()),
+            colour_view: frame.create_view(&Default::default()),
             depth_view: depth.create_view(&Default::default()),
-            atlas,
+            frame,
             readback,
             bytes_per_row,
             staging: vec![0; uniform_stride as usize * capacity],
@@ -345,53 +345,12 @@ impl Renderer {
             .create_command_encoder(&wgpu::CommandEncoderDescriptor {
                 label: Some("frame"),
             });
-        {
-            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
-                label: Some("cameras"),
-                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                    view: &self.colour_view,
-                    depth_slice: None,
-                    resolve_target: None,
-                    ops: wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(wgpu::Color::BLACK),
-                        store: wgpu::StoreOp::Store,
-                    },
-                })],
-                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                    view: &self.depth_view,
-                    depth_ops: Some(wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(1.0),
-                        store: wgpu::StoreOp::Discard,
-                    }),
-                    stencil_ops: None,
-                }),
-                ..Default::default()
-            });
-            pass.set_vertex_buffer(0, self.vertices.slice(..));
-            pass.set_index_buffer(self.indices.slice(..), wgpu::IndexFormat::Uint32);
-            for (i, ranges) in draws.iter().enumerate() {
-                let (x, y) = self.tile_origin(i);
-                let size = IMAGE_SIZE as f32;
-                pass.set_viewport(x as f32, y as f32, size, size, 0.0, 1.0);
-                pass.set_scissor_rect(x, y, IMAGE_SIZE, IMAGE_SIZE);
-                pass.set_bind_group(
-                    0,
-                    &self.bind_group,
-                    &[(i as u64 * self.uniform_stride) as u32],
-                );
-                pass.set_pipeline(&self.scene_pipeline);
-                for range in ranges {
-                    pass.draw_indexed(range.clone(), 0, 0..1);
-                }
-                // The sky last, only where nothing was drawn (depth still at the far plane).
-                pass.set_pipeline(&self.sky_pipeline);
-                pass.draw(0..3, 0..1);
-            }
+        for (i, ranges) in draws.iter().enumerate() {
+            self.draw_camera(&mut encoder, i, ranges);
+            self.copy_frame_to_readback(&mut encoder, i);
         }
-        let rows_used = (views.len() as u32).div_ceil(self.cols);
-        self.copy_atlas_rows(&mut encoder, rows_used);
         let submission = gpu.queue.submit([encoder.finish()]);
-        let used = self.bytes_per_row as u64 * (rows_used * IMAGE_SIZE) as u64;
+        let used = self.frame_bytes() * views.len() as u64;
         let slice = self.readback.slice(..used);
         let (tx, rx) = std::sync::mpsc::channel();
         slice.map_async(wgpu::MapMode::Read, move |r| {
@@ -416,11 +375,63 @@ impl Renderer {
         Ok(())
     }
 
-    /// Queues the copy of the atlas's first `rows_used` rows of tiles into the readback buffer.
-    fn copy_atlas_rows(&self, encoder: &mut wgpu::CommandEncoder, rows_used: u32) {
+    /// Queues camera `i`'s pass: clear, the visible scene chunks, then the sky where nothing
+    /// was drawn (depth still at the far plane).
+    fn draw_camera(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        i: usize,
+        ranges: &[std::ops::Range<u32>],
+    ) {
+        let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+            label: Some("camera"),
+            color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                view: &self.colour_view,
+                depth_slice: None,
+                resolve_target: None,
+                ops: wgpu::Operations {
+                    load: wgpu::LoadOp::Clear(wgpu::Color::BLACK),
+                    store: wgpu::StoreOp::Store,
+                },
+            })],
+            depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                view: &self.depth_view,
+                depth_ops: Some(wgpu::Operations {
+                    load: wgpu::LoadOp::Clear(1.0),
+                    store: wgpu::StoreOp::Discard,
+                }),
+                stencil_ops: None,
+            }),
+            ..Default::default()
+        });
+        let size = IMAGE_SIZE as f32;
+        pass.set_viewport(0.0, 0.0, size, size, 0.0, 1.0);
+        pass.set_scissor_rect(0, 0, IMAGE_SIZE, IMAGE_SIZE);
+        pass.set_vertex_buffer(0, self.vertices.slice(..));
+        pass.set_index_buffer(self.indices.slice(..), wgpu::IndexFormat::Uint32);
+        pass.set_bind_group(
+            0,
+            &self.bind_group,
+            &[(i as u64 * self.uniform_stride) as u32],
+        );
+        pass.set_pipeline(&self.scene_pipeline);
+        for range in ranges {
+            pass.draw_indexed(range.clone(), 0, 0..1);
+        }
+        pass.set_pipeline(&self.sky_pipeline);
+        pass.draw(0..3, 0..1);
+    }
+
+    /// Bytes of one camera's frame in the readback buffer.
+    fn frame_bytes(&self) -> u64 {
+        self.bytes_per_row as u64 * IMAGE_SIZE as u64
+    }
+
+    /// Queues the copy of the frame just drawn into camera `i`'s slot of the readback buffer.
+    fn copy_frame_to_readback(&self, encoder: &mut wgpu::CommandEncoder, i: usize) {
         encoder.copy_texture_to_buffer(
             wgpu::TexelCopyTextureInfo {
-                texture: &self.atlas,
+                texture: &self.frame,
                 mip_level: 0,
                 origin: wgpu::Origin3d::ZERO,
                 aspect: wgpu::TextureAspect::All,
@@ -428,38 +439,31 @@ impl Renderer {
             wgpu::TexelCopyBufferInfo {
                 buffer: &self.readback,
                 layout: wgpu::TexelCopyBufferLayout {
-                    offset: 0,
+                    offset: self.frame_bytes() * i as u64,
                     bytes_per_row: Some(self.bytes_per_row),
                     rows_per_image: None,
                 },
             },
             wgpu::Extent3d {
-                width: self.cols * IMAGE_SIZE,
-                height: rows_used * IMAGE_SIZE,
+                width: IMAGE_SIZE,
+                height: IMAGE_SIZE,
                 depth_or_array_layers: 1,
             },
         );
     }
 
-    /// Cuts the read-back atlas (RGBA rows of `bytes_per_row`) into one RGB image per camera.
     fn copy_tiles(&self, data: &[u8], out: &mut [Vec<u8>]) {
         for (i, image) in out.iter_mut().enumerate() {
             image.resize(IMAGE_BYTES, 0);
-            let (x0, y0) = self.tile_origin(i);
+            let frame = &data[(self.frame_bytes() * i as u64) as usize..];
             for row in 0..IMAGE_SIZE as usize {
-                let src = (y0 as usize + row) * self.bytes_per_row as usize + x0 as usize * 4;
-                let src = &data[src..src + IMAGE_SIZE as usize * 4];
+                let src = &frame[row * self.bytes_per_row as usize..][..IMAGE_SIZE as usize * 4];
                 let dst = &mut image[row * IMAGE_SIZE as usize * 3..][..IMAGE_SIZE as usize * 3];
                 for (d, s) in dst.chunks_exact_mut(3).zip(src.chunks_exact(4)) {
                     d.copy_from_slice(&s[..3]);
                 }
             }
         }
-    }
-
-    fn tile_origin(&self, i: usize) -> (u32, u32) {
-        let i = i as u32;
-        ((i % self.cols) * IMAGE_SIZE, (i / self.cols) * IMAGE_SIZE)
     }
 }
 
