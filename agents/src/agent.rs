@@ -1,7 +1,6 @@
 //! The interface the harness drives. It depends on no algorithm: the implementations are
 //! built by `factory`, and most of their code is the shared `shell`.
 
-use crate::config::AgentConfig;
 use crate::error::Result;
 use crate::spec::{Action, Mode, Observation, Transition};
 use std::path::Path;
@@ -37,8 +36,6 @@ pub trait Agent {
 
     /// Restores what `save` wrote; the agent must have been built from the same config.
     fn load(&mut self, dir: &Path) -> Result<()>;
-
-    fn config(&self) -> &AgentConfig;
 
     /// Test hook for the numerical guards: makes the loss of `component` NaN in the update
     /// `after` updates from now (0: the next). An unknown component is an error that lists

@@ -1,7 +1,6 @@
 //! Files of a checkpoint directory: safetensors for weights and optimiser moments, JSON for
 //! RNG states and counters, TOML for the config.
 
-use crate::config::AgentConfig;
 use crate::error::{io_err, AgentError, Result};
 use serde::{de::DeserializeOwned, Serialize};
 use std::path::Path;
@@ -22,18 +21,28 @@ pub fn load_json<T: DeserializeOwned>(path: &Path) -> Result<T> {
     })
 }
 
-pub fn save_config(dir: &Path, cfg: &AgentConfig) -> Result<()> {
+/// A resolved config as a checkpoint's `config.toml` records it. The whole config
+/// (`AgentConfig`) implements it, so that the shell saves and compares it without knowing
+/// every algorithm.
+pub trait SavedConfig: Send + Sync {
+    fn to_toml(&self) -> Result<String>;
+
+    /// Whether `text`, a saved `config.toml`, reads as this config (unreadable or invalid
+    /// text is an error).
+    fn same_as(&self, text: &str) -> Result<bool>;
+}
+
+pub fn save_config(dir: &Path, cfg: &dyn SavedConfig) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(io_err(dir))?;
     let path = dir.join("config.toml");
     std::fs::write(&path, cfg.to_toml()?).map_err(io_err(&path))
 }
 
 /// Refuses a checkpoint written by a differently configured agent.
-pub fn check_config(dir: &Path, cfg: &AgentConfig) -> Result<()> {
+pub fn check_config(dir: &Path, cfg: &dyn SavedConfig) -> Result<()> {
     let path = dir.join("config.toml");
     let text = std::fs::read_to_string(&path).map_err(io_err(&path))?;
-    let saved = AgentConfig::from_toml(&text)?;
-    if &saved != cfg {
+    if !cfg.same_as(&text)? {
         return Err(AgentError::Checkpoint {
             path,
             reason: "written by an agent with another config".into(),

@@ -2,25 +2,19 @@
 //!
 //! A config is built from a preset (`paper`, `cpu`, `smoke`) for one algorithm, then
 //! `--set key=value` overrides are applied through its TOML form: the key must already exist
-//! (a typo is an error, never a new setting) and the value must have the key's type.
+//! (a typo is an error, never a new setting) and the value must have the key's type. Each
+//! algorithm's own presets and checks are in its module (see the registry, `crate::algos`);
+//! this module holds what every algorithm shares.
 
+pub use crate::algos::{Algo, AlgoConfig};
+use crate::algorithm::name_enum;
+use crate::checkpoint::SavedConfig;
 use crate::device::DeviceChoice;
 use crate::error::{AgentError, Result};
-use crate::imagination::ImaginationConfig;
 use crate::pixels::PixelScaling;
-use crate::rssm::RssmConfig;
-use crate::slac::SlacConfig;
+use crate::shared::Shared;
+pub use crate::shared::TrainConfig;
 use serde::{Deserialize, Serialize};
-use std::fmt;
-use std::str::FromStr;
-
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Algo {
-    Lvm,
-    Dreamer,
-    Slac,
-}
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -29,119 +23,11 @@ pub enum Preset {
     Paper,
     /// Small enough to train on a 2-core CPU.
     Cpu,
-    /// Tiny: seconds, for tests.
+    /// Tiny, for tests.
     Smoke,
 }
 
-macro_rules! name_enum {
-    ($t:ty, $($v:ident => $s:literal),+) => {
-        impl fmt::Display for $t {
-            fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-                f.write_str(match self { $(Self::$v => $s),+ })
-            }
-        }
-        impl FromStr for $t {
-            type Err = AgentError;
-            fn from_str(s: &str) -> Result<Self> {
-                match s {
-                    $($s => Ok(Self::$v),)+
-                    other => Err(AgentError::Config(format!(
-                        "`{other}` is not one of: {}", [$($s),+].join(", ")))),
-                }
-            }
-        }
-    };
-}
-name_enum!(Algo, Lvm => "lvm", Dreamer => "dreamer", Slac => "slac");
 name_enum!(Preset, Paper => "paper", Cpu => "cpu", Smoke => "smoke");
-
-/// Replay and update schedule, shared by all algorithms (the harness reads the schedule).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct TrainConfig {
-    /// B: sequences per model update.
-    pub batch: usize,
-    /// L: steps per sequence.
-    pub seq_len: usize,
-    pub replay_capacity: usize,
-    /// Random-policy steps collected before learning starts.
-    pub prefill_steps: usize,
-    /// Model updates on the prefill data before the main loop (the paper's pretraining).
-    pub pretrain_updates: usize,
-    /// Every `train_every` env steps, `updates_per_train` updates.
-    pub train_every: usize,
-    pub updates_per_train: usize,
-}
-
-/// One algorithm's own sections, tagged by `algo`. In `run.toml` and a checkpoint's
-/// `config.toml` the tag and the sections sit at the top level beside the shared settings
-/// (`algo = "lvm"`, `[model]`, `[lvm]`), as they always have; serde refuses a section that
-/// does not belong to the algorithm.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "algo", rename_all = "lowercase", deny_unknown_fields)]
-pub enum AlgoConfig {
-    /// LVM: the RSSM (`model`) and the imagination learner's LVM configuration.
-    Lvm {
-        model: RssmConfig,
-        lvm: ImaginationConfig,
-    },
-    /// Dreamer v1: the RSSM and the imagination learner's Dreamer configuration.
-    Dreamer {
-        model: RssmConfig,
-        dreamer: ImaginationConfig,
-    },
-    Slac {
-        slac: SlacConfig,
-    },
-}
-
-impl AlgoConfig {
-    pub fn algo(&self) -> Algo {
-        match self {
-            AlgoConfig::Lvm { .. } => Algo::Lvm,
-            AlgoConfig::Dreamer { .. } => Algo::Dreamer,
-            AlgoConfig::Slac { .. } => Algo::Slac,
-        }
-    }
-
-    /// The paper-size sections of `algo` (LVM's table; Dreamer v1's and SLAC's own defaults).
-    pub fn paper(algo: Algo) -> AlgoConfig {
-        match algo {
-            Algo::Lvm => AlgoConfig::Lvm {
-                model: RssmConfig::lvm_paper(),
-                lvm: ImaginationConfig::lvm_paper(),
-            },
-            Algo::Dreamer => AlgoConfig::Dreamer {
-                model: RssmConfig::dreamer_v1(),
-                dreamer: ImaginationConfig::dreamer_v1(),
-            },
-            Algo::Slac => AlgoConfig::Slac {
-                slac: SlacConfig::paper(),
-            },
-        }
-    }
-
-    /// The RSSM and imagination settings of a world-model algorithm (LVM, Dreamer).
-    pub fn world_model(&self) -> Option<(&RssmConfig, &ImaginationConfig)> {
-        match self {
-            AlgoConfig::Lvm { model, lvm: imag }
-            | AlgoConfig::Dreamer {
-                model,
-                dreamer: imag,
-            } => Some((model, imag)),
-            AlgoConfig::Slac { .. } => None,
-        }
-    }
-
-    /// The name of the imagination section (`lvm` or `dreamer`), for error messages.
-    fn section(&self) -> &'static str {
-        match self {
-            AlgoConfig::Lvm { .. } => "lvm",
-            AlgoConfig::Dreamer { .. } => "dreamer",
-            AlgoConfig::Slac { .. } => "slac",
-        }
-    }
-}
 
 /// Everything needed to build an agent: the settings every algorithm shares, and its own
 /// sections ([`AlgoConfig`]).
@@ -168,37 +54,8 @@ pub struct AgentConfig {
 impl AgentConfig {
     /// The preset's configuration for `algo`.
     pub fn preset(algo: Algo, preset: Preset) -> AgentConfig {
-        let train = match algo {
-            Algo::Slac => {
-                let slac = SlacConfig::paper();
-                TrainConfig {
-                    batch: slac.model_batch,
-                    seq_len: slac.seq_len,
-                    replay_capacity: 100_000,
-                    prefill_steps: 10_000,
-                    pretrain_updates: 100_000,
-                    train_every: 1,
-                    updates_per_train: 1,
-                }
-            }
-            Algo::Lvm | Algo::Dreamer => TrainConfig {
-                batch: 50,
-                seq_len: 50,
-                replay_capacity: 1_000_000,
-                prefill_steps: 5000,
-                pretrain_updates: 100,
-                train_every: 1000,
-                updates_per_train: 100,
-            },
-        };
-        let mut algorithm = AlgoConfig::paper(algo);
-        if let AlgoConfig::Lvm { model, .. } | AlgoConfig::Dreamer { model, .. } = &mut algorithm {
-            // Driving episodes terminate (road edge, stall) and the reward is floored at 0, so
-            // the continuation head is what tells imagination that leaving the road ends all
-            // reward. It is Dreamer v1's `pcont` option for such tasks; LVM's paper does not
-            // mention it. On for both, in every preset (results/reference/ring-cpu/README.md).
-            model.use_cont = true;
-        }
+        let algorithm = AlgoConfig::paper(algo);
+        let train = algorithm.sections().paper_schedule();
         let mut cfg = AgentConfig {
             algorithm,
             preset,
@@ -221,83 +78,32 @@ impl AgentConfig {
         self.algorithm.algo()
     }
 
+    /// The settings the shell and the learners take from the config.
+    pub fn shared(&self) -> Shared {
+        Shared {
+            seed: self.seed,
+            device: self.device,
+            pixels: self.pixels,
+            precision: self.precision,
+            train: self.train.clone(),
+        }
+    }
+
     /// Fits a 2-core CPU: one libtorch thread per job, so that `bench run` trains two jobs
-    /// side by side (two one-thread jobs do more work than one two-thread job), and about a
-    /// second per update on one core. Every change from the paper's values, and why, is listed
-    /// in `results/reference/ring-cpu/README.md`; the tries behind each value are in
-    /// `docs/learning-on-cpu.md`.
+    /// side by side. Every change from the paper's values, and why, is listed in
+    /// `results/reference/ring-cpu/README.md`; the tries behind each value are in
+    /// `docs/learning-on-cpu.md`. The algorithm's own changes are its
+    /// [`crate::algorithm::Algorithm::shrink_cpu`].
     fn shrink_cpu(&mut self) {
         self.threads = 1;
         // Every frame standardised on its own, so that dawn and dusk look like noon to the
         // encoder (`pixels.rs`).
         self.pixels = PixelScaling::PerFrame;
         self.train.replay_capacity = 200_000;
-        match &mut self.algorithm {
-            AlgoConfig::Lvm { model, lvm: imag }
-            | AlgoConfig::Dreamer {
-                model,
-                dreamer: imag,
-            } => {
-                Self::shrink_world_model_cpu(model, imag);
-                // 16 × 32 instead of 50 × 50: a fifth of the pixels per update.
-                self.train.batch = 16;
-                self.train.seq_len = 32;
-                self.train.prefill_steps = 2000;
-                // 80 updates per 1000 env steps: replay ratio 16·32·80/1000 ≈ 41 (paper: 250),
-                // enough for the critics' target to settle within 20k env steps.
-                self.train.updates_per_train = 80;
-                self.train.pretrain_updates = 50;
-            }
-            AlgoConfig::Slac { slac: s } => {
-                self.train.prefill_steps = 2000;
-                // 1 % of the recipe's 100k, yet 1000 × 16 × 8 = 128k replayed steps: five
-                // times LVM's and Dreamer's pretraining (50 × 16 × 32). Half the recipe, as
-                // they keep, would cost more than the rest of the job.
-                self.train.pretrain_updates = 1000;
-                // One update per three env steps with SAC batches of 128: 43 replayed steps
-                // per env step for the model and for SAC, 16.7 % of the recipe's 256, the same
-                // share of its own recipe as LVM and Dreamer keep (41 of 250, 16.4 %)
-                // (results/reference/README.md, "Budgets").
-                self.train.train_every = 3;
-                self.train.updates_per_train = 1;
-                s.depth = 16;
-                s.hidden = 128;
-                s.feature_dim = 128;
-                s.z2 = 128;
-                s.sac_units = 128;
-                s.sac_batch = 128;
-                s.model_batch = 16;
-                s.min_std = 0.1;
-                self.train.batch = 16;
-            }
-        }
+        self.algorithm.sections_mut().shrink_cpu(&mut self.train);
     }
 
-    /// The `cpu` preset's networks for LVM and Dreamer alike.
-    fn shrink_world_model_cpu(model: &mut RssmConfig, imag: &mut ImaginationConfig) {
-        // Half the paper's state and a quarter of its CNN width: the world-model update is the
-        // cost of training, and lane keeping on one road needs no more.
-        *model = RssmConfig {
-            deter: 128,
-            stoch: 32,
-            hidden: 128,
-            depth: 16,
-            dense_units: 128,
-            ..model.clone()
-        };
-        // The paper's horizon, 15 decisions (1.5 s at action repeat 2), is kept: a shorter one
-        // barely sees a speed change.
-        imag.actor.units = 128;
-        imag.critic_units = 128;
-        // Pulls the actor's pre-tanh output (LVM) or mean (Dreamer) towards the neutral action
-        // (coast, wheels straight), so that its tanh cannot saturate at full throttle. Not part
-        // of either algorithm: both get it.
-        imag.actor.preact_penalty = 0.1;
-        // K = 2 keeps LVM's several-trajectories idea at half the imagination cost of 4.
-        imag.traj_num = imag.traj_num.min(2);
-    }
-
-    /// Tiny networks and batches: an update in milliseconds, for tests.
+    /// Tiny networks and batches, for tests.
     fn shrink_smoke(&mut self) {
         self.threads = 1;
         // As the cpu preset, so that the tests run its input path.
@@ -311,43 +117,7 @@ impl AgentConfig {
             train_every: 16,
             updates_per_train: 2,
         };
-        match &mut self.algorithm {
-            AlgoConfig::Lvm { model, lvm: imag }
-            | AlgoConfig::Dreamer {
-                model,
-                dreamer: imag,
-            } => {
-                *model = RssmConfig {
-                    deter: 32,
-                    stoch: 8,
-                    hidden: 32,
-                    depth: 4,
-                    dense_units: 32,
-                    free_nats: 0.0,
-                    ..model.clone()
-                };
-                imag.horizon = 5;
-                imag.actor.units = 32;
-                imag.actor.layers = imag.actor.layers.min(2);
-                imag.critic_units = 32;
-                imag.critic_layers = 2;
-            }
-            AlgoConfig::Slac { slac: s } => {
-                *s = SlacConfig {
-                    z1: 8,
-                    z2: 16,
-                    depth: 4,
-                    hidden: 32,
-                    feature_dim: 32,
-                    sac_batch: 8,
-                    model_batch: 4,
-                    seq_len: 4,
-                    ..s.clone()
-                };
-                self.train.batch = 4;
-                self.train.seq_len = 4;
-            }
-        }
+        self.algorithm.sections_mut().shrink_smoke(&mut self.train);
     }
 
     /// The keys `--set` may name: the config's own TOML tree.
@@ -396,10 +166,7 @@ impl AgentConfig {
         }
         // The replay must hold at least one batch of distinct steps, or sampling can never
         // fill a batch (and fails mid-run, far from the setting that caused it).
-        let largest_batch = match &self.algorithm {
-            AlgoConfig::Slac { slac } => self.train.batch.max(slac.sac_batch),
-            _ => self.train.batch,
-        };
+        let largest_batch = self.algorithm.sections().largest_batch(&self.train);
         let needed = largest_batch * self.train.seq_len;
         if self.train.replay_capacity < needed {
             return bad(
@@ -410,58 +177,18 @@ impl AgentConfig {
                 ),
             );
         }
-        match &self.algorithm {
-            AlgoConfig::Lvm { model, lvm: imag }
-            | AlgoConfig::Dreamer {
-                model,
-                dreamer: imag,
-            } => {
-                validate_model(model)?;
-                validate_imagination(self.algorithm.section(), imag)
-            }
-            AlgoConfig::Slac { slac } => {
-                slac.validate()?;
-                if slac.seq_len != self.train.seq_len || slac.model_batch != self.train.batch {
-                    return bad("slac.seq_len/model_batch", "must equal train.seq_len/batch");
-                }
-                Ok(())
-            }
-        }
+        self.algorithm.sections().validate(&self.train)
     }
 }
 
-fn validate_model(m: &RssmConfig) -> Result<()> {
-    let bad = |why: &str| Err(AgentError::Config(format!("`model` {why}")));
-    if m.deter < 1 || m.stoch < 1 || m.hidden < 1 || m.depth < 1 || m.dense_units < 1 {
-        return bad("sizes must be >= 1");
+impl SavedConfig for AgentConfig {
+    fn to_toml(&self) -> Result<String> {
+        AgentConfig::to_toml(self)
     }
-    if m.image_std <= 0.0 || m.min_std < 0.0 || m.free_nats < 0.0 || m.lr <= 0.0 {
-        return bad("image_std and lr must be > 0, min_std and free_nats >= 0");
-    }
-    Ok(())
-}
 
-fn validate_imagination(name: &str, c: &ImaginationConfig) -> Result<()> {
-    let bad = |f: &str, why: &str| Err(AgentError::Config(format!("`{name}.{f}` {why}")));
-    if c.traj_num < 1 {
-        return bad("traj_num", "must be >= 1");
+    fn same_as(&self, text: &str) -> Result<bool> {
+        Ok(&AgentConfig::from_toml(text)? == self)
     }
-    if c.horizon < 1 {
-        return bad("horizon", "must be >= 1");
-    }
-    if !(1..=2).contains(&c.n_critics) {
-        return bad("n_critics", "must be 1 or 2");
-    }
-    if !(0.0..=1.0).contains(&c.gamma) || !(0.0..=1.0).contains(&c.lambda) {
-        return bad("gamma/lambda", "must lie in [0, 1]");
-    }
-    if c.max_rollouts < 1 {
-        return bad("max_rollouts", "must be >= 1");
-    }
-    if c.expl_noise < 0.0 {
-        return bad("expl_noise", "must be >= 0");
-    }
-    Ok(())
 }
 
 /// Applies `--set` overrides to the configs of several algorithms at once (one comparison):
@@ -547,6 +274,9 @@ pub fn apply_to_each_labelled<S: AsRef<str>>(
 mod tests {
     use super::*;
 
+    use crate::imagination::ImaginationConfig;
+    use crate::rssm::RssmConfig;
+
     fn world_model(cfg: &AgentConfig) -> (&RssmConfig, &ImaginationConfig) {
         cfg.algorithm
             .world_model()
@@ -555,7 +285,7 @@ mod tests {
 
     #[test]
     fn presets_validate_and_round_trip_through_toml() {
-        for algo in [Algo::Lvm, Algo::Dreamer, Algo::Slac] {
+        for algo in Algo::ALL {
             for preset in [Preset::Paper, Preset::Cpu, Preset::Smoke] {
                 let cfg = AgentConfig::preset(algo, preset);
                 cfg.validate()

@@ -6,6 +6,8 @@
 
 pub mod actor;
 pub mod agent;
+pub mod algorithm;
+pub mod algos;
 pub mod checkpoint;
 pub mod config;
 pub mod device;
@@ -26,8 +28,8 @@ pub mod replay;
 pub mod returns;
 pub mod rng;
 pub mod rssm;
+pub mod shared;
 pub mod shell;
-pub mod slac;
 pub mod spec;
 pub mod state_codec;
 pub mod world_model_agent;

@@ -36,18 +36,6 @@ pub fn split_assignment(assignment: &str) -> Result<(&str, &str)> {
     Ok((key.trim(), raw.trim()))
 }
 
-/// Whether the dotted `key` names a value in `schema`.
-pub fn has_key(schema: &toml::Value, key: &str) -> bool {
-    let mut node = schema;
-    for part in key.split('.') {
-        match node.get(part) {
-            Some(next) => node = next,
-            None => return false,
-        }
-    }
-    !node.is_table()
-}
-
 /// Parses `raw` as a TOML value; a bare word (an enum name like `relu`) is taken as a string.
 fn parse_value(raw: &str) -> toml::Value {
     toml::from_str::<toml::Table>(&format!("v = {raw}"))
@@ -109,7 +97,7 @@ pub fn set(tree: &mut toml::Value, schema: &toml::Value, key: &str, raw: &str) -
 }
 
 /// `value` with every `key=value` of `overrides` applied in order. Keys are checked against
-/// `schema` (see [`set`]); `reserved` keys are refused with `why`.
+/// `schema` (see [`set`]).
 pub fn apply<T, S>(value: &T, schema: &toml::Value, overrides: &[S]) -> Result<T>
 where
     T: Serialize + DeserializeOwned,

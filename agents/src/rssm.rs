@@ -9,7 +9,7 @@ use crate::dist::DiagGaussian;
 use crate::nets::{Activation, GruCell, Mlp};
 use crate::rng::TorchRng;
 use crate::spec::ObsSpec;
-use crate::state_codec::{state_input, ObsCodec};
+use crate::state_codec::{state_input, CodecSizes, ObsCodec};
 use serde::{Deserialize, Serialize};
 use tch::nn::{self, Module};
 use tch::{Device, Kind, Tensor};
@@ -226,8 +226,14 @@ impl WorldModel {
         let feat = cfg.feat_dim();
         let (codec, img_in, gru, prior_net, post_net, reward_head, cont_head) =
             rng.with_seeded(|| {
-                let codec = ObsCodec::new(&p, obs, cfg);
-                let embed = codec.embed_dim(cfg);
+                let sizes = CodecSizes {
+                    feat,
+                    depth: cfg.depth,
+                    dense_units: cfg.dense_units,
+                    dense_act: cfg.dense_act,
+                };
+                let codec = ObsCodec::new(&p, obs, &sizes);
+                let embed = codec.embed_dim(&sizes);
                 (
                     codec,
                     nn::linear(
@@ -295,11 +301,6 @@ impl WorldModel {
     /// Which of an observation's inputs this model reads: `image` or `state`.
     pub fn input<'a>(&self, image: &'a Tensor, state: &'a Tensor) -> &'a Tensor {
         self.codec.pick(image, state)
-    }
-
-    /// Whether the model observes camera images (and so can show reconstructions).
-    pub fn sees_images(&self) -> bool {
-        matches!(self.codec, ObsCodec::Camera { .. })
     }
 
     /// One prior step: h_t = GRU(h_{t-1}, [s_{t-1}, a_{t-1}]), p(s_t | h_t).

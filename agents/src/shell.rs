@@ -4,13 +4,14 @@
 //! seed salts, the NaN hook, the train loops with their running means, checkpoint files and the
 //! set-up half of `reconstruct`. A learner owns its networks, optimisers and updates.
 //!
-//! Adding an algorithm with its own world model is one file: a config struct, a `Learner`
-//! implementation, and a variant in [`crate::config::AlgoConfig`] matched in
-//! [`crate::factory::build`].
+//! Adding an algorithm with its own world model is one file (its sections, presets and
+//! validation as a [`crate::algorithm::Algorithm`], and a `Learner`) and one line in the
+//! registry, `crate::algos`.
 
 use crate::agent::{Agent, Metrics, Reconstruction};
-use crate::checkpoint::{check_config, load_json, load_vars, save_config, save_json};
-use crate::config::AgentConfig;
+use crate::checkpoint::{
+    check_config, load_json, load_vars, save_config, save_json, SavedConfig,
+};
 use crate::error::{AgentError, Result};
 use crate::guard::Poison;
 use crate::optim::Adam;
@@ -18,6 +19,7 @@ use crate::pixels::{camera_input, decoded_to_u8, PixelScaling};
 use crate::replay::{Replay, ReplayRngState};
 use crate::rng::{mix, TorchRng};
 use crate::rssm::WmBatch;
+use crate::shared::Shared;
 use crate::spec::{Action, ActionSpec, Mode, ObsSpec, Observation, Transition};
 use crate::state_codec::state_input;
 use serde::{Deserialize, Serialize};
@@ -42,7 +44,7 @@ pub struct Inputs {
 }
 
 impl Inputs {
-    fn new(cfg: &AgentConfig, obs: &ObsSpec, action: &ActionSpec) -> Result<Inputs> {
+    fn new(cfg: &Shared, obs: &ObsSpec, action: &ActionSpec) -> Result<Inputs> {
         if obs.image.is_empty() && obs.state_dim == 0 {
             return Err(AgentError::Spec(
                 "the observation has neither an image nor a state".into(),
@@ -134,7 +136,7 @@ impl Ctx<'_> {
 
 /// What a learner is built from besides its own config.
 pub struct Init<'a> {
-    pub shared: &'a AgentConfig,
+    pub shared: &'a Shared,
     pub inputs: &'a Inputs,
     /// The weight-initialisation stream.
     pub rng: &'a mut TorchRng,
@@ -162,7 +164,7 @@ pub struct Steps {
 
 /// One algorithm: its networks, optimisers and updates. The shell does the rest.
 pub trait Learner: Sized {
-    /// The algorithm's own settings (its sections of [`AgentConfig`]).
+    /// The algorithm's own settings (its sections of the config).
     type Config;
 
     /// Salt of the weight-initialisation stream (per algorithm, as runs were made with it).
@@ -208,7 +210,9 @@ struct RngStates {
 
 /// An [`Agent`] made of the shared parts and one [`Learner`].
 pub struct AgentShell<L: Learner> {
-    cfg: AgentConfig,
+    cfg: Shared,
+    /// The whole config, as checkpoints record it.
+    record: Box<dyn SavedConfig>,
     pub inputs: Inputs,
     pub learner: L,
     pub replay: Replay,
@@ -232,7 +236,8 @@ fn eval_stream(seed: u64, point: u64) -> TorchRng {
 impl<L: Learner> AgentShell<L> {
     pub fn new(
         learner_cfg: &L::Config,
-        cfg: &AgentConfig,
+        cfg: &Shared,
+        record: Box<dyn SavedConfig>,
         obs: &ObsSpec,
         action: &ActionSpec,
     ) -> Result<AgentShell<L>> {
@@ -265,6 +270,7 @@ impl<L: Learner> AgentShell<L> {
             eval_rng: eval_stream(cfg.seed, 0),
             poison: Poison::default(),
             cfg: cfg.clone(),
+            record,
             inputs,
             learner,
         })
@@ -357,7 +363,7 @@ impl<L: Learner> Agent for AgentShell<L> {
     }
 
     fn save(&mut self, dir: &Path) -> Result<()> {
-        save_config(dir, &self.cfg)?;
+        save_config(dir, self.record.as_ref())?;
         for (name, vs) in self.learner.stores() {
             vs.save(dir.join(format!("{name}.safetensors")))?;
         }
@@ -374,7 +380,7 @@ impl<L: Learner> Agent for AgentShell<L> {
     }
 
     fn load(&mut self, dir: &Path) -> Result<()> {
-        check_config(dir, &self.cfg)?;
+        check_config(dir, self.record.as_ref())?;
         for (name, vs) in self.learner.stores() {
             load_vars(vs, &dir.join(format!("{name}.safetensors")))?;
         }
@@ -393,10 +399,6 @@ impl<L: Learner> Agent for AgentShell<L> {
     fn inject_nan(&mut self, after: usize, component: &str) -> Result<()> {
         let components = self.learner.components();
         self.poison.arm(after, component, &components)
-    }
-
-    fn config(&self) -> &AgentConfig {
-        &self.cfg
     }
 
     fn reconstruct(

@@ -7,14 +7,24 @@
 //! very different sizes (speed ≈ 10 m/s beside curvature ≈ 0.02 1/m), and unscaled the
 //! squared error of the decoder would be the speed's alone.
 
-use crate::nets::{ConvDecoder, ConvEncoder, Mlp};
-use crate::rssm::RssmConfig;
+use crate::nets::{Activation, ConvDecoder, ConvEncoder, Mlp};
 use crate::spec::ObsSpec;
 use tch::nn;
 use tch::{Device, Tensor};
 
 /// Hidden layers of the state encoder and decoder (width `model.dense_units`).
 const STATE_LAYERS: usize = 2;
+
+/// The world model's sizes that its encoder and decoder are built from (`model.*`).
+#[derive(Clone, Copy, Debug)]
+pub struct CodecSizes {
+    /// Size of the model state the decoder reads.
+    pub feat: i64,
+    /// CNN depth multiplier.
+    pub depth: i64,
+    pub dense_units: i64,
+    pub dense_act: Activation,
+}
 
 /// f32 states laid out behind the leading dims `lead` (`[N]` or `[B, T]`) -> symlog float
 /// [lead.., D].
@@ -38,11 +48,10 @@ pub enum ObsCodec {
 }
 
 impl ObsCodec {
-    /// The state pair when the spec has no image, else the conv pair; `feat` is the size of
-    /// the model state the decoder reads. Creates the encoder's variables first, then the
-    /// decoder's (the order the seeded initialisation depends on).
-    pub fn new(p: &nn::Path, obs: &ObsSpec, cfg: &RssmConfig) -> ObsCodec {
-        let feat = cfg.feat_dim();
+    /// The state pair when the spec has no image, else the conv pair. Creates the encoder's
+    /// variables first, then the decoder's (the order the seeded initialisation depends on).
+    pub fn new(p: &nn::Path, obs: &ObsSpec, cfg: &CodecSizes) -> ObsCodec {
+        let feat = cfg.feat;
         if obs.image.is_empty() {
             let d = obs.state_dim as i64;
             let mlp = |name: &str, input: i64, output: i64| {
@@ -72,7 +81,7 @@ impl ObsCodec {
     }
 
     /// Size of an embedding.
-    pub fn embed_dim(&self, cfg: &RssmConfig) -> i64 {
+    pub fn embed_dim(&self, cfg: &CodecSizes) -> i64 {
         match self {
             ObsCodec::Camera { encoder, .. } => encoder.out_dim,
             ObsCodec::State { .. } => cfg.dense_units,

@@ -1,14 +1,20 @@
 //! LVM and Dreamer as one learner: an RSSM world model plus the imagination learner,
-//! configured by the `lvm` or `dreamer` section. The shell around it is [`AgentShell`].
+//! configured by the `lvm` or `dreamer` section. The shell around it is [`AgentShell`]. The
+//! two algorithms differ by configuration alone: their presets, schedule and validation are
+//! written here once ([`ImaginationAlgorithm`]), and `algos/{lvm,dreamer}.rs` name their
+//! sections and paper values.
 
-use crate::agent::Metrics;
-use crate::error::Result;
+use crate::agent::{Agent, Metrics};
+use crate::algorithm::Algorithm;
+use crate::checkpoint::SavedConfig;
+use crate::error::{AgentError, Result};
 use crate::imagination::{ImagMetrics, ImaginationConfig, ImaginationLearner};
 use crate::optim::Adam;
 use crate::rng::TorchRng;
 use crate::rssm::{LatentState, RssmConfig, WmBatch, WmOutput, WorldModel};
+use crate::shared::{Shared, TrainConfig};
 use crate::shell::{ActInput, AgentShell, Ctx, Init, Learner, Steps};
-use crate::spec::Mode;
+use crate::spec::{ActionSpec, Mode, ObsSpec};
 use tch::{nn, Kind, Tensor};
 
 /// LVM or Dreamer: the shared shell around [`WorldModelLearner`].
@@ -213,4 +219,162 @@ impl WorldModelAgent {
         let (l, mut ctx) = self.split();
         l.imagination_step(starts, &mut ctx)
     }
+}
+
+/// An algorithm made of the RSSM and the imagination learner: its sections are a `model`
+/// table and an imagination table named [`Self::SECTION`].
+pub trait ImaginationAlgorithm {
+    /// The imagination table's name, as error messages give it.
+    const SECTION: &'static str;
+
+    /// The paper's RSSM and imagination settings, as the algorithm's papers give them.
+    fn paper_sections() -> Self;
+
+    fn parts(&self) -> (&RssmConfig, &ImaginationConfig);
+
+    fn parts_mut(&mut self) -> (&mut RssmConfig, &mut ImaginationConfig);
+}
+
+impl<T> Algorithm for T
+where
+    T: ImaginationAlgorithm + std::fmt::Debug + Send + Sync,
+{
+    fn paper() -> T {
+        let mut sections = T::paper_sections();
+        // Driving episodes terminate (road edge, stall) and the reward is floored at 0, so
+        // the continuation head is what tells imagination that leaving the road ends all
+        // reward. It is Dreamer v1's `pcont` option for such tasks; LVM's paper does not
+        // mention it. On for both, in every preset (results/reference/ring-cpu/README.md).
+        sections.parts_mut().0.use_cont = true;
+        sections
+    }
+
+    fn paper_schedule(&self) -> TrainConfig {
+        TrainConfig {
+            batch: 50,
+            seq_len: 50,
+            replay_capacity: 1_000_000,
+            prefill_steps: 5000,
+            pretrain_updates: 100,
+            train_every: 1000,
+            updates_per_train: 100,
+        }
+    }
+
+    fn shrink_cpu(&mut self, train: &mut TrainConfig) {
+        let (model, imag) = self.parts_mut();
+        // Half the paper's state and a quarter of its CNN width: the world-model update is the
+        // cost of training, and lane keeping on one road needs no more.
+        *model = RssmConfig {
+            deter: 128,
+            stoch: 32,
+            hidden: 128,
+            depth: 16,
+            dense_units: 128,
+            ..model.clone()
+        };
+        // The paper's horizon, 15 decisions (1.5 s at action repeat 2), is kept: a shorter one
+        // barely sees a speed change.
+        imag.actor.units = 128;
+        imag.critic_units = 128;
+        // Pulls the actor's pre-tanh output (LVM) or mean (Dreamer) towards the neutral action
+        // (coast, wheels straight), so that its tanh cannot saturate at full throttle. Not part
+        // of either algorithm: both get it.
+        imag.actor.preact_penalty = 0.1;
+        // K = 2 keeps LVM's several-trajectories idea at half the imagination cost of 4.
+        imag.traj_num = imag.traj_num.min(2);
+        // 16 × 32 instead of 50 × 50: a fifth of the pixels per update.
+        train.batch = 16;
+        train.seq_len = 32;
+        train.prefill_steps = 2000;
+        // 80 updates per 1000 env steps: replay ratio 16·32·80/1000 ≈ 41 (paper: 250),
+        // enough for the critics' target to settle within 20k env steps.
+        train.updates_per_train = 80;
+        train.pretrain_updates = 50;
+    }
+
+    fn shrink_smoke(&mut self, _train: &mut TrainConfig) {
+        let (model, imag) = self.parts_mut();
+        *model = RssmConfig {
+            deter: 32,
+            stoch: 8,
+            hidden: 32,
+            depth: 4,
+            dense_units: 32,
+            free_nats: 0.0,
+            ..model.clone()
+        };
+        imag.horizon = 5;
+        imag.actor.units = 32;
+        imag.actor.layers = imag.actor.layers.min(2);
+        imag.critic_units = 32;
+        imag.critic_layers = 2;
+    }
+
+    fn validate(&self, _train: &TrainConfig) -> Result<()> {
+        let (model, imag) = self.parts();
+        validate_model(model)?;
+        validate_imagination(T::SECTION, imag)
+    }
+
+    fn build(
+        &self,
+        shared: &Shared,
+        record: Box<dyn SavedConfig>,
+        obs: &ObsSpec,
+        action: &ActionSpec,
+    ) -> Result<Box<dyn Agent>> {
+        let own = WorldModelConfig::of(self.parts());
+        Ok(Box::new(WorldModelAgent::new(
+            &own, shared, record, obs, action,
+        )?))
+    }
+
+    fn world_model(&self) -> Option<(&RssmConfig, &ImaginationConfig)> {
+        Some(self.parts())
+    }
+}
+
+impl WorldModelConfig {
+    /// The learner's settings from an algorithm's sections.
+    pub fn of((model, imagination): (&RssmConfig, &ImaginationConfig)) -> WorldModelConfig {
+        WorldModelConfig {
+            model: model.clone(),
+            imagination: imagination.clone(),
+        }
+    }
+}
+
+fn validate_model(m: &RssmConfig) -> Result<()> {
+    let bad = |why: &str| Err(AgentError::Config(format!("`model` {why}")));
+    if m.deter < 1 || m.stoch < 1 || m.hidden < 1 || m.depth < 1 || m.dense_units < 1 {
+        return bad("sizes must be >= 1");
+    }
+    if m.image_std <= 0.0 || m.min_std < 0.0 || m.free_nats < 0.0 || m.lr <= 0.0 {
+        return bad("image_std and lr must be > 0, min_std and free_nats >= 0");
+    }
+    Ok(())
+}
+
+fn validate_imagination(name: &str, c: &ImaginationConfig) -> Result<()> {
+    let bad = |f: &str, why: &str| Err(AgentError::Config(format!("`{name}.{f}` {why}")));
+    if c.traj_num < 1 {
+        return bad("traj_num", "must be >= 1");
+    }
+    if c.horizon < 1 {
+        return bad("horizon", "must be >= 1");
+    }
+    if !(1..=2).contains(&c.n_critics) {
+        return bad("n_critics", "must be 1 or 2");
+    }
+    if !(0.0..=1.0).contains(&c.gamma) || !(0.0..=1.0).contains(&c.lambda) {
+        return bad("gamma/lambda", "must lie in [0, 1]");
+    }
+    if c.max_rollouts < 1 {
+        return bad("max_rollouts", "must be >= 1");
+    }
+    if c.expl_noise < 0.0 {
+        return bad("expl_noise", "must be >= 0");
+    }
+    Ok(())
 }

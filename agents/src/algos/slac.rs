@@ -7,14 +7,17 @@
 //! was received on arriving at it. The SAC transition of a length-L sequence is its last one
 //! (L−2 → L−1); the actor sees the L−1 features up to the decision and the actions between them.
 
-use crate::agent::Metrics;
+use crate::agent::{Agent, Metrics};
+use crate::algorithm::Algorithm;
+use crate::checkpoint::SavedConfig;
 use crate::dist::DiagGaussian;
 use crate::error::{AgentError, Result};
 use crate::nets::{Activation, ConvDecoder, ConvEncoder, Mlp};
 use crate::optim::Adam;
 use crate::rng::TorchRng;
+use crate::shared::{Shared, TrainConfig};
 use crate::shell::{ActInput, AgentShell, Ctx, Init, Learner, Steps};
-use crate::spec::Mode;
+use crate::spec::{ActionSpec, Mode, ObsSpec};
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 use tch::nn::{self, Module};
@@ -91,6 +94,100 @@ impl SlacConfig {
             return bad("z1/z2/depth/init_alpha", "must be positive");
         }
         Ok(())
+    }
+}
+
+/// SLAC's sections of the config: its latent model and SAC, in one table (`slac`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Slac {
+    pub slac: SlacConfig,
+}
+
+impl Algorithm for Slac {
+    fn paper() -> Slac {
+        Slac {
+            slac: SlacConfig::paper(),
+        }
+    }
+
+    fn paper_schedule(&self) -> TrainConfig {
+        TrainConfig {
+            batch: self.slac.model_batch,
+            seq_len: self.slac.seq_len,
+            replay_capacity: 100_000,
+            prefill_steps: 10_000,
+            pretrain_updates: 100_000,
+            train_every: 1,
+            updates_per_train: 1,
+        }
+    }
+
+    fn shrink_cpu(&mut self, train: &mut TrainConfig) {
+        let s = &mut self.slac;
+        train.prefill_steps = 2000;
+        // 1 % of the recipe's 100k, yet 1000 × 16 × 8 = 128k replayed steps: five times LVM's
+        // and Dreamer's pretraining (50 × 16 × 32). Half the recipe, as they keep, would cost
+        // more than the rest of the job.
+        train.pretrain_updates = 1000;
+        // One update per three env steps with SAC batches of 128: 43 replayed steps per env
+        // step for the model and for SAC, 16.7 % of the recipe's 256, the same share of its own
+        // recipe as LVM and Dreamer keep (41 of 250, 16.4 %) (results/reference/README.md,
+        // "Budgets").
+        train.train_every = 3;
+        train.updates_per_train = 1;
+        s.depth = 16;
+        s.hidden = 128;
+        s.feature_dim = 128;
+        s.z2 = 128;
+        s.sac_units = 128;
+        s.sac_batch = 128;
+        s.model_batch = 16;
+        s.min_std = 0.1;
+        train.batch = 16;
+    }
+
+    fn shrink_smoke(&mut self, train: &mut TrainConfig) {
+        self.slac = SlacConfig {
+            z1: 8,
+            z2: 16,
+            depth: 4,
+            hidden: 32,
+            feature_dim: 32,
+            sac_batch: 8,
+            model_batch: 4,
+            seq_len: 4,
+            ..self.slac.clone()
+        };
+        train.batch = 4;
+        train.seq_len = 4;
+    }
+
+    fn largest_batch(&self, train: &TrainConfig) -> usize {
+        train.batch.max(self.slac.sac_batch)
+    }
+
+    fn validate(&self, train: &TrainConfig) -> Result<()> {
+        let slac = &self.slac;
+        slac.validate()?;
+        if slac.seq_len != train.seq_len || slac.model_batch != train.batch {
+            return Err(AgentError::Config(
+                "`slac.seq_len/model_batch` must equal train.seq_len/batch".into(),
+            ));
+        }
+        Ok(())
+    }
+
+    fn build(
+        &self,
+        shared: &Shared,
+        record: Box<dyn SavedConfig>,
+        obs: &ObsSpec,
+        action: &ActionSpec,
+    ) -> Result<Box<dyn Agent>> {
+        Ok(Box::new(SlacAgent::new(
+            &self.slac, shared, record, obs, action,
+        )?))
     }
 }
 
