@@ -128,11 +128,11 @@ fn bench_eval_on_a_checkpoint_reproduces_the_runs_own_evaluation_row() {
     run_ok(&mut smoke_run(
         &scenario,
         &out,
-        "lvm,dreamer,slac",
+        &agents::Algo::ALL.map(|a| a.to_string()).join(","),
         &["--set", "run.eval_episodes=3"],
     ));
     run_ok(bench().args(["eval", "--episodes", "3", "--run"]).arg(&out));
-    for algo in ["lvm", "dreamer", "slac"] {
+    for algo in &agents::Algo::ALL.map(|a| a.to_string()) {
         let job = out.join(algo).join("seed-0");
         let eval = read(&job.join("eval.csv"));
         let last = eval.lines().last().unwrap();

@@ -52,7 +52,7 @@ fn three_algorithms_two_seeds_write_every_file_and_column_then_eval_and_report()
     run_ok(&mut smoke_run(
         &scenario,
         &out,
-        "lvm,dreamer,slac",
+        &agents::Algo::ALL.map(|a| a.to_string()).join(","),
         2,
         200,
         &["--jobs", "2"],
@@ -68,14 +68,14 @@ fn three_algorithms_two_seeds_write_every_file_and_column_then_eval_and_report()
     assert_eq!(plan["jobs"].as_array().unwrap().len(), 6);
     let sc = plan["scenarios"]["ring-short"].as_table().unwrap();
     assert!(sc["text"].as_str().unwrap().contains("max_steps = 60"));
-    for algo in ["lvm", "dreamer", "slac"] {
+    for algo in &agents::Algo::ALL.map(|a| a.to_string()) {
         assert!(
             plan["agents"][algo]["train"].is_table(),
             "run.toml lacks {algo}'s config"
         );
     }
 
-    for algo in ["lvm", "dreamer", "slac"] {
+    for algo in &agents::Algo::ALL.map(|a| a.to_string()) {
         for seed in 0..2 {
             let dir = out.join(format!("{algo}/seed-{seed}"));
             let curve = read(&dir.join("curve.csv"));
@@ -146,7 +146,7 @@ fn three_algorithms_two_seeds_write_every_file_and_column_then_eval_and_report()
     let eval = run_ok(bench().args(["eval", "--episodes", "2", "--run"]).arg(&out));
     let table = String::from_utf8_lossy(&eval.stdout);
     assert!(table.contains("slac/seed-1"), "{table}");
-    for algo in ["lvm", "dreamer", "slac"] {
+    for algo in &agents::Algo::ALL.map(|a| a.to_string()) {
         check_reeval_against_its_episodes(&out.join(format!("{algo}/seed-0")));
     }
 

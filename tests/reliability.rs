@@ -888,7 +888,7 @@ fn seeded_mutation_fuzzing_of_the_parsers_finds_no_panic() {
                 }
                 1 => {
                     let lines: Vec<&str> = input.lines().collect();
-                    for algo in [Algo::Lvm, Algo::Dreamer, Algo::Slac] {
+                    for algo in Algo::ALL {
                         if let Ok(cfg) =
                             AgentConfig::preset(algo, Preset::Smoke).with_overrides(&lines)
                         {

@@ -6,8 +6,8 @@
 //! algorithm's own presets and checks are in its module (see the registry, `crate::algos`);
 //! this module holds what every algorithm shares.
 
-pub use crate::algos::{Algo, AlgoConfig};
 use crate::algorithm::name_enum;
+pub use crate::algos::{Algo, AlgoConfig};
 use crate::checkpoint::SavedConfig;
 use crate::device::DeviceChoice;
 use crate::error::{AgentError, Result};
@@ -343,6 +343,35 @@ mod tests {
             toml::to_string(&unknown).unwrap(),
         ] {
             assert!(AgentConfig::from_toml(&bad).is_err(), "accepted:\n{bad}");
+        }
+        // Every algorithm's sections refuse an unknown key and the other algorithms' own
+        // sections.
+        let trees = Algo::ALL.map(|a| {
+            let text = AgentConfig::preset(a, Preset::Smoke).to_toml().unwrap();
+            toml::from_str::<toml::Table>(&text).unwrap()
+        });
+        for (a, tree) in Algo::ALL.iter().zip(&trees) {
+            let mut unknown = tree.clone();
+            unknown.insert("colour".into(), toml::Value::String("red".into()));
+            let bad = toml::to_string(&unknown).unwrap();
+            assert!(
+                AgentConfig::from_toml(&bad).is_err(),
+                "{a} took colour:\n{bad}"
+            );
+            for (b, other) in Algo::ALL.iter().zip(&trees).filter(|(b, _)| b != &a) {
+                let own = other
+                    .iter()
+                    .filter(|(k, v)| v.is_table() && !tree.contains_key(*k));
+                for (key, section) in own {
+                    let mut with = tree.clone();
+                    with.insert(key.clone(), section.clone());
+                    let bad = toml::to_string(&with).unwrap();
+                    assert!(
+                        AgentConfig::from_toml(&bad).is_err(),
+                        "{a} took {b}'s {key}"
+                    );
+                }
+            }
         }
     }
 

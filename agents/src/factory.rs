@@ -37,7 +37,9 @@ pub fn world_model_agent(
 /// The concrete SLAC agent.
 pub fn slac_agent(cfg: &AgentConfig, obs: &ObsSpec, action: &ActionSpec) -> Result<SlacAgent> {
     match &cfg.algorithm {
-        AlgoConfig::Slac(s) => SlacAgent::new(&s.slac, &cfg.shared(), Box::new(cfg.clone()), obs, action),
+        AlgoConfig::Slac(s) => {
+            SlacAgent::new(&s.slac, &cfg.shared(), Box::new(cfg.clone()), obs, action)
+        }
         other => Err(AgentError::Config(format!("{} is not SLAC", other.algo()))),
     }
 }
@@ -63,15 +65,22 @@ mod tests {
 
         let cfg = AgentConfig::preset(Algo::Toy, Preset::Smoke);
         let text = cfg.to_toml().unwrap();
-        assert!(text.starts_with("algo = \"toy\"\n") && text.contains("[toy]\nlr = "), "{text}");
+        assert!(
+            text.starts_with("algo = \"toy\"\n") && text.contains("[toy]\nlr = "),
+            "{text}"
+        );
         assert_eq!(AgentConfig::from_toml(&text).unwrap(), cfg);
-        let lvm_text = AgentConfig::preset(Algo::Lvm, Preset::Smoke).to_toml().unwrap();
+        let lvm_text = AgentConfig::preset(Algo::Lvm, Preset::Smoke)
+            .to_toml()
+            .unwrap();
         let toy_in_lvm = format!("{lvm_text}\n[toy]\nlr = 0.5\n");
         assert!(AgentConfig::from_toml(&toy_in_lvm).is_err(), "{toy_in_lvm}");
         let e = cfg.clone().with_overrides(&["toy.lr=0"]).unwrap_err();
         assert!(e.to_string().contains("`toy.lr` must be > 0"), "{e}");
 
-        let all = Algo::ALL.map(|a| AgentConfig::preset(a, Preset::Smoke)).to_vec();
+        let all = Algo::ALL
+            .map(|a| AgentConfig::preset(a, Preset::Smoke))
+            .to_vec();
         let out = apply_to_each(all.clone(), &["toy.lr=0.5", "seed=3"]).unwrap();
         for (before, after) in all.iter().zip(&out) {
             assert_eq!(after.seed, 3, "{}", after.algo());

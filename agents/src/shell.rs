@@ -9,9 +9,7 @@
 //! registry, `crate::algos`.
 
 use crate::agent::{Agent, Metrics, Reconstruction};
-use crate::checkpoint::{
-    check_config, load_json, load_vars, save_config, save_json, SavedConfig,
-};
+use crate::checkpoint::{check_config, load_json, load_vars, save_config, save_json, SavedConfig};
 use crate::error::{AgentError, Result};
 use crate::guard::Poison;
 use crate::optim::Adam;

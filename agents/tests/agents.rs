@@ -390,7 +390,7 @@ fn first_losses_with(algo: Algo, overrides: &[&str], n: usize) -> Vec<Vec<u64>> 
 #[test]
 fn same_seed_same_first_20_updates_bit_for_bit() {
     setup();
-    for algo in [Algo::Lvm, Algo::Dreamer, Algo::Slac] {
+    for algo in Algo::ALL {
         let (a, b) = (first_losses(algo, 7, 20), first_losses(algo, 7, 20));
         assert_eq!(a, b, "{algo}: same seed, different losses");
         assert_ne!(
@@ -406,7 +406,7 @@ fn same_seed_same_first_20_updates_bit_for_bit() {
 #[test]
 fn bf16_same_seed_same_first_10_updates_bit_for_bit() {
     setup();
-    for algo in [Algo::Lvm, Algo::Dreamer, Algo::Slac] {
+    for algo in Algo::ALL {
         let bf16 = || first_losses_with(algo, &["seed=7", "precision=bf16"], 10);
         let a = bf16();
         assert_eq!(a, bf16(), "{algo}: same seed in bf16, different losses");

@@ -53,7 +53,7 @@ fn every_algorithm_trains_and_acts_on_cuda_in_fp32_and_bf16() {
     if !cuda_or_skip("every_algorithm_trains_and_acts_on_cuda_in_fp32_and_bf16") {
         return;
     }
-    for algo in [Algo::Lvm, Algo::Dreamer, Algo::Slac] {
+    for algo in Algo::ALL {
         for precision in ["fp32", "bf16"] {
             let cfg = on_cuda(algo, precision);
             let mut agent = agents::build(&cfg, &ObsSpec::default(), &ActionSpec::default())

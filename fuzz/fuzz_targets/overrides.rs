@@ -10,7 +10,7 @@ libfuzzer_sys::fuzz_target!(|data: &[u8]| {
         return;
     };
     let sets: Vec<&str> = text.split('\n').collect();
-    for algo in [Algo::Lvm, Algo::Dreamer, Algo::Slac] {
+    for algo in Algo::ALL {
         for preset in [Preset::Smoke, Preset::Paper] {
             if let Ok(cfg) = AgentConfig::preset(algo, preset).with_overrides(&sets) {
                 let _ = cfg.validate();

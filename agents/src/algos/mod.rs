@@ -85,7 +85,10 @@ impl AlgoConfig {
     /// The RSSM and imagination settings of a world-model algorithm (LVM, Dreamer).
     pub fn world_model(
         &self,
-    ) -> Option<(&crate::rssm::RssmConfig, &crate::imagination::ImaginationConfig)> {
+    ) -> Option<(
+        &crate::rssm::RssmConfig,
+        &crate::imagination::ImaginationConfig,
+    )> {
         self.sections().world_model()
     }
 }
