@@ -118,7 +118,7 @@ fn three_algorithms_two_seeds_write_every_file_and_column_then_eval_and_report()
             let last = train_rows.last().unwrap();
             assert!(last[2].parse::<f64>().unwrap().is_finite(), "loss_model");
             // Columns an algorithm lacks stay empty: Dreamer has one critic, SLAC no value.
-            match algo {
+            match algo.as_str() {
                 "dreamer" => assert_eq!(last[8], "", "dreamer has no second critic"),
                 "slac" => assert_eq!(last[9], "", "slac reports no value_mean"),
                 _ => assert!(last[8].parse::<f64>().is_ok(), "lvm has two critics"),
