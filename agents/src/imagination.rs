@@ -6,7 +6,7 @@
 //! (frozen) world model. Dreamer v1: K = 1, one critic, tanh-normal actor. LVM: K > 1, two
 //! critics, deterministic actor.
 
-use crate::actor::{Actor, ActorConfig, ActorKind};
+use crate::actor::{Actor, ActorConfig};
 use crate::error::Result;
 use crate::guard::{check_loss, Poison};
 use crate::nets::{Activation, Mlp};
@@ -41,66 +41,6 @@ pub struct ImaginationConfig {
     /// Trajectories imagined at once; larger batches are split and their gradients
     /// accumulated (bounds memory: LVM's 50 × 50 × K=4 starts would need ~5 GiB at once).
     pub max_rollouts: i64,
-}
-
-impl ImaginationConfig {
-    /// danijar/dreamer defaults: K = 1, one value net (3 × 400 ELU), tanh-normal actor
-    /// (4 × 400 ELU, init_std 5, mean_scale 5, min_std 1e-4), H 15, γ 0.99, λ 0.95,
-    /// lr 8e-5 both, clip 100, exploration N(0, 0.3). Adam ε 1e-4 is this project's value for
-    /// every world-model optimiser, not v1's: danijar/dreamer's `tools.Adam` builds
-    /// `tf.optimizers.Adam(lr)`, Keras's default ε = 1e-7 (DreamerV2 uses 1e-5).
-    pub fn dreamer_v1() -> ImaginationConfig {
-        ImaginationConfig {
-            traj_num: 1,
-            horizon: 15,
-            gamma: 0.99,
-            lambda: 0.95,
-            n_critics: 1,
-            actor: ActorConfig {
-                kind: ActorKind::TanhNormal,
-                units: 400,
-                layers: 4,
-                act: Activation::Elu,
-                init_std: 5.0,
-                mean_scale: 5.0,
-                min_std: 1e-4,
-                preact_penalty: 0.0,
-                stop_gradient_input: true,
-            },
-            critic_units: 400,
-            critic_layers: 3,
-            critic_act: Activation::Elu,
-            actor_lr: 8e-5,
-            critic_lr: 8e-5,
-            adam_eps: 1e-4,
-            grad_clip: 100.0,
-            expl_noise: 0.3,
-            max_rollouts: 2500,
-        }
-    }
-
-    /// LVM's table: actor and two critics MLPs 2 × 256, target min of the two λ-returns,
-    /// lr 1e-4 both, γ 0.99, deterministic actor with fixed exploration noise. The paper does
-    /// not give TrajNum, H, λ or σ: K = 4, H = 15, λ = 0.95, σ = 0.3 are our choices (Dreamer
-    /// v1's values where it has one).
-    pub fn lvm_paper() -> ImaginationConfig {
-        let d = Self::dreamer_v1();
-        ImaginationConfig {
-            traj_num: 4,
-            n_critics: 2,
-            actor: ActorConfig {
-                kind: ActorKind::Deterministic,
-                units: 256,
-                layers: 2,
-                ..d.actor
-            },
-            critic_units: 256,
-            critic_layers: 2,
-            actor_lr: 1e-4,
-            critic_lr: 1e-4,
-            ..d
-        }
-    }
 }
 
 /// An imagined batch of trajectories.

@@ -57,13 +57,13 @@ pub fn baseline_model() -> RssmConfig {
         dense_units: 200,
         dense_act: Activation::Relu,
         use_cont: false,
-        ..RssmConfig::dreamer_v1()
+        ..crate::algos::dreamer::model()
     }
 }
 
 /// The baseline's actor and value: 2 × 256 ReLU, tanh actor, one value net, K = 1.
 pub fn baseline_imagination(horizon: i64) -> ImaginationConfig {
-    let d = ImaginationConfig::dreamer_v1();
+    let d = crate::algos::dreamer::imagination();
     ImaginationConfig {
         traj_num: 1,
         horizon,

@@ -14,8 +14,8 @@ use serde::{Deserialize, Serialize};
 use tch::nn::{self, Module};
 use tch::{Device, Kind, Tensor};
 
-/// World-model sizes and loss settings. Paper defaults are in `RssmConfig::lvm_paper`;
-/// Dreamer v1's in `RssmConfig::dreamer_v1`.
+/// World-model sizes and loss settings. The paper's values are in `algos/lvm.rs`, Dreamer
+/// v1's in `algos/dreamer.rs`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RssmConfig {
@@ -49,43 +49,6 @@ pub struct RssmConfig {
 }
 
 impl RssmConfig {
-    /// LVM's table: deter 256, stoch 60, model lr 1e-3; the rest is Dreamer v1's (the paper's
-    /// stand-in). The continuation head is set by the presets, the same for both algorithms.
-    pub fn lvm_paper() -> RssmConfig {
-        RssmConfig {
-            deter: 256,
-            stoch: 60,
-            hidden: 256,
-            lr: 1e-3,
-            ..Self::dreamer_v1()
-        }
-    }
-
-    /// danijar/dreamer defaults: deter 200, stoch 30, hidden 200, depth 32, ELU 400 heads,
-    /// free nats 3, model lr 6e-4, clip 100, pcont off (scale 10 when on); Adam ε 1e-4 is
-    /// this project's (v1's Keras default is 1e-7).
-    pub fn dreamer_v1() -> RssmConfig {
-        RssmConfig {
-            deter: 200,
-            stoch: 30,
-            hidden: 200,
-            depth: 32,
-            dense_units: 400,
-            dense_act: Activation::Elu,
-            reward_layers: 2,
-            use_cont: false,
-            cont_layers: 3,
-            cont_scale: 10.0,
-            min_std: 0.1,
-            image_std: 1.0,
-            free_nats: 3.0,
-            kl_scale: 1.0,
-            lr: 6e-4,
-            adam_eps: 1e-4,
-            grad_clip: 100.0,
-        }
-    }
-
     pub fn feat_dim(&self) -> i64 {
         self.deter + self.stoch
     }
