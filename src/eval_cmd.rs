@@ -5,13 +5,12 @@
 //! conditions from one that fails at random), printing a table.
 
 use crate::records::{self, EndedBy, EpisodeRow};
-use crate::run::actions::ActionMap;
 use crate::run::episode::EpisodeStats;
-use crate::run::eval::evaluate;
-use crate::run::plan::RunFile;
+use crate::run::job::context::JobContext;
+use crate::run::job::eval::evaluate;
+use crate::run::plan::{eval_seeds_short, RunFile};
 use crate::run::state::{self, TimeSplit};
 use anyhow::{bail, Context, Result};
-use sim::env::Env;
 use std::path::PathBuf;
 
 #[derive(clap::Args, Debug)]
@@ -39,8 +38,7 @@ pub fn run(args: EvalArgs, adapter: Option<sim::render::AdapterChoice>) -> Resul
     for (name, entry) in &plan.scenarios {
         let sc = sim::Scenario::from_toml(&entry.text, &entry.source)
             .with_context(|| format!("scenario `{name}` in run.toml"))?;
-        let seeds = sc.seeds.eval_seeds.count();
-        if seeds < args.episodes as u64 {
+        if let Some(seeds) = eval_seeds_short(&sc, args.episodes) {
             bail!(
                 "--episodes {}: scenario `{name}` has {seeds} evaluation seed(s) \
                  (`[seeds] eval_seeds`); more episodes would repeat them",
@@ -51,7 +49,7 @@ pub fn run(args: EvalArgs, adapter: Option<sim::render::AdapterChoice>) -> Resul
     let mut evaluated = 0;
     // A damaged job is reported and skipped: the healthy ones are still evaluated.
     let mut damaged = Vec::new();
-    for job in &plan.jobs {
+    for (index, job) in plan.jobs.iter().enumerate() {
         let dir = args.run.join(&job.dir);
         let ckpt = match state::find(&dir) {
             Ok(Some(c)) => c,
@@ -66,15 +64,9 @@ pub fn run(args: EvalArgs, adapter: Option<sim::render::AdapterChoice>) -> Resul
             }
         };
         let st = state::read(&ckpt)?;
-        let cfg = plan.agent_config(job)?;
-        let scenario = plan.scenario(job)?;
-        let mut env = sim::DrivingEnv::new(&scenario).context("creating the env")?;
-        let map = ActionMap::new(&env.spec());
-        let mut agent = agents::build(
-            &cfg,
-            &plan.harness.obs.spec(),
-            &agents::ActionSpec::default(),
-        )?;
+        let ctx = JobContext::new(&args.run, plan, index)?;
+        let (mut env, map) = ctx.env()?;
+        let mut agent = ctx.agent()?;
         if let Err(e) = agent.load(&state::agent_dir(&ckpt)) {
             let why = format!("{}: loading {}: {e}", job.dir, ckpt.display());
             log::error!("{why}");
@@ -83,7 +75,7 @@ pub fn run(args: EvalArgs, adapter: Option<sim::render::AdapterChoice>) -> Resul
         }
         let result = evaluate(
             &mut env,
-            &scenario,
+            &ctx.scenario,
             agent.as_mut(),
             &map,
             plan.harness.action_repeat,

@@ -16,7 +16,6 @@ pub mod run;
 mod run_job;
 mod scenarios_cmd;
 mod sim_cmd;
-mod slurm;
 mod status_cmd;
 
 use clap::{Parser, Subcommand};
@@ -113,7 +112,10 @@ pub fn execute(cli: Cli) -> anyhow::Result<()> {
         sim::render::set_adapter_choice(adapter.unwrap_or_default())?;
     }
     match cli.command {
-        Command::Run(args) => run::run(args, adapter, cli.log_level),
+        Command::Run(mut args) => {
+            args.render_adapter = adapter;
+            run::run(args, cli.log_level)
+        }
         Command::Eval(args) => eval_cmd::run(args, adapter),
         Command::Report(args) => report::run(args),
         Command::Worker(args) => run::worker(args),

@@ -39,6 +39,11 @@ pub struct Machine {
     pub render_adapter: Option<AdapterRecord>,
 }
 
+/// The threads this process may run at once (1 where the OS cannot say).
+pub fn cores() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
 /// Model name and flags of the first CPU in /proc/cpuinfo (`unknown` and none elsewhere).
 pub fn cpu() -> (String, CpuFlags) {
     let text = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
@@ -76,7 +81,7 @@ impl Machine {
         Machine {
             cpu_model,
             cpu_flags,
-            cores: crate::run::cores(),
+            cores: cores(),
             threads,
             torch_device: torch_device.to_string(),
             render_adapter,

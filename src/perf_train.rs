@@ -52,7 +52,7 @@ pub fn run(args: PerfTrainArgs) -> anyhow::Result<()> {
                 .to_string(),
         ),
         Some(algo) => {
-            let cfg = crate::config_cmd::resolve(algo, &args.preset, None, &[])?;
+            let cfg = crate::run::plan::settings::agent_config(algo, &args.preset)?;
             let (model, imag) = cfg.algorithm.world_model().ok_or_else(|| {
                 anyhow::anyhow!("perf train times world-model agents: --algo lvm or dreamer")
             })?;

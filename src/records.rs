@@ -204,7 +204,7 @@ mod zero_one {
     }
 }
 
-/// The text of one row, newline included: the bytes [`crate::run::csv_log::CsvLog`] appends
+/// The text of one row, newline included: the bytes [`crate::run::job::csv_log::CsvLog`] appends
 /// in one write.
 pub fn line<R: Record>(row: &R) -> Result<String> {
     let mut w = csv::WriterBuilder::new()

@@ -4,7 +4,8 @@
 //! its last log line says why) or not started; the env steps done and the run's share.
 
 use crate::run::job::JOB_LOG;
-use crate::run::{lock, state};
+use crate::run::launch::{lock, resume, run_dir};
+use crate::run::state;
 use anyhow::Result;
 use std::path::{Path, PathBuf};
 
@@ -77,7 +78,7 @@ pub fn job_status(job_dir: &Path, total_steps: u64) -> Result<JobStatus> {
     // A committed run has no checkpoints: its evaluations show which jobs ended.
     if ckpt.is_none()
         && running.is_none()
-        && crate::run_job::final_evaluation_written(job_dir, total_steps)?
+        && resume::final_evaluation_written(job_dir, total_steps)?
     {
         return Ok(JobStatus {
             state: State::Done,
@@ -102,7 +103,7 @@ pub fn job_status(job_dir: &Path, total_steps: u64) -> Result<JobStatus> {
 }
 
 pub fn run(args: StatusArgs) -> Result<()> {
-    let file = crate::run_job::read_run(&args.dir)?;
+    let file = run_dir::read(&args.dir)?;
     let plan = &file.plan;
     let total = plan.harness.steps;
     println!(

@@ -3,7 +3,7 @@
 //! as the agents: the run's evaluation seeds and episode count. No camera is needed, so
 //! they run on the car alone.
 
-use crate::run::eval::mean_std;
+use crate::run::job::eval::mean_std;
 use crate::run::plan::scenario_eval_seed;
 use sim::env::{Car, World};
 use sim::policy::{LaneFollow, Policy, RandomPolicy};

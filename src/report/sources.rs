@@ -45,7 +45,7 @@ impl Source {
     }
 
     /// The run's `--variant`s that this report shows.
-    pub fn variants(&self) -> impl Iterator<Item = &crate::run::variant::Variant> {
+    pub fn variants(&self) -> impl Iterator<Item = &crate::run::plan::variant::Variant> {
         let labels = self.labels();
         self.file
             .plan

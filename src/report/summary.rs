@@ -25,7 +25,7 @@ pub struct Context<'a> {
     /// The CPUs each job ran on, for the note on mixed CPUs and the paired table's marks.
     pub machines: &'a super::machines::JobMachineKeys,
     /// The run's `--variant`s (none in most runs, and then nothing is said of them).
-    pub variants: &'a [crate::run::variant::Variant],
+    pub variants: &'a [crate::run::plan::variant::Variant],
     /// Each `--with` run and the labels taken from it (none in most reports).
     pub borrowed: &'a [(String, Vec<String>)],
 }
@@ -183,7 +183,7 @@ fn write_borrowed(md: &mut String, borrowed: &[(String, Vec<String>)]) -> std::f
 }
 
 /// What each variant is, so that a row labelled `lvm-one-critic` can be read without run.toml.
-fn write_variants(md: &mut String, variants: &[crate::run::variant::Variant]) -> std::fmt::Result {
+fn write_variants(md: &mut String, variants: &[crate::run::plan::variant::Variant]) -> std::fmt::Result {
     if variants.is_empty() {
         return Ok(());
     }

@@ -12,14 +12,28 @@
 //!    update per env step) is the same loop with its config's numbers.
 //!
 //! Evaluation and checkpoints happen at episode boundaries (see [`super::state`]).
+//!
+//! The second stage of `bench run`, below launching: a plan and a job index give the job's
+//! context (`context`, shared with `bench eval`), which this loop trains, evaluating
+//! (`eval`), logging (`csv_log`, `progress`), timing (`estimate`), drawing reconstructions
+//! (`recon`) and stopping on SIGTERM (`stop`) on the way.
+
+pub mod context;
+pub mod csv_log;
+pub mod estimate;
+pub mod eval;
+pub mod progress;
+pub mod recon;
+pub mod stop;
 
 use super::actions::{ActionMap, GaussianPolicy};
-use super::csv_log::CsvLog;
 use super::episode::{observation, step_repeated, EpisodeStats};
-use super::eval::{evaluate, EvalResult};
 use super::plan::{scenario_train_seed, HarnessConfig, Job, OnNonFinite, Plan};
-use super::progress::{Report, Reporter};
 use super::state::{self, HarnessState};
+use context::JobContext;
+use csv_log::CsvLog;
+use eval::{evaluate, EvalResult};
+use progress::{Report, Reporter};
 use crate::records::{CurveRow, EvalRow, TrainRow};
 use anyhow::{Context, Result};
 use sim::env::Env;
@@ -68,48 +82,34 @@ struct Runner {
     wall_at_start: f64,
     total_at_start: f64,
     /// The whole job's schedule, for the ETA in progress reports.
-    work: super::estimate::Work,
+    work: estimate::Work,
 }
 
 /// The job's own log, appended to by every process that runs it (`bench status` shows its
 /// last line).
 pub const JOB_LOG: &str = "job.log";
 
-/// Runs job `index` of the plan in `run_dir`, holding the job's lock throughout: every way
-/// of running a job comes through here.
+/// Runs job `index` of the plan in `run_dir` (its caller holds the job's lock:
+/// [`crate::run::launch::run_job`]).
 pub fn run(run_dir: &Path, plan: &Plan, index: usize) -> Result<()> {
-    let job = plan
-        .jobs
-        .get(index)
-        .with_context(|| format!("run.toml has {} jobs, no job {index}", plan.jobs.len()))?
-        .clone();
-    let dir = run_dir.join(&job.dir);
-    let _lock = super::lock::acquire(&dir, &job.dir)?;
-    crate::logging::also_to_file(&dir.join(JOB_LOG))?;
-    let result = run_locked(plan, job, dir);
-    if let Err(e) = &result {
-        crate::logging::to_file_only(&format!("ERROR job failed: {e:#}"));
-    }
-    result
-}
-
-fn run_locked(plan: &Plan, job: Job, dir: PathBuf) -> Result<()> {
-    let cfg = plan.agent_config(&job)?;
-    let scenario = plan.scenario(&job)?;
+    let ctx = JobContext::new(run_dir, plan, index)?;
     sim::render::set_adapter_choice(plan.harness.render_adapter)?;
     let built = Instant::now();
-    let env = DrivingEnv::new(&scenario).context("creating the env")?;
+    let (env, map) = ctx.env()?;
     let build_s = built.elapsed().as_secs_f64();
     let machine = crate::machine::Machine::probe(plan.threads_per_job, &plan.torch_device(), true);
-    crate::machine::JobMachines::record(&dir, &job.dir, &machine)?;
-    let map = ActionMap::new(&env.spec());
-    let work = super::estimate::work(plan, &job)?;
-    let mut agent = agents::build(
-        &cfg,
-        &plan.harness.obs.spec(),
-        &agents::ActionSpec::default(),
-    )
-    .with_context(|| format!("building the {} agent of {}", job.algo, job.dir))?;
+    crate::machine::JobMachines::record(&ctx.dir, &ctx.job.dir, &machine)?;
+    let work = estimate::work(plan, &ctx.job)?;
+    let mut agent = ctx
+        .agent()
+        .with_context(|| format!("building the {} agent of {}", ctx.job.algo, ctx.job.dir))?;
+    let JobContext {
+        job,
+        dir,
+        cfg,
+        scenario,
+        ..
+    } = ctx;
 
     let mut st = match state::find(&dir)? {
         Some(ckpt) => {
@@ -151,8 +151,8 @@ fn run_locked(plan: &Plan, job: Job, dir: PathBuf) -> Result<()> {
     let mut runner = Runner {
         dir,
         harness: plan.harness.clone(),
-        scenario: scenario.clone(),
-        train: cfg.train.clone(),
+        scenario,
+        train: cfg.train,
         job,
         env,
         agent,
@@ -174,7 +174,7 @@ impl Runner {
         while self.st.counters.env_step < self.harness.steps {
             self.episode()?;
             self.at_episode_boundary()?;
-            if super::stop::requested() && self.st.counters.env_step < self.harness.steps {
+            if stop::requested() && self.st.counters.env_step < self.harness.steps {
                 return self.stop_on_request();
             }
         }
@@ -201,7 +201,7 @@ impl Runner {
         let c = &self.st.counters;
         let mut time = self.st.time.clone();
         time.total_s = self.total_at_start + self.started.elapsed().as_secs_f64();
-        let eta_s = super::estimate::Costs::measured(&time, c.env_step, c.updates).map(|k| {
+        let eta_s = estimate::Costs::measured(&time, c.env_step, c.updates).map(|k| {
             let w = &self.work;
             let steps_left = w.env_steps.saturating_sub(c.env_step) as f64;
             let updates_left = (w.pretrain_updates + w.updates).saturating_sub(c.updates) as f64;
@@ -458,7 +458,7 @@ impl Runner {
 
     fn evaluate(&mut self, record: bool) -> Result<EvalResult> {
         self.report("eval", true);
-        let frames = if record { super::recon::FRAMES } else { 0 };
+        let frames = if record { recon::FRAMES } else { 0 };
         let result = evaluate(
             &mut self.env,
             &self.scenario,
@@ -507,7 +507,7 @@ impl Runner {
     fn finish(&mut self) -> Result<()> {
         self.write_train_row()?;
         let result = self.evaluate(true)?;
-        super::recon::write(
+        recon::write(
             &self.dir.join("recon.png"),
             &result.recording,
             self.agent.as_mut(),

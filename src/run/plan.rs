@@ -1,6 +1,13 @@
 //! What a `bench run` will do, resolved once and written to `run.toml`: the harness schedule,
 //! one agent config per algorithm, the scenarios' texts, and the jobs (algorithm × scenario ×
 //! seed). Workers read their job back from this file, so a job depends only on `run.toml`.
+//! The first stage of `bench run`: the command line (`args`) through the one route of
+//! settings (`settings`) into a plan (`resolve`).
+
+pub mod args;
+pub mod resolve;
+pub mod settings;
+pub mod variant;
 
 use agents::config::{AgentConfig, Algo, Preset};
 use anyhow::{bail, Context, Result};
@@ -237,7 +244,7 @@ pub struct Plan {
     /// The `--variant`s as given, in order (their resolved configs are in `agents`); absent
     /// in runs without variants.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    pub variants: Vec<super::variant::Variant>,
+    pub variants: Vec<variant::Variant>,
     pub jobs: Vec<Job>,
 }
 
@@ -333,18 +340,27 @@ pub fn scenario_train_seed(scenario: &sim::Scenario, job_seed: u64, episode: u64
     scenario.train_seed(train_episode_seed(job_seed, episode))
 }
 
-/// The env seed of evaluation episode `i` on `scenario`: its `[seeds] eval_seeds`, in order
-/// (cycling when more episodes than seeds are asked for).
+/// The env seed of evaluation episode `i` on `scenario`: its `[seeds] eval_seeds`, in order.
+/// No caller asks for more episodes than the range holds: each refuses them first
+/// ([`eval_seeds_short`]).
 pub fn scenario_eval_seed(scenario: &sim::Scenario, i: u64) -> u64 {
     let range = scenario.seeds.eval_seeds;
     range.first + i % range.count()
+}
+
+/// The evaluation seeds `scenario` holds, when they are fewer than `episodes`: episodes
+/// beyond the range would repeat its seeds (the same episode counted twice, and a spread of
+/// 0 from one seed), so `bench run` and `bench eval` refuse them, each in its own words.
+pub fn eval_seeds_short(scenario: &sim::Scenario, episodes: u32) -> Option<u64> {
+    let seeds = scenario.seeds.eval_seeds.count();
+    (seeds < episodes as u64).then_some(seeds)
 }
 
 /// Jobs in a fixed order: algorithms as given, then variants as given; within each,
 /// scenarios, then seeds.
 pub fn jobs(
     algos: &[Algo],
-    variants: &[super::variant::Variant],
+    variants: &[variant::Variant],
     scenarios: &[String],
     seeds: u64,
 ) -> Vec<Job> {
@@ -401,7 +417,7 @@ mod tests {
 
     #[test]
     fn variants_come_after_the_algorithms_in_folders_of_their_own() {
-        let v = super::super::variant::parse("lvm-one-critic=lvm:lvm.n_critics=1").unwrap();
+        let v = variant::parse("lvm-one-critic=lvm:lvm.n_critics=1").unwrap();
         let one = jobs(
             &[Algo::Dreamer],
             std::slice::from_ref(&v),
@@ -443,19 +459,28 @@ mod tests {
         assert_eq!(toml::from_str::<Job>(&text).unwrap(), labelled);
     }
 
+    /// The seeds of jobs' training episodes and of evaluation episodes on a scenario with
+    /// short ranges, against values worked out by hand from `s·2³² + k` mapped into
+    /// `[100, 109]` and from the evaluation range `[500, 503]`.
     #[test]
     fn scenario_seed_splits_are_honoured() {
-        let sc = sim::Scenario::ring();
-        for s in 0..5 {
-            for k in [0, 1, 1000, 1 << 31] {
-                let t = scenario_train_seed(&sc, s, k);
-                assert!(
-                    sc.seeds.train_seeds.contains(t) && !sc.is_eval_seed(t),
-                    "{t}"
-                );
-            }
-        }
-        let evals: Vec<u64> = (0..20).map(|i| scenario_eval_seed(&sc, i)).collect();
-        assert_eq!(evals, sc.eval_seeds());
+        let mut sc = sim::Scenario::ring();
+        sc.seeds.train_seeds = sim::scenario::SeedRange {
+            first: 100,
+            last: 109,
+        };
+        sc.seeds.eval_seeds = sim::scenario::SeedRange {
+            first: 500,
+            last: 503,
+        };
+        // 2³² ends in 6, so job s's first episode is seed 100 + (6·s mod 10).
+        let first_episodes: Vec<u64> = (0..5).map(|s| scenario_train_seed(&sc, s, 0)).collect();
+        assert_eq!(first_episodes, [100, 106, 102, 108, 104]);
+        let job_0: Vec<u64> = [0, 1, 9, 10, 13].map(|k| scenario_train_seed(&sc, 0, k)).into();
+        assert_eq!(job_0, [100, 101, 109, 100, 103]);
+        let evals: Vec<u64> = (0..4).map(|i| scenario_eval_seed(&sc, i)).collect();
+        assert_eq!(evals, [500, 501, 502, 503]);
+        assert_eq!(eval_seeds_short(&sc, 4), None);
+        assert_eq!(eval_seeds_short(&sc, 5), Some(4));
     }
 }

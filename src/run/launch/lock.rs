@@ -1,7 +1,7 @@
 //! One process per job at a time: a job directory's `job.lock` is held (an OS file lock,
 //! `flock`, which Linux maps onto NFS locks on a shared filesystem) for as long as a process
 //! runs the job. Every path that runs a job (`bench run`'s workers, `bench run-job`, a Slurm
-//! array task) goes through [`super::job::run`], which takes it first; a second process on
+//! array task) goes through [`super::run_job`], which takes it first; a second process on
 //! the same job refuses instead of deleting the first one's temporary checkpoint or appending
 //! to its CSVs. The lock goes with the process, however it ends, so a killed job never
 //! leaves a stale lock behind. The file stays (removing it would race with a new holder) and

@@ -1,7 +1,7 @@
 //! A polite stop on SIGTERM for `bench run-job`: Slurm sends SIGTERM when it cancels,
 //! preempts or requeues a task (and, with the array script's `--signal`, shortly before the
 //! time limit), then SIGKILL after its `KillWait`. On the first SIGTERM the job finishes the
-//! episode it is in, writes a checkpoint there and exits (see [`super::job`]); a checkpoint
+//! episode it is in, writes a checkpoint there and exits (see [`super`]); a checkpoint
 //! at any episode boundary resumes exactly, so the results stay those of an uninterrupted
 //! run. A second SIGTERM exits at once, relying on the last checkpoint, as SIGKILL does.
 //!

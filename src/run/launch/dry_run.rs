@@ -1,8 +1,8 @@
 //! `bench run --dry-run`: the jobs, and how long they will take, from a short calibration of
 //! each algorithm on this machine (`estimate.rs`); nothing is written.
 
-use super::estimate::{self, human};
-use super::plan::Plan;
+use crate::run::job::estimate::{self, human};
+use crate::run::plan::Plan;
 use anyhow::Result;
 use std::path::Path;
 

@@ -4,8 +4,8 @@
 //! A worker exits as soon as its stdin closes, i.e. when this process dies, so killing
 //! `bench run` stops the whole run.
 
-use super::plan::Plan;
-use super::progress::Report;
+use crate::run::plan::Plan;
+use crate::run::job::progress::Report;
 use crate::logging::LogLevel;
 use anyhow::{bail, Context, Result};
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -257,9 +257,9 @@ impl<'a> Overall<'a> {
             self.done,
             self.total,
             self.running.len(),
-            super::estimate::human(self.started.elapsed().as_secs_f64()),
+            crate::run::job::estimate::human(self.started.elapsed().as_secs_f64()),
             if eta.is_finite() {
-                super::estimate::human(eta)
+                crate::run::job::estimate::human(eta)
             } else {
                 "unknown until every running job has made updates".into()
             }

@@ -66,9 +66,9 @@ impl<R: Record> CsvLog<R> {
 
     /// Writes `bytes` (a whole line, newline included).
     fn write_line(&mut self, bytes: &str) -> Result<()> {
-        if super::fault::due("csv-row") {
+        if crate::run::fault::due("csv-row") {
             let _ = self.file.write_all(&bytes.as_bytes()[..bytes.len() / 2]);
-            super::fault::die("csv-row");
+            crate::run::fault::die("csv-row");
         }
         self.file
             .write_all(bytes.as_bytes())

@@ -1,12 +1,12 @@
 //! The evaluation protocol (README, "Evaluation protocol"): `eval_episodes` episodes with
-//! fixed seeds disjoint from the training seeds ([`super::plan::scenario_eval_seed`]), noise
+//! fixed seeds disjoint from the training seeds ([`crate::run::plan::scenario_eval_seed`]), noise
 //! off (`Mode::Eval`), the same action repeat as training; reported as the mean and the population standard
 //! deviation (ddof 0) over episodes of the return and of the mean absolute lateral error.
 
-use super::actions::ActionMap;
-use super::episode::{observation, step_repeated, EpisodeStats};
-use super::plan::{scenario_eval_seed, ObsMode};
-use super::state::TimeSplit;
+use crate::run::actions::ActionMap;
+use crate::run::episode::{observation, step_repeated, EpisodeStats};
+use crate::run::plan::{scenario_eval_seed, ObsMode};
+use crate::run::state::TimeSplit;
 use crate::records::EvalRow;
 use anyhow::{Context, Result};
 use sim::env::Env;

@@ -4,18 +4,12 @@
 //! `slurm/logs/` (one log per task). Trains nothing. Jobs write only into their own folders
 //! (design §9), so Slurm needs nothing from the harness but this script.
 
+use crate::run::plan::args::{Emit, RunArgs};
 use crate::run::plan::{Plan, RUN_FILE};
-use crate::run::RunArgs;
 use agents::config::Preset;
 use anyhow::{bail, Context, Result};
 use std::fmt::Write as _;
 use std::path::Path;
-
-#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Emit {
-    /// An sbatch job array.
-    Slurm,
-}
 
 pub const SCRIPT: &str = "array.sbatch";
 
@@ -252,7 +246,7 @@ pub fn emit(_: Emit, args: &RunArgs, plan: &Plan, out: &Path) -> Result<()> {
     let bench = std::env::current_exe()
         .and_then(|p| p.canonicalize())
         .context("finding the bench executable")?;
-    crate::run::create_run_dir(out, plan, None)?;
+    super::run_dir::create(out, plan, None)?;
     let written = write_slurm_dir(args, plan, out, at_once, &bench);
     if let Err(e) = written {
         let _ = std::fs::remove_dir_all(out);

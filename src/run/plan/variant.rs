@@ -30,7 +30,7 @@ fn reserved(name: &str) -> bool {
 }
 
 /// Parses one `--variant` argument; the overrides' keys are checked later, against the
-/// algorithm's config (see `config_cmd::resolve_labelled`).
+/// algorithm's config (see [`super::settings::Settings::agents`]).
 pub fn parse(raw: &str) -> Result<Variant> {
     let usage = "expected NAME=ALGO:KEY=VALUE[,KEY=VALUE...], e.g. \
                  lvm-one-critic=lvm:lvm.n_critics=1";

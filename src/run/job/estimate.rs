@@ -8,7 +8,7 @@
 //! each: an upper bound) × (env + act cost). Checkpoints and CSV rows are left out: they cost
 //! under 1 % of a job (`time split` in the job's log).
 
-use super::plan::{Job, Plan};
+use crate::run::plan::{Job, Plan};
 use agents::{Agent, Mode};
 use anyhow::{Context, Result};
 use sim::env::Env;
@@ -251,7 +251,7 @@ impl Costs {
     /// A running job's own costs so far: non-update time per env step (rendering, decisions,
     /// replay and the evaluations so far, spread over the steps) and time per update; `None`
     /// until it has both.
-    pub fn measured(time: &super::state::TimeSplit, env_steps: u64, updates: u64) -> Option<Costs> {
+    pub fn measured(time: &crate::run::state::TimeSplit, env_steps: u64, updates: u64) -> Option<Costs> {
         if env_steps == 0 || updates == 0 {
             return None;
         }

@@ -2,8 +2,8 @@
 //! refuse it with the reason and the fix, so that one damaged job never stops the others and
 //! no job with results is ever restarted from scratch without being asked (`--restart`).
 
-use super::plan::{Job, Plan};
-use super::state;
+use crate::run::plan::{Job, Plan};
+use crate::run::state;
 use anyhow::{bail, Context, Result};
 use std::path::Path;
 
@@ -120,4 +120,38 @@ pub fn no_progress(out: &Path, plan: &Plan) -> bool {
     plan.jobs
         .iter()
         .all(|j| !state::made_progress(&out.join(&j.dir)))
+}
+
+/// Whether the job in `job_dir` has finished (its checkpoint says so).
+pub fn finished(job_dir: &Path) -> Result<bool> {
+    match state::find(job_dir)? {
+        Some(checkpoint) => checkpoint_says_finished(&checkpoint),
+        None => Ok(false),
+    }
+}
+
+fn checkpoint_says_finished(checkpoint: &Path) -> Result<bool> {
+    Ok(state::read(checkpoint)?.counters.finished)
+}
+
+/// Whether the job in `job_dir` has finished, as far as its folder shows. Its checkpoint says
+/// so where it has one. A committed run has none (checkpoints are never committed), so a
+/// folder without any is judged by its evaluations: see [`final_evaluation_written`].
+pub fn finished_as_shown(job_dir: &Path, steps: u64) -> Result<bool> {
+    // One `find`: it verifies the checkpoint's CRCs, which reads every file of it.
+    match state::find(job_dir)? {
+        Some(checkpoint) => checkpoint_says_finished(&checkpoint),
+        None => final_evaluation_written(job_dir, steps),
+    }
+}
+
+/// Whether `eval.csv` ends with the final evaluation: the only one taken at or past `steps`
+/// env steps.
+pub fn final_evaluation_written(job_dir: &Path, steps: u64) -> Result<bool> {
+    let path = job_dir.join("eval.csv");
+    if !path.is_file() {
+        return Ok(false);
+    }
+    let evals = crate::records::read::<crate::records::EvalRow>(&path)?;
+    Ok(evals.rows.last().is_some_and(|row| row.env_step >= steps))
 }
