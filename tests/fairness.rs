@@ -4,10 +4,9 @@
 mod common;
 
 use agents::config::{AgentConfig, Algo, Preset};
-use common::{bench, read, run_ok, short_ring, without_wall_clock};
+use common::{bench, read, run_ok, short_ring, smoke_run, without_wall_clock};
 use std::collections::BTreeMap;
 use std::path::Path;
-use std::process::Command;
 
 /// A config as dotted keys, the imagination section (`lvm` or `dreamer`) written
 /// `imagination`.
@@ -108,28 +107,18 @@ fn lvm_and_dreamer_differ_only_in_the_documented_settings_in_every_preset() {
     }
 }
 
-fn smoke_run(scenario: &Path, out: &Path, algo: &str, extra: &[&str]) -> Command {
-    let mut c = bench();
-    c.args(["run", "--preset", "smoke", "--algo", algo, "--seeds", "1"])
-        .args(["--steps", "300", "--jobs", "1"])
-        .arg("--scenario")
-        .arg(scenario)
-        .arg("--out")
-        .arg(out)
-        .args(extra);
-    c
-}
-
 #[test]
 fn bench_eval_on_a_checkpoint_reproduces_the_runs_own_evaluation_row() {
     let tmp = tempfile::tempdir().unwrap();
     let scenario = short_ring(tmp.path());
     let out = tmp.path().join("run");
     run_ok(&mut smoke_run(
+        "lvm,dreamer,slac",
+        1,
+        300,
         &scenario,
         &out,
-        "lvm,dreamer,slac",
-        &["--set", "run.eval_episodes=3"],
+        &["--jobs", "1", "--set", "run.eval_episodes=3"],
     ));
     run_ok(bench().args(["eval", "--episodes", "3", "--run"]).arg(&out));
     for algo in ["lvm", "dreamer", "slac"] {
@@ -153,10 +142,12 @@ fn the_number_of_evaluation_episodes_does_not_change_training() {
     for (dir, n) in [(&a, "1"), (&b, "3")] {
         let set = format!("run.eval_episodes={n}");
         run_ok(&mut smoke_run(
+            "lvm,dreamer",
+            1,
+            300,
             &scenario,
             dir,
-            "lvm,dreamer",
-            &["--set", &set, "--set", "run.eval_every=100"],
+            &["--jobs", "1", "--set", &set, "--set", "run.eval_every=100"],
         ));
     }
     for algo in ["lvm", "dreamer"] {

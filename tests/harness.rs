@@ -2,24 +2,10 @@
 //! the smoke preset with a short-episode copy of the ring scenario so that runs take seconds.
 
 mod common;
-use common::{bench, read, run_ok, short_ring, without_wall_clock};
+use common::{bench, read, run_ok, short_ring, smoke_run, without_wall_clock};
 use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
-
-/// `bench run` on the smoke preset ([`common::smoke_run`]); `extra` adds or overrides flags.
-fn smoke_run(
-    scenario: &Path,
-    out: &Path,
-    algo: &str,
-    seeds: u32,
-    steps: u32,
-    extra: &[&str],
-) -> Command {
-    let mut c = common::smoke_run(algo, seeds, steps, scenario, out);
-    c.args(extra);
-    c
-}
 
 fn assert_same_csvs(a: &Path, b: &Path, jobs: &[&str]) {
     for job in jobs {
@@ -50,11 +36,11 @@ fn three_algorithms_two_seeds_write_every_file_and_column_then_eval_and_report()
     let scenario = short_ring(tmp.path());
     let out = tmp.path().join("e2e");
     run_ok(&mut smoke_run(
-        &scenario,
-        &out,
         "lvm,dreamer,slac",
         2,
         200,
+        &scenario,
+        &out,
         &["--jobs", "2"],
     ));
 
@@ -271,7 +257,7 @@ fn report_statistics_match_hand_computed_values() {
     let tmp = tempfile::tempdir().unwrap();
     let scenario = short_ring(tmp.path());
     let out = tmp.path().join("stats");
-    run_ok(&mut smoke_run(&scenario, &out, "lvm", 5, 1, &[]));
+    run_ok(&mut smoke_run("lvm", 5, 1, &scenario, &out, &[]));
     // Replace each seed's evaluations by hand-made ones: final returns 4, 100, 1, 3, 2.
     let finals = [4.0, 100.0, 1.0, 3.0, 2.0];
     for (seed, r) in finals.iter().enumerate() {
@@ -333,7 +319,7 @@ fn report_names_jobs_left_out_and_non_finite_values() {
     let tmp = tempfile::tempdir().unwrap();
     let scenario = short_ring(tmp.path());
     let out = tmp.path().join("left-out");
-    run_ok(&mut smoke_run(&scenario, &out, "lvm", 2, 1, &[]));
+    run_ok(&mut smoke_run("lvm", 2, 1, &scenario, &out, &[]));
     std::fs::remove_file(out.join("lvm/seed-1/eval.csv")).unwrap();
     let eval = out.join("lvm/seed-0/eval.csv");
     let text = read(&eval);
@@ -373,9 +359,9 @@ fn sigkilled_run_resumed_ends_with_the_same_csvs_as_an_uninterrupted_one() {
     let scenario = short_ring(tmp.path());
     let whole = tmp.path().join("whole");
     let killed = tmp.path().join("killed");
-    run_ok(&mut smoke_run(&scenario, &whole, "lvm", 1, 400, &[]));
+    run_ok(&mut smoke_run("lvm", 1, 400, &scenario, &whole, &[]));
 
-    let mut child = smoke_run(&scenario, &killed, "lvm", 1, 400, &[])
+    let mut child = smoke_run("lvm", 1, 400, &scenario, &killed, &[])
         .stdout(Stdio::null())
         .stderr(Stdio::null())
         .spawn()
@@ -432,28 +418,28 @@ fn sigkilled_run_resumed_ends_with_the_same_csvs_as_an_uninterrupted_one() {
     );
 
     // Without --resume an existing directory is refused...
-    let refused = smoke_run(&scenario, &killed, "lvm", 1, 400, &[])
+    let refused = smoke_run("lvm", 1, 400, &scenario, &killed, &[])
         .output()
         .unwrap();
     assert!(!refused.status.success());
     assert!(String::from_utf8_lossy(&refused.stderr).contains("already exists"));
     // ... with it, the job continues from its checkpoint.
     run_ok(&mut smoke_run(
-        &scenario,
-        &killed,
         "lvm",
         1,
         400,
+        &scenario,
+        &killed,
         &["--resume"],
     ));
     assert_same_csvs(&whole, &killed, &["lvm/seed-0"]);
     // Resuming a finished run does nothing and keeps the files.
     run_ok(&mut smoke_run(
-        &scenario,
-        &killed,
         "lvm",
         1,
         400,
+        &scenario,
+        &killed,
         &["--resume"],
     ));
     assert_same_csvs(&whole, &killed, &["lvm/seed-0"]);
@@ -469,27 +455,27 @@ fn same_command_twice_and_jobs_1_versus_2_give_identical_csvs() {
         tmp.path().join("c"),
     );
     run_ok(&mut smoke_run(
-        &scenario,
-        &a,
         "dreamer,slac",
         1,
         200,
+        &scenario,
+        &a,
         &["--jobs", "1"],
     ));
     run_ok(&mut smoke_run(
-        &scenario,
-        &b,
         "dreamer,slac",
         1,
         200,
+        &scenario,
+        &b,
         &["--jobs", "2"],
     ));
     run_ok(&mut smoke_run(
-        &scenario,
-        &c,
         "dreamer,slac",
         1,
         200,
+        &scenario,
+        &c,
         &["--jobs", "2"],
     ));
     let jobs = ["dreamer/seed-0", "slac/seed-0"];
@@ -511,37 +497,37 @@ fn bad_flag_unknown_algorithm_bad_override_and_existing_directory_are_clear_erro
     };
     let out = tmp.path().join("x");
     fails_with(
-        smoke_run(&scenario, &out, "lvm", 1, 10, &["--bogus"]),
+        smoke_run("lvm", 1, 10, &scenario, &out, &["--bogus"]),
         &["--bogus"],
     );
     fails_with(
-        smoke_run(&scenario, &out, "lvm,ppo", 1, 10, &[]),
+        smoke_run("lvm,ppo", 1, 10, &scenario, &out, &[]),
         &["unknown algorithm", "ppo"],
     );
     fails_with(
-        smoke_run(&scenario, &out, "lvm", 1, 10, &["--set", "run.eval_evry=5"]),
+        smoke_run("lvm", 1, 10, &scenario, &out, &["--set", "run.eval_evry=5"]),
         &["run.eval_evry"],
     );
     fails_with(
-        smoke_run(&scenario, &out, "lvm", 1, 10, &["--set", "model.detr=5"]),
+        smoke_run("lvm", 1, 10, &scenario, &out, &["--set", "model.detr=5"]),
         &["model.detr"],
     );
     assert!(!out.exists(), "a failed run must not leave its directory");
     std::fs::create_dir_all(&out).unwrap();
     std::fs::write(out.join("keep.txt"), "mine").unwrap();
     fails_with(
-        smoke_run(&scenario, &out, "lvm", 1, 10, &[]),
+        smoke_run("lvm", 1, 10, &scenario, &out, &[]),
         &["already exists", "--resume"],
     );
     assert_eq!(read(&out.join("keep.txt")), "mine", "never overwritten");
     // --dry-run lists the jobs and writes nothing.
     let dry = tmp.path().join("dry");
     let listed = run_ok(&mut smoke_run(
-        &scenario,
-        &dry,
         "lvm,slac",
         2,
         10,
+        &scenario,
+        &dry,
         &["--dry-run"],
     ));
     let text = String::from_utf8_lossy(&listed.stdout);
@@ -560,7 +546,7 @@ fn state_observations_train_lvm_without_pixels_and_slac_refuses_them() {
     let scenario = short_ring(tmp.path());
     let out = tmp.path().join("state");
     let state = ["--set", "run.obs=state"];
-    run_ok(&mut smoke_run(&scenario, &out, "lvm", 1, 300, &state));
+    run_ok(&mut smoke_run("lvm", 1, 300, &scenario, &out, &state));
     assert!(read(&out.join("run.toml")).contains("obs = \"state\""));
     let job = out.join("lvm/seed-0");
     let train = rows(&read(&job.join("train.csv")));
@@ -579,7 +565,7 @@ fn state_observations_train_lvm_without_pixels_and_slac_refuses_them() {
     assert!(!eval.is_empty() && eval.iter().all(|r| r[2].parse::<f64>().is_ok()));
     // An image run of the same job reconstructs 12,288 pixel values.
     let image = tmp.path().join("image");
-    run_ok(&mut smoke_run(&scenario, &image, "lvm", 1, 120, &[]));
+    run_ok(&mut smoke_run("lvm", 1, 120, &scenario, &image, &[]));
     let image_recon: f64 = rows(&read(&image.join("lvm/seed-0/train.csv")))[0][3]
         .parse()
         .unwrap();
@@ -590,11 +576,11 @@ fn state_observations_train_lvm_without_pixels_and_slac_refuses_them() {
     );
 
     let refused = smoke_run(
-        &scenario,
-        &tmp.path().join("slac"),
         "lvm,slac",
         1,
         10,
+        &scenario,
+        &tmp.path().join("slac"),
         &state,
     )
     .output()

@@ -4,19 +4,12 @@
 //! feed `docs/reliability.md`.
 
 mod common;
-use common::{bench, fails_with, read, run_ok, short_ring, stderr, without_wall_clock};
+use common::{bench, fails_with, read, run_ok, short_ring, smoke_run, stderr, without_wall_clock};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::Duration;
-
-/// `bench run` of one LVM job on the smoke preset: 400 steps, checkpoints every 100.
-fn smoke_run(scenario: &Path, out: &Path, extra: &[&str]) -> Command {
-    let mut c = common::smoke_run("lvm", 1, 400, scenario, out);
-    c.args(["--log-level", "info"]).args(extra);
-    c
-}
 
 const JOB: &str = "lvm/seed-0";
 const CSVS: [&str; 3] = ["curve.csv", "eval.csv", "train.csv"];
@@ -74,7 +67,7 @@ fn assert_same_csvs(a: &Path, b: &Path) {
 /// The uninterrupted reference run, once per test binary.
 fn reference(tmp: &Path, scenario: &Path) -> PathBuf {
     let out = tmp.join("whole");
-    run_ok(&mut smoke_run(scenario, &out, &[]));
+    run_ok(&mut smoke_run("lvm", 1, 400, scenario, &out, &[]));
     out
 }
 
@@ -119,7 +112,14 @@ fn killed_at_every_named_point_and_at_random_times_a_run_resumes_to_the_same_csv
     let mut after_swap = false;
     for fault in faults {
         let resume = killed.exists();
-        let mut cmd = smoke_run(&scenario, &killed, if resume { &["--resume"] } else { &[] });
+        let mut cmd = smoke_run(
+            "lvm",
+            1,
+            400,
+            &scenario,
+            &killed,
+            if resume { &["--resume"] } else { &[] },
+        );
         cmd.env("BENCH_FAULT", format!("kill-at:{fault}"));
         let point = fault.split(':').next().unwrap();
         let err = fails_with(&mut cmd, &[&format!("killing the worker at `{point}`")]);
@@ -142,7 +142,7 @@ fn killed_at_every_named_point_and_at_random_times_a_run_resumes_to_the_same_csv
     let mut rng = ChaCha8Rng::seed_from_u64(7);
     let mut random_kills = 0;
     for _ in 0..4 {
-        let mut child = smoke_run(&scenario, &killed, &["--resume"])
+        let mut child = smoke_run("lvm", 1, 400, &scenario, &killed, &["--resume"])
             .stdout(Stdio::null())
             .stderr(Stdio::null())
             .spawn()
@@ -156,7 +156,14 @@ fn killed_at_every_named_point_and_at_random_times_a_run_resumes_to_the_same_csv
         // Let the kernel reap the worker before the next run opens the same files.
         std::thread::sleep(Duration::from_millis(200));
     }
-    run_ok(&mut smoke_run(&scenario, &killed, &["--resume"]));
+    run_ok(&mut smoke_run(
+        "lvm",
+        1,
+        400,
+        &scenario,
+        &killed,
+        &["--resume"],
+    ));
     assert!(finished(&killed));
     assert_same_csvs(&whole, &killed);
     kills += random_kills;
@@ -229,7 +236,7 @@ fn corrupt_checkpoints_run_files_results_and_csvs_give_clear_errors_or_documente
         fails_with(&mut eval(&run), &["no intact checkpoint", needle, reason]);
         // --resume refuses too, and says how to start over.
         fails_with(
-            &mut smoke_run(&scenario, &run, &["--resume"]),
+            &mut smoke_run("lvm", 1, 400, &scenario, &run, &["--resume"]),
             &[needle, "delete the job folder"],
         );
         tried += 1;
@@ -262,7 +269,7 @@ fn corrupt_checkpoints_run_files_results_and_csvs_give_clear_errors_or_documente
     )
     .unwrap();
     fails_with(
-        &mut smoke_run(&scenario, &run, &["--resume"]),
+        &mut smoke_run("lvm", 1, 400, &scenario, &run, &["--resume"]),
         &["run.toml", "unknown field `lvm`"],
     );
     fails_with(&mut eval(&run), &["run.toml", "unknown field `lvm`"]);
@@ -284,14 +291,14 @@ fn corrupt_checkpoints_run_files_results_and_csvs_give_clear_errors_or_documente
 
     // 4. The results directory of another scenario: resume refuses to mix them.
     fails_with(
-        &mut smoke_run(Path::new("oval"), &whole, &["--resume"]),
+        &mut smoke_run("lvm", 1, 400, Path::new("oval"), &whole, &["--resume"]),
         &["differs", "scenarios"],
     );
     tried += 1;
 
     // 5. A CSV cut below what the checkpoint recorded (a torn last line): resume refuses.
     let run = tmp.path().join("torn-csv");
-    let mut child = smoke_run(&scenario, &run, &[])
+    let mut child = smoke_run("lvm", 1, 400, &scenario, &run, &[])
         .env("BENCH_FAULT", "kill-at:update:6")
         .output()
         .unwrap();
@@ -300,7 +307,7 @@ fn corrupt_checkpoints_run_files_results_and_csvs_give_clear_errors_or_documente
     let len = std::fs::metadata(&curve).unwrap().len();
     truncate(&curve, len.min(60));
     fails_with(
-        &mut smoke_run(&scenario, &run, &["--resume"]),
+        &mut smoke_run("lvm", 1, 400, &scenario, &run, &["--resume"]),
         &["curve.csv", "bytes but the checkpoint recorded"],
     );
     tried += 1;
@@ -337,7 +344,7 @@ fn a_nan_at_update_n_stops_the_job_naming_the_component_or_is_skipped() {
         "run.inject_nan_into=critic2",
     ];
     let err = fails_with(
-        &mut smoke_run(&scenario, &stop, &inject),
+        &mut smoke_run("lvm", 1, 400, &scenario, &stop, &inject),
         &["non-finite loss", "critic2", "keeps its last checkpoint"],
     );
     assert!(
@@ -362,6 +369,9 @@ fn a_nan_at_update_n_stops_the_job_naming_the_component_or_is_skipped() {
 
     let skip = tmp.path().join("skip");
     let out = run_ok(&mut smoke_run(
+        "lvm",
+        1,
+        400,
         &scenario,
         &skip,
         &[&inject[..], &["--set", "run.on_nonfinite=skip"]].concat(),
@@ -381,6 +391,9 @@ fn a_nan_at_update_n_stops_the_job_naming_the_component_or_is_skipped() {
     // A component the agent does not have is a clear error at the injection.
     fails_with(
         &mut smoke_run(
+            "lvm",
+            1,
+            400,
             &scenario,
             &tmp.path().join("bad"),
             &[
@@ -692,13 +705,20 @@ fn a_full_or_read_only_output_fails_clearly_and_damages_nothing() {
     let file = tmp.path().join("file.txt");
     std::fs::write(&file, "mine").unwrap();
     fails_with(
-        &mut smoke_run(&scenario, &file.join("run"), &[]),
+        &mut smoke_run("lvm", 1, 400, &scenario, &file.join("run"), &[]),
         &["creating", "file.txt/run", "Not a directory"],
     );
     assert_eq!(read(&file), "mine");
     // A directory nobody may create files in, even root.
     fails_with(
-        &mut smoke_run(&scenario, Path::new("/proc/bench-results"), &[]),
+        &mut smoke_run(
+            "lvm",
+            1,
+            400,
+            &scenario,
+            Path::new("/proc/bench-results"),
+            &[],
+        ),
         &["/proc/bench-results"],
     );
     cases += 2;
@@ -706,7 +726,7 @@ fn a_full_or_read_only_output_fails_clearly_and_damages_nothing() {
     // Read-only: refused at the start, nothing left behind.
     if let Some(ro) = Tmpfs::mount(&tmp.path().join("ro"), "size=1m,ro") {
         fails_with(
-            &mut smoke_run(&scenario, &ro.0.join("run"), &[]),
+            &mut smoke_run("lvm", 1, 400, &scenario, &ro.0.join("run"), &[]),
             &["ro/run", "Read-only file system"],
         );
         cases += 1;
@@ -715,7 +735,7 @@ fn a_full_or_read_only_output_fails_clearly_and_damages_nothing() {
     if let Some(tiny) = Tmpfs::mount(&tmp.path().join("tiny"), "size=4k") {
         let out = tiny.0.join("run");
         fails_with(
-            &mut smoke_run(&scenario, &out, &[]),
+            &mut smoke_run("lvm", 1, 400, &scenario, &out, &[]),
             &["run.toml", "No space left on device"],
         );
         assert!(!out.exists(), "a failed start left {}", out.display());
@@ -726,7 +746,7 @@ fn a_full_or_read_only_output_fails_clearly_and_damages_nothing() {
     if let Some(small) = Tmpfs::mount(&tmp.path().join("small"), "size=600k") {
         let out = small.0.join("run");
         fails_with(
-            &mut smoke_run(&scenario, &out, &[]),
+            &mut smoke_run("lvm", 1, 400, &scenario, &out, &[]),
             &["checkpoint", "No space left on device"],
         );
         let run_toml: toml::Table = toml::from_str(&read(&out.join("run.toml"))).unwrap();
@@ -735,12 +755,19 @@ fn a_full_or_read_only_output_fails_clearly_and_damages_nothing() {
         let before = contents(&out);
         small.remount("ro");
         fails_with(
-            &mut smoke_run(&scenario, &out, &["--resume"]),
+            &mut smoke_run("lvm", 1, 400, &scenario, &out, &["--resume"]),
             &["Read-only file system"],
         );
         small.remount("rw,size=64m");
         assert_eq!(before, contents(&out), "a refused resume changed files");
-        run_ok(&mut smoke_run(&scenario, &out, &["--resume"]));
+        run_ok(&mut smoke_run(
+            "lvm",
+            1,
+            400,
+            &scenario,
+            &out,
+            &["--resume"],
+        ));
         let whole = reference(tmp.path(), &scenario);
         assert_same_csvs(&whole, &out);
         cases += 2;

@@ -61,7 +61,7 @@ fn emit_slurm_writes_the_run_and_an_array_script_and_trains_nothing() {
     let scenario = short_ring(tmp.path());
     let out = tmp.path().join("emitted");
     let said = stdout(&run_ok(
-        smoke_run("lvm,dreamer", 2, 200, &scenario, &out)
+        smoke_run("lvm,dreamer", 2, 200, &scenario, &out, &[])
             .args(["--emit", "slurm", "--jobs", "3"])
             .args([
                 "--slurm-opt",
@@ -110,7 +110,7 @@ fn emit_slurm_writes_the_run_and_an_array_script_and_trains_nothing() {
 
     // Without --time the estimate applies: at least the start-up allowance, whole 5 minutes.
     let est = tmp.path().join("estimated");
-    run_ok(smoke_run("lvm", 1, 200, &scenario, &est).args(["--emit", "slurm"]));
+    run_ok(smoke_run("lvm", 1, 200, &scenario, &est, &[]).args(["--emit", "slurm"]));
     let script = read(&est.join("slurm/array.sbatch"));
     let time = sbatch_lines(&script)
         .into_iter()
@@ -130,7 +130,7 @@ fn emit_slurm_refuses_an_existing_directory_and_bad_options_leaving_all_as_it_wa
     let out = tmp.path().join("taken");
     std::fs::create_dir(&out).unwrap();
     std::fs::write(out.join("notes.txt"), "mine").unwrap();
-    let err = run_err(smoke_run("lvm", 1, 200, &scenario, &out).args(["--emit", "slurm"]));
+    let err = run_err(smoke_run("lvm", 1, 200, &scenario, &out, &[]).args(["--emit", "slurm"]));
     assert!(
         err.contains("already exists") && err.contains("taken"),
         "{err}"
@@ -139,7 +139,7 @@ fn emit_slurm_refuses_an_existing_directory_and_bad_options_leaving_all_as_it_wa
     assert_eq!(read(&out.join("notes.txt")), "mine");
 
     let fresh = tmp.path().join("fresh");
-    let err = run_err(smoke_run("lvm", 1, 200, &scenario, &fresh).args([
+    let err = run_err(smoke_run("lvm", 1, 200, &scenario, &fresh, &[]).args([
         "--emit",
         "slurm",
         "--slurm-opt",
@@ -147,7 +147,8 @@ fn emit_slurm_refuses_an_existing_directory_and_bad_options_leaving_all_as_it_wa
     ]));
     assert!(err.contains("--slurm-opt `comment=two words`"), "{err}");
     assert!(!fresh.exists(), "a refused option must leave no directory");
-    let err = run_err(smoke_run("lvm", 1, 200, &scenario, &fresh).args(["--slurm-opt", "qos=x"]));
+    let err =
+        run_err(smoke_run("lvm", 1, 200, &scenario, &fresh, &[]).args(["--slurm-opt", "qos=x"]));
     assert!(err.contains("only applies with --emit slurm"), "{err}");
     assert!(!fresh.exists());
 }
@@ -157,7 +158,7 @@ fn run_job_refuses_an_index_out_of_range_and_a_directory_that_is_not_a_run() {
     let tmp = tempfile::tempdir().unwrap();
     let scenario = short_ring(tmp.path());
     let out = tmp.path().join("run");
-    run_ok(smoke_run("lvm,dreamer", 2, 200, &scenario, &out).args(["--emit", "slurm"]));
+    run_ok(smoke_run("lvm,dreamer", 2, 200, &scenario, &out, &[]).args(["--emit", "slurm"]));
     let before = files_under(&out);
     let err = run_err(bench().arg("run-job").arg(&out).args(["--index", "4"]));
     assert!(
@@ -219,7 +220,7 @@ fn a_second_process_on_a_running_job_is_refused_and_the_first_ends_intact() {
     let tmp = tempfile::tempdir().unwrap();
     let scenario = short_ring(tmp.path());
     let out = tmp.path().join("run");
-    run_ok(smoke_run("lvm", 1, 300, &scenario, &out).args(["--emit", "slurm"]));
+    run_ok(smoke_run("lvm", 1, 300, &scenario, &out, &[]).args(["--emit", "slurm"]));
     // The first process waits after its second update until the refusals have been checked:
     // otherwise a fast machine finishes the job before the second process looks.
     let release = tmp.path().join("release");
@@ -244,7 +245,7 @@ fn a_second_process_on_a_running_job_is_refused_and_the_first_ends_intact() {
             && err.contains(&format!("pid {}", first.id())),
         "{err}"
     );
-    let err = run_err(smoke_run("lvm", 1, 300, &scenario, &out).arg("--resume"));
+    let err = run_err(smoke_run("lvm", 1, 300, &scenario, &out, &[]).arg("--resume"));
     assert!(
         err.contains("--resume: lvm/seed-0 is already running"),
         "{err}"
@@ -366,7 +367,7 @@ fn a_slurm_array_ends_as_a_local_run_and_a_cancelled_task_resumes_from_its_check
     ];
     let steps = 600;
     run_ok(
-        smoke_run("lvm,dreamer", 2, steps, &scenario, &on_slurm).args([
+        smoke_run("lvm,dreamer", 2, steps, &scenario, &on_slurm, &[]).args([
             "--emit",
             "slurm",
             "--slurm-opt",
@@ -420,7 +421,7 @@ fn a_slurm_array_ends_as_a_local_run_and_a_cancelled_task_resumes_from_its_check
         "{status}"
     );
 
-    run_ok(smoke_run("lvm,dreamer", 2, steps, &scenario, &local).args(["--jobs", "2"]));
+    run_ok(smoke_run("lvm,dreamer", 2, steps, &scenario, &local, &[]).args(["--jobs", "2"]));
     let plan = |dir: &Path| {
         toml::from_str::<toml::Table>(&read(&dir.join("run.toml"))).unwrap()["plan"].clone()
     };
@@ -437,7 +438,7 @@ fn sigterm_stops_a_job_at_a_checkpoint_and_the_report_marks_it_interim_until_it_
     let tmp = tempfile::tempdir().unwrap();
     let scenario = short_ring(tmp.path());
     let out = tmp.path().join("run");
-    run_ok(smoke_run("lvm", 2, 600, &scenario, &out).args(["--emit", "slurm"]));
+    run_ok(smoke_run("lvm", 2, 600, &scenario, &out, &[]).args(["--emit", "slurm"]));
     run_ok(bench().arg("run-job").arg(&out).args(["--index", "0"]));
     let mut second = bench()
         .arg("run-job")

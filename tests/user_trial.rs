@@ -4,23 +4,12 @@
 
 mod common;
 use common::{
-    bench, fails_with, read, run_ok, short_ring_with, stderr, stdout, without_wall_clock,
+    bench, fails_with, read, run_ok, short_ring_with, smoke_run, stderr, stdout, without_wall_clock,
 };
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::sync::OnceLock;
 use std::time::Duration;
-
-/// `bench run` of LVM on the smoke preset, 200 steps, checkpoints every 100.
-fn smoke_run(scenario: &Path, out: &Path, seeds: u32, extra: &[&str]) -> Command {
-    smoke_run_steps(scenario, out, seeds, 200, extra)
-}
-
-fn smoke_run_steps(scenario: &Path, out: &Path, seeds: u32, steps: u32, extra: &[&str]) -> Command {
-    let mut c = common::smoke_run("lvm", seeds, steps, scenario, out);
-    c.args(["--jobs", "1"]).args(extra);
-    c
-}
 
 struct Fixture {
     _tmp: tempfile::TempDir,
@@ -38,10 +27,12 @@ fn fixture() -> &'static Fixture {
         let scenario = short_ring_with(tmp.path(), "ring-short.toml", "");
         let run = tmp.path().join("whole");
         let out = run_ok(&mut smoke_run(
+            "lvm",
+            2,
+            200,
             &scenario,
             &run,
-            2,
-            &["--progress-every", "1"],
+            &["--jobs", "1", "--progress-every", "1"],
         ));
         Fixture {
             log: stderr(&out),
@@ -259,7 +250,14 @@ fn a_deleted_checkpoint_is_refused_by_resume_and_restart_reruns_the_job() {
     let before = csvs(&run, "lvm/seed-0");
     std::fs::remove_dir_all(run.join("lvm/seed-0/checkpoint")).unwrap();
     fails_with(
-        &mut smoke_run(&f.scenario, &run, 2, &["--resume"]),
+        &mut smoke_run(
+            "lvm",
+            2,
+            200,
+            &f.scenario,
+            &run,
+            &["--jobs", "1", "--resume"],
+        ),
         &["lvm/seed-0", "checkpoint is gone", "--restart lvm/seed-0"],
     );
     assert_eq!(
@@ -270,27 +268,33 @@ fn a_deleted_checkpoint_is_refused_by_resume_and_restart_reruns_the_job() {
     // An unknown job is refused; --restart needs --resume.
     fails_with(
         &mut smoke_run(
+            "lvm",
+            2,
+            200,
             &f.scenario,
             &run,
-            2,
-            &["--resume", "--restart", "lvm/seed-7"],
+            &["--jobs", "1", "--resume", "--restart", "lvm/seed-7"],
         ),
         &["lvm/seed-7", "lvm/seed-0, lvm/seed-1"],
     );
     fails_with(
         &mut smoke_run(
+            "lvm",
+            2,
+            200,
             &f.scenario,
             &tmp.path().join("x"),
-            2,
-            &["--restart", "lvm/seed-0"],
+            &["--jobs", "1", "--restart", "lvm/seed-0"],
         ),
         &["--resume"],
     );
     run_ok(&mut smoke_run(
+        "lvm",
+        2,
+        200,
         &f.scenario,
         &run,
-        2,
-        &["--resume", "--restart", "lvm/seed-0"],
+        &["--jobs", "1", "--resume", "--restart", "lvm/seed-0"],
     ));
     assert!(finished(&run, "lvm/seed-0"));
     assert_eq!(csvs(&run, "lvm/seed-0"), before, "the rerun differs");
@@ -318,7 +322,14 @@ fn the_torn_line_advice_works_on_a_finished_run() {
         "{advice}"
     );
     fails_with(
-        &mut smoke_run(&f.scenario, &run, 2, &["--resume"]),
+        &mut smoke_run(
+            "lvm",
+            2,
+            200,
+            &f.scenario,
+            &run,
+            &["--jobs", "1", "--resume"],
+        ),
         &["lvm/seed-0", "eval.csv", "--restart lvm/seed-0"],
     );
     assert!(
@@ -326,10 +337,12 @@ fn the_torn_line_advice_works_on_a_finished_run() {
         "seed-1's extra line was not cut back"
     );
     run_ok(&mut smoke_run(
+        "lvm",
+        2,
+        200,
         &f.scenario,
         &run,
-        2,
-        &["--resume", "--restart", "lvm/seed-0"],
+        &["--jobs", "1", "--resume", "--restart", "lvm/seed-0"],
     ));
     assert_eq!(csvs(&run, "lvm/seed-0"), before);
     run_ok(bench().arg("report").arg(&run));
@@ -359,7 +372,14 @@ fn one_damaged_checkpoint_does_not_stop_resume_or_eval_of_the_healthy_jobs() {
     // naming the damaged one.
     std::fs::remove_dir_all(run.join("lvm/seed-1")).unwrap();
     fails_with(
-        &mut smoke_run(&f.scenario, &run, 2, &["--resume"]),
+        &mut smoke_run(
+            "lvm",
+            2,
+            200,
+            &f.scenario,
+            &run,
+            &["--jobs", "1", "--resume"],
+        ),
         &["lvm/seed-0", "corrupted", "1 of 2 jobs were not resumed"],
     );
     assert!(finished(&run, "lvm/seed-1"), "the healthy job did not run");
@@ -374,7 +394,14 @@ fn a_run_that_fails_before_any_checkpoint_can_be_rerun_corrected() {
     if !agents::tch::Cuda::is_available() {
         let out = tmp.path().join("cuda");
         fails_with(
-            &mut smoke_run(&f.scenario, &out, 1, &["--device", "cuda"]),
+            &mut smoke_run(
+                "lvm",
+                1,
+                200,
+                &f.scenario,
+                &out,
+                &["--jobs", "1", "--device", "cuda"],
+            ),
             &["--device cuda", "CUDA"],
         );
         assert!(!out.exists(), "--device cuda left {} behind", out.display());
@@ -386,10 +413,14 @@ fn a_run_that_fails_before_any_checkpoint_can_be_rerun_corrected() {
     let out = tmp.path().join("refused");
     fails_with(
         &mut smoke_run(
+            "lvm",
+            1,
+            200,
             &f.scenario,
             &out,
-            1,
             &[
+                "--jobs",
+                "1",
                 "--set",
                 "run.inject_nan_at_update=1",
                 "--set",
@@ -405,10 +436,24 @@ fn a_run_that_fails_before_any_checkpoint_can_be_rerun_corrected() {
     assert!(out.join("run.toml").is_file());
     // --resume with the corrected settings is told the same.
     fails_with(
-        &mut smoke_run(&f.scenario, &out, 1, &["--resume"]),
+        &mut smoke_run(
+            "lvm",
+            1,
+            200,
+            &f.scenario,
+            &out,
+            &["--jobs", "1", "--resume"],
+        ),
         &["differs", "run the corrected command without --resume"],
     );
-    let rerun = run_ok(&mut smoke_run(&f.scenario, &out, 1, &[]));
+    let rerun = run_ok(&mut smoke_run(
+        "lvm",
+        1,
+        200,
+        &f.scenario,
+        &out,
+        &["--jobs", "1"],
+    ));
     assert!(
         stderr(&rerun).contains("replacing it"),
         "{}",
@@ -432,10 +477,17 @@ fn a_worker_whose_parent_is_killed_stops_without_a_panic() {
         let busy = |log: &str| {
             log.contains("pretraining the model") || log.contains("resuming at env step")
         };
-        let mut child = smoke_run_steps(&f.scenario, &out, 1, 4000, resume)
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap();
+        let mut child = smoke_run(
+            "lvm",
+            1,
+            4000,
+            &f.scenario,
+            &out,
+            &[&["--jobs", "1"], resume].concat(),
+        )
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
         // The worker shares the pipe: it reaches end-of-file only when the worker has exited.
         let log = Arc::new(Mutex::new(String::new()));
         let mut pipe = child.stderr.take().unwrap();
@@ -589,15 +641,24 @@ fn an_eval_seed_range_smaller_than_eval_episodes_is_refused_at_plan_time() {
         "[seeds]\ntrain_seeds = [0, 999999999]\neval_seeds = [1000000000, 1000000000]",
     );
     fails_with(
-        &mut smoke_run(&one_seed, &tmp.path().join("x"), 1, &["--dry-run"]),
+        &mut smoke_run(
+            "lvm",
+            1,
+            200,
+            &one_seed,
+            &tmp.path().join("x"),
+            &["--jobs", "1", "--dry-run"],
+        ),
         &["eval_seeds", "1 seed", "run.eval_episodes"],
     );
     // Enough seeds for one episode: accepted.
     run_ok(&mut smoke_run(
+        "lvm",
+        1,
+        200,
         &one_seed,
         &tmp.path().join("x"),
-        1,
-        &["--dry-run", "--set", "run.eval_episodes=1"],
+        &["--jobs", "1", "--dry-run", "--set", "run.eval_episodes=1"],
     ));
 }
 

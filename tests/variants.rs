@@ -3,17 +3,8 @@
 //! `bench report`, the refusals of bad variants, and `--resume` of a changed definition.
 
 mod common;
-use common::{bench, fails_with, read, run_ok, short_ring, without_wall_clock};
+use common::{bench, fails_with, read, run_ok, short_ring, smoke_run, without_wall_clock};
 use std::path::Path;
-use std::process::Command;
-
-/// One LVM seed on the smoke preset ([`common::smoke_run`]) with `extra` flags (variants
-/// among them).
-fn smoke_run(scenario: &Path, out: &Path, steps: u32, extra: &[&str]) -> Command {
-    let mut c = common::smoke_run("lvm", 1, steps, scenario, out);
-    c.args(extra);
-    c
-}
 
 const ONE_CRITIC: &str = "lvm-one-critic=lvm:lvm.n_critics=1";
 
@@ -32,7 +23,7 @@ fn a_variant_trains_beside_its_algorithm_and_is_reported_as_a_row_of_its_own() {
     let out = tmp.path().join("ablation");
     // A shared key (`lvm.horizon`) reaches the variant too; its own key is applied last.
     let flags = ["--variant", ONE_CRITIC, "--set", "lvm.horizon=3"];
-    run_ok(&mut smoke_run(&scenario, &out, 100, &flags));
+    run_ok(&mut smoke_run("lvm", 1, 100, &scenario, &out, &flags));
 
     let run: toml::Value = toml::from_str(&read(&out.join("run.toml"))).unwrap();
     let agents = &run["plan"]["agents"];
@@ -136,18 +127,21 @@ fn report_with_another_run_borrows_the_labels_it_lacks_and_refuses_other_setting
     let scenario = short_ring(tmp.path());
     let ablation = tmp.path().join("ablation");
     run_ok(&mut smoke_run(
+        "lvm",
+        1,
+        100,
         &scenario,
         &ablation,
-        100,
         &["--variant", ONE_CRITIC],
     ));
     let reference = tmp.path().join("reference");
-    run_ok(&mut common::smoke_run(
+    run_ok(&mut smoke_run(
         "lvm,dreamer",
         1,
         100,
         &scenario,
         &reference,
+        &[],
     ));
     for (job, lateral) in [
         (ablation.join("lvm/seed-0"), 0.5),
@@ -245,7 +239,7 @@ fn bad_variants_are_refused_by_name_before_anything_is_written() {
     let scenario = short_ring(tmp.path());
     let out = tmp.path().join("never");
     let refused = |extra: &[&str], needles: &[&str]| {
-        let err = fails_with(&mut smoke_run(&scenario, &out, 10, extra), &[]);
+        let err = fails_with(&mut smoke_run("lvm", 1, 10, &scenario, &out, extra), &[]);
         for n in needles {
             assert!(err.contains(n), "{extra:?}: stderr lacks `{n}`:\n{err}");
         }
@@ -335,9 +329,11 @@ fn resume_refuses_a_changed_variant_and_continues_the_same_one() {
     let scenario = short_ring(tmp.path());
     let out = tmp.path().join("resume");
     run_ok(&mut smoke_run(
+        "lvm",
+        1,
+        1,
         &scenario,
         &out,
-        1,
         &["--variant", ONE_CRITIC],
     ));
     let before = read(&out.join("run.toml"));
@@ -346,14 +342,24 @@ fn resume_refuses_a_changed_variant_and_continues_the_same_one() {
 
     let changed = "lvm-one-critic=lvm:lvm.n_critics=1,lvm.horizon=3";
     let err = fails_with(
-        &mut smoke_run(&scenario, &out, 1, &["--variant", changed, "--resume"]),
+        &mut smoke_run(
+            "lvm",
+            1,
+            1,
+            &scenario,
+            &out,
+            &["--variant", changed, "--resume"],
+        ),
         &[],
     );
     assert!(
         err.contains("plan differs") && err.contains("agent configs") && err.contains("variants"),
         "{err}"
     );
-    let err = fails_with(&mut smoke_run(&scenario, &out, 1, &["--resume"]), &[]);
+    let err = fails_with(
+        &mut smoke_run("lvm", 1, 1, &scenario, &out, &["--resume"]),
+        &[],
+    );
     assert!(
         err.contains("plan differs") && err.contains("jobs"),
         "{err}"
@@ -365,9 +371,11 @@ fn resume_refuses_a_changed_variant_and_continues_the_same_one() {
     );
 
     let same = run_ok(&mut smoke_run(
+        "lvm",
+        1,
+        1,
         &scenario,
         &out,
-        1,
         &["--variant", ONE_CRITIC, "--resume"],
     ));
     let log = String::from_utf8_lossy(&same.stderr);

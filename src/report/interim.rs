@@ -32,7 +32,10 @@ impl Interim {
             out.total += source.jobs.len();
             for job in &source.jobs {
                 let steps = source.file.plan.harness.steps;
-                if !crate::run::launch::resume::finished_as_shown(&source.dir.join(&job.dir), steps)? {
+                if !crate::run::launch::resume::finished_as_shown(
+                    &source.dir.join(&job.dir),
+                    steps,
+                )? {
                     out.jobs
                         .insert((job.scenario.clone(), job.label(), job.seed));
                     out.dirs.push(source.shown(&job.dir));

@@ -183,7 +183,10 @@ fn write_borrowed(md: &mut String, borrowed: &[(String, Vec<String>)]) -> std::f
 }
 
 /// What each variant is, so that a row labelled `lvm-one-critic` can be read without run.toml.
-fn write_variants(md: &mut String, variants: &[crate::run::plan::variant::Variant]) -> std::fmt::Result {
+fn write_variants(
+    md: &mut String,
+    variants: &[crate::run::plan::variant::Variant],
+) -> std::fmt::Result {
     if variants.is_empty() {
         return Ok(());
     }

@@ -476,7 +476,9 @@ mod tests {
         // 2³² ends in 6, so job s's first episode is seed 100 + (6·s mod 10).
         let first_episodes: Vec<u64> = (0..5).map(|s| scenario_train_seed(&sc, s, 0)).collect();
         assert_eq!(first_episodes, [100, 106, 102, 108, 104]);
-        let job_0: Vec<u64> = [0, 1, 9, 10, 13].map(|k| scenario_train_seed(&sc, 0, k)).into();
+        let job_0: Vec<u64> = [0, 1, 9, 10, 13]
+            .map(|k| scenario_train_seed(&sc, 0, k))
+            .into();
         assert_eq!(job_0, [100, 101, 109, 100, 103]);
         let evals: Vec<u64> = (0..4).map(|i| scenario_eval_seed(&sc, i)).collect();
         assert_eq!(evals, [500, 501, 502, 503]);

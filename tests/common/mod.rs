@@ -106,9 +106,17 @@ pub fn short_ring_with(dir: &Path, name: &str, extra: &str) -> PathBuf {
 }
 
 /// `bench run --preset smoke` of `algos` × `seeds`, `steps` env steps per job, on `scenario`
-/// into `out`, evaluating and checkpointing every 100 steps.
+/// into `out`, evaluating and checkpointing every 100 steps, then the flags `extra` (a later
+/// `--set` of the same key wins): every test's smoke run.
 #[allow(dead_code)] // not every test binary that includes this module calls it
-pub fn smoke_run(algos: &str, seeds: u32, steps: u32, scenario: &Path, out: &Path) -> Command {
+pub fn smoke_run(
+    algos: &str,
+    seeds: u32,
+    steps: u32,
+    scenario: &Path,
+    out: &Path,
+    extra: &[&str],
+) -> Command {
     let mut c = bench();
     c.args(["run", "--preset", "smoke", "--algo", algos])
         .args(["--seeds", &seeds.to_string(), "--steps", &steps.to_string()])
@@ -121,6 +129,7 @@ pub fn smoke_run(algos: &str, seeds: u32, steps: u32, scenario: &Path, out: &Pat
             "run.eval_every=100",
             "--set",
             "run.checkpoint_every=100",
-        ]);
+        ])
+        .args(extra);
     c
 }

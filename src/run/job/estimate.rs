@@ -251,7 +251,11 @@ impl Costs {
     /// A running job's own costs so far: non-update time per env step (rendering, decisions,
     /// replay and the evaluations so far, spread over the steps) and time per update; `None`
     /// until it has both.
-    pub fn measured(time: &crate::run::state::TimeSplit, env_steps: u64, updates: u64) -> Option<Costs> {
+    pub fn measured(
+        time: &crate::run::state::TimeSplit,
+        env_steps: u64,
+        updates: u64,
+    ) -> Option<Costs> {
         if env_steps == 0 || updates == 0 {
             return None;
         }

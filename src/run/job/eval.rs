@@ -3,11 +3,11 @@
 //! off (`Mode::Eval`), the same action repeat as training; reported as the mean and the population standard
 //! deviation (ddof 0) over episodes of the return and of the mean absolute lateral error.
 
+use crate::records::EvalRow;
 use crate::run::actions::ActionMap;
 use crate::run::episode::{observation, step_repeated, EpisodeStats};
 use crate::run::plan::{scenario_eval_seed, ObsMode};
 use crate::run::state::TimeSplit;
-use crate::records::EvalRow;
 use anyhow::{Context, Result};
 use sim::env::Env;
 use std::time::Instant;

@@ -242,4 +242,3 @@ fn prepare_resume(
     }
     Ok((pending, refused))
 }
-

@@ -4,9 +4,9 @@
 //! A worker exits as soon as its stdin closes, i.e. when this process dies, so killing
 //! `bench run` stops the whole run.
 
-use crate::run::plan::Plan;
-use crate::run::job::progress::Report;
 use crate::logging::LogLevel;
+use crate::run::job::progress::Report;
+use crate::run::plan::Plan;
 use anyhow::{bail, Context, Result};
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::io::{BufRead, BufReader, IsTerminal, Read};

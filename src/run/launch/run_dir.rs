@@ -1,8 +1,8 @@
 //! A run's directory: made with its `run.toml` (`bench run`, `--emit slurm`), and read back
 //! by the commands that take one (`bench run-job`, `bench status`).
 
-use crate::run::plan::{Plan, Provenance, RunFile, RUN_FILE};
 use crate::machine::Machine;
+use crate::run::plan::{Plan, Provenance, RunFile, RUN_FILE};
 use anyhow::{bail, Context, Result};
 use std::path::Path;
 
@@ -23,7 +23,6 @@ pub fn create(out: &Path, plan: &Plan, machine: Option<Machine>) -> Result<()> {
     }
     Ok(())
 }
-
 
 fn provenance() -> Provenance {
     let git = |args: &[&str]| {
@@ -56,7 +55,6 @@ fn provenance() -> Provenance {
     }
 }
 
-
 /// The run file of `dir`, with errors that say what `dir` is instead.
 pub fn read(dir: &Path) -> Result<RunFile> {
     if !dir.is_dir() {
@@ -71,4 +69,3 @@ pub fn read(dir: &Path) -> Result<RunFile> {
     }
     RunFile::read(dir)
 }
-

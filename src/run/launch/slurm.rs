@@ -18,11 +18,9 @@ pub const SCRIPT: &str = "array.sbatch";
 const WARN_BEFORE_LIMIT_S: u64 = 120;
 
 /// Env steps per second of one job of the slowest algorithm at a preset's sizes, evaluations
-/// and checkpoints included, on one core of the 2-core development VM (Intel Xeon, no GPU).
-/// cpu: SLAC's, the slowest there: its seed 4 of `results/reference/ring-cpu/` took 3042 s for
-/// 20k steps (6.6 steps/s) beside one other job (`run.log`). smoke: the Slurm integration
-/// test's jobs (60-step episodes) make 110 steps/s alone and 30 on a VM loaded ten times
-/// over. paper: not measured; its networks are several times the cpu preset's, so a guess.
+/// and checkpoints included, on one core: set below what was measured, so that the default
+/// `--time` errs long (the measurements belong in docs/cluster.md, not here). paper's is a
+/// guess from its networks' size.
 fn steps_per_s(preset: Preset) -> f64 {
     match preset {
         Preset::Smoke => 20.0,

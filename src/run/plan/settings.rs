@@ -62,7 +62,11 @@ impl Settings<'_> {
     /// name or a variant's): every one gets the shared overrides aimed at the sections it has
     /// (a key none has is an error that lists each label's sections), then a variant gets its
     /// own.
-    pub fn agents(&self, algos: &[Algo], variants: &[Variant]) -> Result<Vec<(String, AgentConfig)>> {
+    pub fn agents(
+        &self,
+        algos: &[Algo],
+        variants: &[Variant],
+    ) -> Result<Vec<(String, AgentConfig)>> {
         let (_, agent_sets) = split_overrides(self.overrides);
         let mut all: Vec<String> = self
             .device
