@@ -1,22 +1,13 @@
 //! End-to-end tests of the simulator side of the `bench` binary: `sim`, `scenarios`,
 //! `perf sim`, `doctor`, and their errors.
 
+mod common;
+use common::{stderr, stdout};
 use std::path::PathBuf;
-use std::process::{Command, Output};
+use std::process::Output;
 
 fn bench(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_bench"))
-        .args(args)
-        .output()
-        .expect("running bench")
-}
-
-fn stdout(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
+    common::bench().args(args).output().expect("running bench")
 }
 
 fn json_line(o: &Output) -> serde_json::Value {
@@ -272,7 +263,7 @@ fn wrong_scenario_versions_and_one_scenario_twice_are_refused() {
 fn scenarios_of_the_current_directory_come_first_and_sources_are_clean() {
     let dir = temp_dir("local");
     let in_dir = |args: &[&str]| {
-        Command::new(env!("CARGO_BIN_EXE_bench"))
+        common::bench()
             .args(args)
             .current_dir(&dir)
             .output()

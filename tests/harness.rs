@@ -2,26 +2,10 @@
 //! the smoke preset with a short-episode copy of the ring scenario so that runs take seconds.
 
 mod common;
-use common::{bench, read, run_ok, short_ring, smoke_run, without_wall_clock};
+use common::{assert_same_csvs, bench, read, run_ok, short_ring, smoke_run, without_wall_clock};
 use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
-
-fn assert_same_csvs(a: &Path, b: &Path, jobs: &[&str]) {
-    for job in jobs {
-        for csv in ["curve.csv", "eval.csv", "train.csv"] {
-            let (x, y) = (read(&a.join(job).join(csv)), read(&b.join(job).join(csv)));
-            assert!(x.lines().count() > 1, "{job}/{csv} has no rows");
-            assert_eq!(
-                without_wall_clock(&x),
-                without_wall_clock(&y),
-                "{job}/{csv} differs between {} and {}",
-                a.display(),
-                b.display()
-            );
-        }
-    }
-}
 
 fn rows(text: &str) -> Vec<Vec<String>> {
     text.lines()

@@ -38,30 +38,12 @@ fn assert_whole_rows(path: &Path) {
     }
 }
 
+/// `b`'s CSVs of [`JOB`] are whole and the same as `a`'s ([`common::assert_same_csvs`]).
 fn assert_same_csvs(a: &Path, b: &Path) {
     for csv in CSVS {
-        let (pa, pb) = (a.join(JOB).join(csv), b.join(JOB).join(csv));
-        assert_whole_rows(&pb);
-        let (ta, tb) = (
-            without_wall_clock(&read(&pa)),
-            without_wall_clock(&read(&pb)),
-        );
-        if ta != tb {
-            let first = ta
-                .lines()
-                .zip(tb.lines())
-                .position(|(x, y)| x != y)
-                .unwrap_or(ta.lines().count().min(tb.lines().count()));
-            panic!(
-                "{csv} differs between {} and {} from line {}:\n  {}\n  {}",
-                a.display(),
-                b.display(),
-                first + 1,
-                ta.lines().nth(first).unwrap_or("<end>"),
-                tb.lines().nth(first).unwrap_or("<end>"),
-            );
-        }
+        assert_whole_rows(&b.join(JOB).join(csv));
     }
+    common::assert_same_csvs(a, b, &[JOB]);
 }
 
 /// The uninterrupted reference run, once per test binary.

@@ -6,7 +6,9 @@
 //! (set by `scripts/test`) says a cluster is expected: then a missing one fails it.
 
 mod common;
-use common::{bench, read, run_ok, short_ring, smoke_run, stdout, without_wall_clock};
+use common::{
+    assert_same_csvs, bench, read, run_ok, short_ring, smoke_run, stdout, without_wall_clock,
+};
 use std::path::Path;
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
@@ -334,20 +336,6 @@ fn wait_for_array(job: &str, limit: Duration) {
             "array {job} still queued after {limit:?}:\n{queue}"
         );
         std::thread::sleep(Duration::from_millis(500));
-    }
-}
-
-fn assert_same_csvs(a: &Path, b: &Path, jobs: &[&str]) {
-    for job in jobs {
-        for csv in ["curve.csv", "eval.csv", "train.csv"] {
-            let (x, y) = (read(&a.join(job).join(csv)), read(&b.join(job).join(csv)));
-            assert!(x.lines().count() > 1, "{job}/{csv} has no rows");
-            assert_eq!(
-                without_wall_clock(&x),
-                without_wall_clock(&y),
-                "{job}/{csv} differs"
-            );
-        }
     }
 }
 

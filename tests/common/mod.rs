@@ -23,6 +23,34 @@ pub fn without_wall_clock(text: &str) -> String {
         .join("\n")
 }
 
+/// The CSVs of each of `jobs` (folders relative to the runs) are the same in runs `a` and
+/// `b`, wall-clock columns aside, and hold rows; a difference is shown at its first line.
+#[allow(dead_code)] // not every test binary that includes this module calls it
+pub fn assert_same_csvs(a: &Path, b: &Path, jobs: &[&str]) {
+    for job in jobs {
+        for csv in ["curve.csv", "eval.csv", "train.csv"] {
+            let x = without_wall_clock(&read(&a.join(job).join(csv)));
+            let y = without_wall_clock(&read(&b.join(job).join(csv)));
+            assert!(x.lines().count() > 1, "{job}/{csv} has no rows");
+            if x != y {
+                let first = x
+                    .lines()
+                    .zip(y.lines())
+                    .position(|(l, r)| l != r)
+                    .unwrap_or(x.lines().count().min(y.lines().count()));
+                panic!(
+                    "{job}/{csv} differs between {} and {} from line {}:\n  {}\n  {}",
+                    a.display(),
+                    b.display(),
+                    first + 1,
+                    x.lines().nth(first).unwrap_or("<end>"),
+                    y.lines().nth(first).unwrap_or("<end>"),
+                );
+            }
+        }
+    }
+}
+
 /// The binary under test, with no stdin and none of the environment variables that change
 /// what it does (fault injection, the render adapter) inherited from the caller's shell.
 #[allow(dead_code)] // not every test binary that includes this module calls it
