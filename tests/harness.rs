@@ -2,7 +2,7 @@
 //! the smoke preset with a short-episode copy of the ring scenario so that runs take seconds.
 
 mod common;
-use common::{assert_same_csvs, bench, read, run_ok, short_ring, smoke_run, without_wall_clock};
+use common::{assert_same_csvs, bench, read, run_ok, short_ring, smoke_run};
 use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};

@@ -4,7 +4,7 @@
 //! feed `docs/reliability.md`.
 
 mod common;
-use common::{bench, fails_with, read, run_ok, short_ring, smoke_run, stderr, without_wall_clock};
+use common::{bench, fails_with, read, run_ok, short_ring, smoke_run, stderr};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::path::{Path, PathBuf};

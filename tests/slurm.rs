@@ -6,9 +6,7 @@
 //! (set by `scripts/test`) says a cluster is expected: then a missing one fails it.
 
 mod common;
-use common::{
-    assert_same_csvs, bench, read, run_ok, short_ring, smoke_run, stdout, without_wall_clock,
-};
+use common::{assert_same_csvs, bench, read, run_ok, short_ring, smoke_run, stdout};
 use std::path::Path;
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};

@@ -287,6 +287,13 @@ impl RunFile {
 }
 
 impl Plan {
+    /// Job `index`, as a worker or `bench run-job` asks for it.
+    pub fn job(&self, index: usize) -> Result<&Job> {
+        self.jobs
+            .get(index)
+            .with_context(|| format!("run.toml has {} jobs, no job {index}", self.jobs.len()))
+    }
+
     /// The libtorch device of the jobs, as `machine.toml` records it (`cpu`, `cuda:0`).
     pub fn torch_device(&self) -> String {
         let cuda = self

@@ -24,11 +24,7 @@ pub struct JobContext<'a> {
 impl<'a> JobContext<'a> {
     /// Job `index` of `plan`, whose run directory is `run_dir`.
     pub fn new(run_dir: &Path, plan: &'a Plan, index: usize) -> Result<JobContext<'a>> {
-        let job = plan
-            .jobs
-            .get(index)
-            .with_context(|| format!("run.toml has {} jobs, no job {index}", plan.jobs.len()))?
-            .clone();
+        let job = plan.job(index)?.clone();
         let dir = run_dir.join(&job.dir);
         let cfg = plan.agent_config(&job)?;
         let scenario = plan.scenario(&job)?;

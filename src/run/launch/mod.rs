@@ -22,10 +22,7 @@ use std::path::{Path, PathBuf};
 /// Runs job `index` of the plan in `run_dir`, holding the job's lock throughout: every way
 /// of running a job (a `bench run` worker, `bench run-job`) comes through here.
 pub fn run_job(run_dir: &Path, plan: &Plan, index: usize) -> Result<()> {
-    let job = plan
-        .jobs
-        .get(index)
-        .with_context(|| format!("run.toml has {} jobs, no job {index}", plan.jobs.len()))?;
+    let job = plan.job(index)?;
     let dir = run_dir.join(&job.dir);
     let _lock = lock::acquire(&dir, &job.dir)?;
     crate::logging::also_to_file(&dir.join(JOB_LOG))?;
