@@ -1,8 +1,8 @@
 //! The third stage of `bench run`: launching a plan's jobs, above the plan and the job: the
 //! pool of worker processes (`pool`), what `--resume` does with each job (`resume`), the
-//! per-job lock that every way of running a job takes (`lock`, in [`run_job`]), the time
-//! estimates of `--dry-run` (`dry_run`) and `--emit slurm` (`slurm`), and the run directory
-//! itself (`run_dir`).
+//! per-job lock that every way of running a job takes (`lock`, in [`run_job`]), the job list
+//! with time estimates of `--dry-run` (`dry_run`), the sbatch array of `--emit slurm`
+//! (`slurm`), and the run directory itself (`run_dir`).
 
 pub mod dry_run;
 pub mod lock;

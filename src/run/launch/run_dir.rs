@@ -24,6 +24,7 @@ pub fn create(out: &Path, plan: &Plan, machine: Option<Machine>) -> Result<()> {
     Ok(())
 }
 
+/// The software and command behind the run, for `run.toml` (never compared on resume).
 fn provenance() -> Provenance {
     let git = |args: &[&str]| {
         std::process::Command::new("git")
