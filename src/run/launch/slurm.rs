@@ -4,18 +4,12 @@
 //! `slurm/logs/` (one log per task). Trains nothing. Jobs write only into their own folders
 //! (design §9), so Slurm needs nothing from the harness but this script.
 
+use crate::run::plan::args::{Emit, RunArgs};
 use crate::run::plan::{Plan, RUN_FILE};
-use crate::run::RunArgs;
 use agents::config::Preset;
 use anyhow::{bail, Context, Result};
 use std::fmt::Write as _;
 use std::path::Path;
-
-#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Emit {
-    /// An sbatch job array.
-    Slurm,
-}
 
 pub const SCRIPT: &str = "array.sbatch";
 
@@ -24,11 +18,9 @@ pub const SCRIPT: &str = "array.sbatch";
 const WARN_BEFORE_LIMIT_S: u64 = 120;
 
 /// Env steps per second of one job of the slowest algorithm at a preset's sizes, evaluations
-/// and checkpoints included, on one core of the 2-core development VM (Intel Xeon, no GPU).
-/// cpu: SLAC's, the slowest there: its seed 4 of `results/reference/ring-cpu/` took 3042 s for
-/// 20k steps (6.6 steps/s) beside one other job (`run.log`). smoke: the Slurm integration
-/// test's jobs (60-step episodes) make 110 steps/s alone and 30 on a VM loaded ten times
-/// over. paper: not measured; its networks are several times the cpu preset's, so a guess.
+/// and checkpoints included, on one core: set below what was measured, so that the default
+/// `--time` errs long (the measurements belong in docs/cluster.md, not here). paper's is a
+/// guess from its networks' size.
 fn steps_per_s(preset: Preset) -> f64 {
     match preset {
         Preset::Smoke => 20.0,
@@ -252,7 +244,7 @@ pub fn emit(_: Emit, args: &RunArgs, plan: &Plan, out: &Path) -> Result<()> {
     let bench = std::env::current_exe()
         .and_then(|p| p.canonicalize())
         .context("finding the bench executable")?;
-    crate::run::create_run_dir(out, plan, None)?;
+    super::run_dir::create(out, plan, None)?;
     let written = write_slurm_dir(args, plan, out, at_once, &bench);
     if let Err(e) = written {
         let _ = std::fs::remove_dir_all(out);
