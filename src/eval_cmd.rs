@@ -72,7 +72,7 @@ pub fn run(args: EvalArgs, adapter: Option<sim::render::AdapterChoice>) -> Resul
         let map = ActionMap::new(&env.spec());
         let mut agent = agents::build(
             &cfg,
-            &plan.harness.obs.spec(),
+            &crate::run::plan::obs_spec(plan.harness.obs),
             &agents::ActionSpec::default(),
         )?;
         if let Err(e) = agent.load(&state::agent_dir(&ckpt)) {

@@ -82,22 +82,55 @@ pub struct Info {
     pub hour: f64,
 }
 
+/// One field of [`Info`] by name, with how to read and write it.
+#[derive(Clone, Copy)]
+pub struct InfoField<T> {
+    pub name: &'static str,
+    pub get: fn(&Info) -> T,
+    pub set: fn(&mut Info, T),
+}
+
+/// The table of some of [`Info`]'s fields, from their names (the names are the keys).
+macro_rules! info_fields {
+    ($t:ty: $($name:ident),* $(,)?) => {
+        [$(InfoField::<$t> {
+            name: stringify!($name),
+            get: |i| i.$name,
+            set: |i, x| i.$name = x,
+        }),*]
+    };
+}
+
 impl Info {
-    /// Every numeric field by name, for finiteness checks and logs.
+    /// The float fields, in declaration order: the one list that [`Info::numbers`] and the
+    /// Python binding's `info` dict read.
+    pub const FLOATS: [InfoField<f64>; 11] = info_fields!(f64:
+        lateral_error_m,
+        heading_error_rad,
+        speed_mps,
+        yaw_rate_radps,
+        slip_rad,
+        curvature_per_m,
+        arc_length_m,
+        edge_distance_m,
+        applied_accel_mps2,
+        applied_steer_rad,
+        hour,
+    );
+
+    /// The flags, in declaration order.
+    pub const FLAGS: [InfoField<bool>; 5] = info_fields!(bool:
+        accel_clipped,
+        steer_clipped,
+        off_road,
+        collision,
+        stalled,
+    );
+
+    /// Every numeric field by name (the floats, then the reward terms), for finiteness checks
+    /// and logs.
     pub fn numbers(&self) -> Vec<(&'static str, f64)> {
-        let mut v = vec![
-            ("lateral_error_m", self.lateral_error_m),
-            ("heading_error_rad", self.heading_error_rad),
-            ("speed_mps", self.speed_mps),
-            ("yaw_rate_radps", self.yaw_rate_radps),
-            ("slip_rad", self.slip_rad),
-            ("curvature_per_m", self.curvature_per_m),
-            ("arc_length_m", self.arc_length_m),
-            ("edge_distance_m", self.edge_distance_m),
-            ("applied_accel_mps2", self.applied_accel_mps2),
-            ("applied_steer_rad", self.applied_steer_rad),
-            ("hour", self.hour),
-        ];
+        let mut v: Vec<_> = Info::FLOATS.iter().map(|f| (f.name, (f.get)(self))).collect();
         v.extend(self.reward_terms.named());
         v
     }

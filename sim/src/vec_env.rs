@@ -8,6 +8,7 @@
 //! [`VecEnv::without_camera`] is the same batch with no renderer, for state observations.
 
 use crate::env::{Action, Car, EnvError, EnvSpec, Info, Obs, Step, World};
+use crate::protocol::Decision;
 use crate::render::{Renderer, IMAGE_BYTES};
 use crate::scenario::Scenario;
 use std::sync::Arc;
@@ -88,26 +89,11 @@ impl VecEnv {
 
     /// Steps every env with its action (ignored for envs that auto-reset this step).
     pub fn step(&mut self, actions: &[Action]) -> Result<Vec<Step>, EnvError> {
-        if !self.started {
-            return Err(EnvError::NotReset);
-        }
-        assert_eq!(actions.len(), self.cars.len(), "one action per env");
-        // Validate the whole batch first, so a bad action leaves every env untouched.
-        for (i, a) in actions.iter().enumerate() {
-            let finite = a.accel.is_finite() && a.steer.is_finite();
-            if !self.cars[i].done() && !finite {
-                return Err(EnvError::InvalidAction {
-                    action: *a,
-                    reason: format!("env {i}: acceleration and steering must be finite numbers"),
-                });
-            }
-        }
+        self.check_actions(actions)?;
         let mut partial = Vec::with_capacity(self.cars.len());
         for (i, a) in actions.iter().enumerate() {
             if self.cars[i].done() {
-                self.episodes[i] += 1;
-                let seed = self.episode_seed(i);
-                let info = self.cars[i].reset(seed);
+                let info = self.next_episode(i);
                 partial.push((0.0, false, false, info, true));
             } else {
                 let (reward, terminated, truncated) = self.cars[i].advance(a)?;
@@ -130,6 +116,64 @@ impl VecEnv {
             .collect())
     }
 
+    /// [`VecEnv::step`] under action repeat: each env applies its action for `repeat` steps
+    /// (fewer if its episode ends; an env that auto-resets takes no step, reward 0), as
+    /// [`crate::protocol::step_repeated`] does for one env, and every camera is drawn once,
+    /// at the end.
+    pub fn step_repeated(
+        &mut self,
+        actions: &[Action],
+        repeat: u32,
+    ) -> Result<Vec<Decision>, EnvError> {
+        self.check_actions(actions)?;
+        let mut out = Vec::with_capacity(self.cars.len());
+        for (i, a) in actions.iter().enumerate() {
+            let mut d = Decision::default();
+            if self.cars[i].done() {
+                d.info = self.next_episode(i);
+                d.obs.is_first = true;
+            } else {
+                for _ in 0..repeat.max(1) {
+                    let (reward, terminated, truncated) = self.cars[i].advance(a)?;
+                    if d.add(reward, terminated, truncated, self.cars[i].info()) {
+                        break;
+                    }
+                }
+            }
+            out.push(d);
+        }
+        self.render()?;
+        for (i, d) in out.iter_mut().enumerate() {
+            d.obs = self.obs(i, d.obs.is_first);
+        }
+        Ok(out)
+    }
+
+    /// Validates the whole batch first, so a bad action leaves every env untouched.
+    fn check_actions(&self, actions: &[Action]) -> Result<(), EnvError> {
+        if !self.started {
+            return Err(EnvError::NotReset);
+        }
+        assert_eq!(actions.len(), self.cars.len(), "one action per env");
+        for (i, a) in actions.iter().enumerate() {
+            let finite = a.accel.is_finite() && a.steer.is_finite();
+            if !self.cars[i].done() && !finite {
+                return Err(EnvError::InvalidAction {
+                    action: *a,
+                    reason: format!("env {i}: acceleration and steering must be finite numbers"),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// Env `i`'s auto-reset: its next episode, seeded `base + i + k·n`.
+    fn next_episode(&mut self, i: usize) -> Info {
+        self.episodes[i] += 1;
+        let seed = self.episode_seed(i);
+        self.cars[i].reset(seed)
+    }
+
     fn render(&mut self) -> Result<(), EnvError> {
         if let Some(renderer) = &mut self.renderer {
             let views: Vec<_> = self.cars.iter().map(|c| c.camera_view()).collect();
@@ -148,5 +192,46 @@ impl VecEnv {
 
     pub fn cars(&self) -> &[Car] {
         &self.cars
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_repeated_batch_step_is_each_cars_repeated_steps_then_an_auto_reset() {
+        let mut sc = Scenario::ring();
+        sc.task.max_steps = 5;
+        let mut venv = VecEnv::without_camera(&sc, 2);
+        venv.reset(10).unwrap();
+        let actions = [
+            Action {
+                accel: 1.0,
+                steer: 0.1,
+            },
+            Action {
+                accel: -0.5,
+                steer: -0.2,
+            },
+        ];
+        let first = venv.step_repeated(&actions, 3).unwrap();
+        let second = venv.step_repeated(&actions, 3).unwrap();
+        for i in 0..2 {
+            let mut car = Car::new(World::new(&sc));
+            car.reset(10 + i as u64);
+            let rewards: Vec<f64> = (0..5).map(|_| car.advance(&actions[i]).unwrap().0).collect();
+            assert_eq!(first[i].reward, 0.0 + rewards[0] + rewards[1] + rewards[2]);
+            assert_eq!((second[i].steps, second[i].truncated), (2, true));
+            assert_eq!(second[i].reward, 0.0 + rewards[3] + rewards[4]);
+            assert_eq!(second[i].info, *car.info());
+            assert_eq!(second[i].obs.state, car.state_vector());
+        }
+        let third = venv.step_repeated(&actions, 3).unwrap();
+        for (i, d) in third.iter().enumerate() {
+            assert_eq!((d.steps, d.reward, d.obs.is_first), (0, 0.0, true));
+            assert_eq!((d.info.seed, d.info.step), (12 + i as u64, 0));
+        }
+        assert_eq!(venv.step_repeated(&actions, 3).unwrap()[0].steps, 3);
     }
 }

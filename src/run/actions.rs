@@ -8,13 +8,14 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 
 /// The scenario's map between the agents' [-1, 1]² actions and physical ones
-/// ([`sim::action_scale`], which the Python binding uses too), in the agents' f32 actions.
+/// ([`sim::protocol::ActionMap`] in normalised units, as the Python binding's `actions =
+/// "normalised"`), in the agents' f32 actions.
 #[derive(Clone, Debug)]
-pub struct ActionMap(sim::ActionScale);
+pub struct ActionMap(sim::ActionMap);
 
 impl ActionMap {
     pub fn new(spec: &sim::EnvSpec) -> ActionMap {
-        ActionMap(sim::ActionScale::new(spec))
+        ActionMap(sim::ActionMap::new(sim::ActionUnits::Normalised, spec))
     }
 
     /// [-1, 1]² -> physical `[accel, steer]`; out-of-range inputs are clipped first.
@@ -24,7 +25,7 @@ impl ActionMap {
 
     /// Physical -> [-1, 1]² (what the agent stores in its replay).
     pub fn to_normalised(&self, a: &sim::Action) -> agents::Action {
-        agents::Action(self.0.to_normalised(a).map(|x| x as f32).to_vec())
+        agents::Action(self.0.express(a).map(|x| x as f32).to_vec())
     }
 }
 

@@ -106,7 +106,7 @@ fn run_locked(plan: &Plan, job: Job, dir: PathBuf) -> Result<()> {
     let work = super::estimate::work(plan, &job)?;
     let mut agent = agents::build(
         &cfg,
-        &plan.harness.obs.spec(),
+        &super::plan::obs_spec(plan.harness.obs),
         &agents::ActionSpec::default(),
     )
     .with_context(|| format!("building the {} agent of {}", job.algo, job.dir))?;

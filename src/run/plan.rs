@@ -60,25 +60,18 @@ pub enum OnNonFinite {
     Skip,
 }
 
-/// What the agent observes of each step.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum ObsMode {
-    /// The 64×64 camera image alone (the paper's setting).
-    #[default]
-    Image,
-    /// The simulator's state vector alone (`sim::env::STATE_NAMES`): LVM and Dreamer learn
-    /// it with an MLP encoder and decoder, much cheaper than pixels; SLAC refuses it.
-    State,
-}
+/// What the agent observes of each step: the simulator's [`sim::ObsMode`] (serde names
+/// `image` and `state`; its `Both` is the Python binding's alone). With `State`, LVM and
+/// Dreamer learn the state vector with an MLP encoder and decoder, much cheaper than pixels;
+/// SLAC refuses it.
+pub use sim::ObsMode;
 
-impl ObsMode {
-    /// The agents' observation spec.
-    pub fn spec(self) -> agents::ObsSpec {
-        match self {
-            ObsMode::Image => agents::ObsSpec::default(),
-            ObsMode::State => agents::ObsSpec::state_only(sim::env::STATE_NAMES.len()),
-        }
+/// The agents' observation spec for `mode`.
+pub fn obs_spec(mode: ObsMode) -> agents::ObsSpec {
+    match mode {
+        ObsMode::Image => agents::ObsSpec::default(),
+        ObsMode::State => agents::ObsSpec::state_only(sim::env::STATE_NAMES.len()),
+        ObsMode::Both => unreachable!("`run.obs` cannot name both (serde skips it)"),
     }
 }
 
