@@ -9,12 +9,18 @@ Importing the package registers every shipped scenario under the ``lvmdrive`` na
     env = gym.make("lvmdrive/ring-v1", obs_mode="state")     # the 8 ground-truth values
     env = gym.make("lvmdrive/ring-v1", scenario="my.toml")   # any scenario file
     envs = gym.make_vec("lvmdrive/ring-v1", num_envs=16)     # the Rust VecEnv
+    env = gym.make("lvmdrive/ring-v1", action_repeat=1)      # one 0.05 s sim step per step()
+
+Each ``step()`` applies its action for ``action_repeat`` simulator steps (by default
+``DEFAULT_ACTION_REPEAT``, that of ``bench run``'s default preset), so the same seed and
+actions give the harness's rewards.
 
 The simulator is Rust (``lvmdrive._core``, on the ``sim`` crate only: no libtorch); the GIL is
 released while it steps, renders and resets.
 """
 
 from lvmdrive._core import (
+    DEFAULT_ACTION_REPEAT,
     IMAGE_SHAPE,
     STATE_NAMES,
     ScenarioError,
@@ -27,6 +33,7 @@ from lvmdrive.registration import NAMESPACE, env_ids, register_scenarios
 from lvmdrive.vector import DrivingVectorEnv
 
 __all__ = [
+    "DEFAULT_ACTION_REPEAT",
     "IMAGE_SHAPE",
     "NAMESPACE",
     "STATE_NAMES",

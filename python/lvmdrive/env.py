@@ -22,6 +22,11 @@ class DrivingEnv(gym.Env):
         actions: ``"physical"`` ([accel m/s², steer rad] in the scenario's bounds; values
             outside are clipped by the simulator and flagged in ``info``) or ``"normalised"``
             ([-1, 1]², the harness's mapping).
+        action_repeat: env steps each ``step()`` applies its action for, rewards summed, the
+            observation and ``info`` those of the last step (fewer steps if the episode ends
+            on the way). ``None``: ``lvmdrive.DEFAULT_ACTION_REPEAT`` (2), the action repeat
+            of ``bench run``'s default preset, so the same seed and actions give the harness's
+            rewards. 1 steps the simulator once per call (``bench sim``'s 0.05 s step).
         render_mode: ``None`` or ``"rgb_array"``: ``render()`` then returns the camera image
             scaled up ``render_scale`` times by repeating pixels (256x256x3 by default).
         episode_seed_stride: ``reset()`` without a seed starts the episode seeded
@@ -50,6 +55,7 @@ class DrivingEnv(gym.Env):
         render_mode: str | None = None,
         render_scale: int = 4,
         episode_seed_stride: int = 1,
+        action_repeat: int | None = None,
     ):
         sp.check_render(render_mode, render_scale)
         if not isinstance(episode_seed_stride, int) or episode_seed_stride < 1:
@@ -58,13 +64,18 @@ class DrivingEnv(gym.Env):
         self.observation_space = sp.observation_space(obs_mode)
         self.action_space = sp.action_space(self.scenario, actions)
         self.obs_mode = obs_mode
+        self.action_repeat = sp.check_action_repeat(action_repeat)
         self.render_mode = render_mode
         self.render_scale = render_scale
-        self.metadata = {**self.metadata, "render_fps": round(1.0 / self.scenario["dt_s"])}
+        self.metadata = {**self.metadata, "render_fps": sp.render_fps(self.scenario, self.action_repeat)}
         self._stride = episode_seed_stride
         self._episode_seed: int | None = None
         self._core: CoreEnv | None = CoreEnv(
-            scenario, obs_mode=obs_mode, actions=actions, camera=render_mode is not None
+            scenario,
+            obs_mode=obs_mode,
+            actions=actions,
+            action_repeat=self.action_repeat,
+            camera=render_mode is not None,
         )
 
     def reset(

@@ -6,7 +6,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from lvmdrive._core import IMAGE_SHAPE, STATE_NAMES
+from lvmdrive._core import DEFAULT_ACTION_REPEAT, IMAGE_SHAPE, STATE_NAMES
 
 OBS_MODES = ("image", "state", "both")
 ACTION_UNITS = ("physical", "normalised")
@@ -46,6 +46,24 @@ def check_render(render_mode: str | None, render_scale: int) -> None:
         raise ValueError(f"render_mode must be None or one of {RENDER_MODES}, not {render_mode!r}")
     if not isinstance(render_scale, int) or not 1 <= render_scale <= 16:
         raise ValueError(f"render_scale must be an int from 1 to 16, not {render_scale!r}")
+
+
+def check_action_repeat(action_repeat: Any) -> int:
+    """``None`` is the harness's default (``DEFAULT_ACTION_REPEAT``); else an int from 1 to
+    2**32 - 1."""
+    if action_repeat is None:
+        return DEFAULT_ACTION_REPEAT
+    if isinstance(action_repeat, bool) or not isinstance(action_repeat, int | np.integer):
+        raise TypeError(f"action_repeat must be an int, not {type(action_repeat).__name__}")
+    if not 1 <= int(action_repeat) < 2**32:
+        raise ValueError(f"action_repeat must be from 1 to 2**32 - 1, not {action_repeat}")
+    return int(action_repeat)
+
+
+def render_fps(scenario: dict[str, Any], action_repeat: int) -> int:
+    """Frames per second of simulated time: one per ``step()``, a decision of
+    ``action_repeat`` env steps of ``dt_s`` each."""
+    return max(1, round(1.0 / (scenario["dt_s"] * action_repeat)))
 
 
 def check_seed(seed: Any) -> int:

@@ -15,7 +15,8 @@ class DrivingVectorEnv(VectorEnv):
     """``num_envs`` cars of one scenario stepped together in Rust, every camera rendered in one
     submission and read back once.
 
-    Arguments as :class:`lvmdrive.DrivingEnv`. Auto-reset is Gymnasium's next-step mode (the
+    Arguments as :class:`lvmdrive.DrivingEnv` (``action_repeat`` included: each ``step()`` is
+    one decision per env, each env stopping early where its episode ends). Auto-reset is Gymnasium's next-step mode (the
     Rust VecEnv's): the step that ends an episode returns its last observation; the next
     ``step`` of that env ignores its action and returns the first observation of a new episode
     with reward 0. ``reset(seed=s)`` seeds env ``i`` with ``s + i`` and its k-th later episode
@@ -40,6 +41,7 @@ class DrivingVectorEnv(VectorEnv):
         actions: str = "physical",
         render_mode: str | None = None,
         render_scale: int = 4,
+        action_repeat: int | None = None,
     ):
         sp.check_render(render_mode, render_scale)
         if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
@@ -47,18 +49,20 @@ class DrivingVectorEnv(VectorEnv):
         self.scenario = scenario_info(scenario)
         self.num_envs = num_envs
         self.obs_mode = obs_mode
+        self.action_repeat = sp.check_action_repeat(action_repeat)
         self.single_observation_space = sp.observation_space(obs_mode)
         self.single_action_space = sp.action_space(self.scenario, actions)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
         self.render_mode = render_mode
         self.render_scale = render_scale
-        self.metadata = {**self.metadata, "render_fps": round(1.0 / self.scenario["dt_s"])}
+        self.metadata = {**self.metadata, "render_fps": sp.render_fps(self.scenario, self.action_repeat)}
         self._core: CoreVecEnv | None = CoreVecEnv(
             scenario,
             num_envs,
             obs_mode=obs_mode,
             actions=actions,
+            action_repeat=self.action_repeat,
             keep_frames=render_mode is not None,
         )
 

@@ -1,63 +1,20 @@
-//! Actions from Python: checked (dtype, shape, finite) and mapped to physical units.
+//! Actions from Python: checked (dtype, shape, finite); their units and repeat as the
+//! simulator's env protocol ([`sim::protocol`]) defines them.
 
 use numpy::{PyArrayDyn, PyArrayMethods, PyUntypedArray, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 
-/// How actions are given: in the scenario's physical units, or normalised to [-1, 1].
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Units {
-    Physical,
-    Normalised,
+/// The scenario's map for the `actions` argument (`"physical"` or `"normalised"`): the
+/// simulator's [`sim::ActionMap`], the harness's own rule for normalised actions.
+pub fn action_map(actions: &str, spec: &sim::EnvSpec) -> PyResult<sim::ActionMap> {
+    let units = sim::ActionUnits::parse(actions).map_err(PyValueError::new_err)?;
+    Ok(sim::ActionMap::new(units, spec))
 }
 
-impl Units {
-    pub fn parse(s: &str) -> PyResult<Units> {
-        match s {
-            "physical" => Ok(Units::Physical),
-            "normalised" | "normalized" => Ok(Units::Normalised),
-            other => Err(PyValueError::new_err(format!(
-                "actions must be \"physical\" or \"normalised\", not {other:?}"
-            ))),
-        }
-    }
-}
-
-/// Python's actions in the chosen units; normalised ones go through the scenario's
-/// [`sim::ActionScale`], the harness's own map.
-#[derive(Debug, Clone, Copy)]
-pub struct ActionMap {
-    pub units: Units,
-    scale: sim::ActionScale,
-}
-
-impl ActionMap {
-    pub fn new(units: Units, spec: &sim::EnvSpec) -> ActionMap {
-        ActionMap {
-            units,
-            scale: sim::ActionScale::new(spec),
-        }
-    }
-
-    /// Python's action (already checked finite) -> physical; normalised inputs are clipped to
-    /// [-1, 1] first, physical ones are clipped by the simulator (and flagged in `info`).
-    pub fn to_physical(self, a: [f64; 2]) -> sim::Action {
-        match self.units {
-            Units::Physical => sim::Action {
-                accel: a[0],
-                steer: a[1],
-            },
-            Units::Normalised => self.scale.to_physical(a),
-        }
-    }
-
-    /// Physical -> this map's units (for the scripted policies).
-    pub fn express(self, a: &sim::Action) -> [f64; 2] {
-        match self.units {
-            Units::Physical => [a.accel, a.steer],
-            Units::Normalised => self.scale.to_normalised(a),
-        }
-    }
+/// The `action_repeat` argument: env steps per `step()` call, at least one.
+pub fn action_repeat(repeat: u64) -> PyResult<u32> {
+    sim::protocol::check_action_repeat(repeat).map_err(PyValueError::new_err)
 }
 
 /// Reads `n` actions from a float array of shape `(2,)` (`n` = None: one env) or `(n, 2)`.

@@ -10,90 +10,12 @@ use pyo3::exceptions::{PyKeyError, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
 use sim::render::IMAGE_SIZE;
-use sim::Info;
+use sim::{Info, ObsMode};
 
-/// Which observations an env returns.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum ObsMode {
-    Image,
-    State,
-    Both,
+/// The `obs_mode` argument: the simulator's [`ObsMode`].
+pub fn obs_mode(s: &str) -> PyResult<ObsMode> {
+    ObsMode::parse(s).map_err(PyValueError::new_err)
 }
-
-impl ObsMode {
-    pub fn parse(s: &str) -> PyResult<ObsMode> {
-        match s {
-            "image" => Ok(ObsMode::Image),
-            "state" => Ok(ObsMode::State),
-            "both" => Ok(ObsMode::Both),
-            other => Err(pyo3::exceptions::PyValueError::new_err(format!(
-                "obs_mode must be \"image\", \"state\" or \"both\", not {other:?}"
-            ))),
-        }
-    }
-
-    pub fn needs_image(self) -> bool {
-        self != ObsMode::State
-    }
-}
-
-/// `info` keys with float values, in [`Info`]'s order, with how to read and write each.
-type FloatField = (&'static str, fn(&Info) -> f64, fn(&mut Info, f64));
-const FLOATS: [FloatField; 11] = [
-    (
-        "lateral_error_m",
-        |i| i.lateral_error_m,
-        |i, x| i.lateral_error_m = x,
-    ),
-    (
-        "heading_error_rad",
-        |i| i.heading_error_rad,
-        |i, x| i.heading_error_rad = x,
-    ),
-    ("speed_mps", |i| i.speed_mps, |i, x| i.speed_mps = x),
-    (
-        "yaw_rate_radps",
-        |i| i.yaw_rate_radps,
-        |i, x| i.yaw_rate_radps = x,
-    ),
-    ("slip_rad", |i| i.slip_rad, |i, x| i.slip_rad = x),
-    (
-        "curvature_per_m",
-        |i| i.curvature_per_m,
-        |i, x| i.curvature_per_m = x,
-    ),
-    (
-        "arc_length_m",
-        |i| i.arc_length_m,
-        |i, x| i.arc_length_m = x,
-    ),
-    (
-        "edge_distance_m",
-        |i| i.edge_distance_m,
-        |i, x| i.edge_distance_m = x,
-    ),
-    (
-        "applied_accel_mps2",
-        |i| i.applied_accel_mps2,
-        |i, x| i.applied_accel_mps2 = x,
-    ),
-    (
-        "applied_steer_rad",
-        |i| i.applied_steer_rad,
-        |i, x| i.applied_steer_rad = x,
-    ),
-    ("hour", |i| i.hour, |i, x| i.hour = x),
-];
-
-/// `info` keys with boolean values.
-type FlagField = (&'static str, fn(&Info) -> bool);
-const FLAGS: [FlagField; 5] = [
-    ("accel_clipped", |i| i.accel_clipped),
-    ("steer_clipped", |i| i.steer_clipped),
-    ("off_road", |i| i.off_road),
-    ("collision", |i| i.collision),
-    ("stalled", |i| i.stalled),
-];
 
 /// How an episode ended, for `info["ended"]`: `None` while it runs.
 pub fn ended(info: &Info, terminated: bool, truncated: bool) -> Option<&'static str> {
@@ -122,11 +44,11 @@ pub fn info_dict<'py>(
     let d = PyDict::new(py);
     d.set_item("step", info.step as i64)?;
     d.set_item("seed", info.seed as i64)?;
-    for (name, get, _) in FLOATS {
-        d.set_item(name, get(info))?;
+    for f in Info::FLOATS {
+        d.set_item(f.name, (f.get)(info))?;
     }
-    for (name, get) in FLAGS {
-        d.set_item(name, get(info))?;
+    for f in Info::FLAGS {
+        d.set_item(f.name, (f.get)(info))?;
     }
     let terms = PyDict::new(py);
     for (name, x) in info.reward_terms.named() {
@@ -172,11 +94,11 @@ pub fn batch_info_dict<'py>(
         "seed",
         infos.iter().map(|i| i.seed as i64).collect(),
     )?;
-    for (name, get, _) in FLOATS {
-        column(py, &d, name, infos.iter().map(get).collect())?;
+    for f in Info::FLOATS {
+        column(py, &d, f.name, infos.iter().map(f.get).collect())?;
     }
-    for (name, get) in FLAGS {
-        column(py, &d, name, infos.iter().map(get).collect())?;
+    for f in Info::FLAGS {
+        column(py, &d, f.name, infos.iter().map(f.get).collect())?;
     }
     let terms = PyDict::new(py);
     for (k, (name, _)) in Info::default().reward_terms.named().iter().enumerate() {
@@ -216,8 +138,8 @@ pub fn info_from_dict(d: &Bound<'_, PyDict>, index: Option<usize>) -> PyResult<I
         seed: get("seed")?.extract::<u64>()?,
         ..Info::default()
     };
-    for (name, _, set) in FLOATS {
-        set(&mut info, get(name)?.extract::<f64>()?);
+    for f in Info::FLOATS {
+        (f.set)(&mut info, get(f.name)?.extract::<f64>()?);
     }
     Ok(info)
 }

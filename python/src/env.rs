@@ -4,15 +4,16 @@
 //! state-only mode runs without a renderer at physics speed; the images are the same bytes
 //! as `DrivingEnv`'s (the pytest suite checks them against `bench sim`'s digest).
 
-use crate::actions::{read_actions, ActionMap, Units};
-use crate::convert::{self, ObsMode};
-use crate::errors::{self, CoreError, CoreResult};
+use crate::actions::{self, read_actions};
+use crate::convert;
+use crate::errors::{self, CoreError};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-use pyo3::types::PyTuple;
+use pyo3::types::{PyDict, PyTuple};
 use sim::env::{Car, World};
+use sim::protocol::{step_repeated, DEFAULT_ACTION_REPEAT};
 use sim::render::{Renderer, IMAGE_BYTES};
-use sim::{Action, Info};
+use sim::{Action, Env, EnvError, EnvSpec, Info, Obs, ObsMode, Step};
 use std::sync::Mutex;
 
 struct Inner {
@@ -21,10 +22,12 @@ struct Inner {
     renderer: Option<Renderer>,
     /// The camera image of the current state, once rendered.
     frame: Option<Vec<u8>>,
+    /// Draw the camera for each observation (else only for `render()`).
+    observe_image: bool,
 }
 
 impl Inner {
-    fn render_now(&mut self) -> CoreResult<Vec<u8>> {
+    fn render_now(&mut self) -> Result<Vec<u8>, EnvError> {
         if let Some(frame) = &self.frame {
             return Ok(frame.clone());
         }
@@ -33,20 +36,48 @@ impl Inner {
             .as_mut()
             .expect("envs that observe or render images have a renderer");
         let mut out = [vec![0; IMAGE_BYTES]];
-        renderer
-            .render(&[self.car.camera_view()], &mut out)
-            .map_err(|e| CoreError::Env(e.into()))?;
+        renderer.render(&[self.car.camera_view()], &mut out)?;
         let [frame] = out;
         self.frame = Some(frame.clone());
         Ok(frame)
     }
 }
 
-/// What one reset or step hands back to Python, gathered without the GIL.
-struct Observed {
-    image: Option<Vec<u8>>,
-    state: Vec<f32>,
-    info: Info,
+/// The env protocol's view of this env ([`sim::protocol::step_repeated`] drives it): the
+/// camera is drawn only for an observation that includes the image.
+impl Env for Inner {
+    fn spec(&self) -> EnvSpec {
+        self.car.world().spec()
+    }
+
+    fn reset(&mut self, seed: u64) -> Result<(Obs, Info), EnvError> {
+        let info = self.car.reset(seed);
+        let obs = Obs {
+            is_first: true,
+            ..self.observe()?
+        };
+        Ok((obs, info))
+    }
+
+    fn step_unrendered(&mut self, action: &Action) -> Result<Step, EnvError> {
+        let step = self.car.step_unrendered(action)?;
+        self.frame = None;
+        Ok(step)
+    }
+
+    fn observe(&mut self) -> Result<Obs, EnvError> {
+        self.frame = None;
+        let image = if self.observe_image {
+            self.render_now()?
+        } else {
+            Vec::new()
+        };
+        Ok(Obs {
+            image,
+            state: self.car.state_vector(),
+            is_first: false,
+        })
+    }
 }
 
 /// One env of a scenario. `reset(seed)`, `step(action)` and `render(scale)`; the GIL is
@@ -55,54 +86,46 @@ struct Observed {
 pub struct CoreEnv {
     inner: Mutex<Option<Inner>>,
     mode: ObsMode,
-    map: ActionMap,
+    map: sim::ActionMap,
+    repeat: u32,
     has_camera: bool,
 }
 
 impl CoreEnv {
-    fn observe(&self, inner: &mut Inner) -> CoreResult<Observed> {
-        inner.frame = None;
-        let image = if self.mode.needs_image() {
-            Some(inner.render_now()?)
-        } else {
-            None
-        };
-        Ok(Observed {
-            image,
-            state: inner.car.state_vector(),
-            info: *inner.car.info(),
-        })
-    }
-
-    fn with_inner<T: Send>(
+    fn to_python<'py>(
         &self,
-        py: Python<'_>,
-        f: impl FnOnce(&mut Inner) -> CoreResult<T> + Send,
-    ) -> PyResult<T> {
-        py.detach(|| {
-            let mut guard = errors::lock(&self.inner)?;
-            f(guard.as_mut().expect("lock() refuses a closed env"))
-        })
-        .map_err(|e| e.into_py(py))
+        py: Python<'py>,
+        obs: Obs,
+        info: &Info,
+        ended: Option<&str>,
+    ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyDict>)> {
+        let image = self.mode.needs_image().then_some(obs.image);
+        let obs = convert::obs(py, self.mode, image, obs.state)?;
+        Ok((obs, convert::info_dict(py, info, ended)?))
     }
 }
 
 #[pymethods]
 impl CoreEnv {
     /// `scenario`: a registered name, versioned id or path. `obs_mode`: "image", "state" or
-    /// "both". `actions`: "physical" or "normalised". `camera`: keep a renderer even when
-    /// only the state is observed (for `render()`).
+    /// "both". `actions`: "physical" or "normalised". `action_repeat`: env steps per
+    /// `step()`, rewards summed (the harness's default unless given). `camera`: keep a
+    /// renderer even when only the state is observed (for `render()`).
     #[new]
-    #[pyo3(signature = (scenario, obs_mode = "image", actions = "physical", camera = false))]
+    #[pyo3(signature = (scenario, obs_mode = "image", actions = "physical", action_repeat = None, camera = false))]
     fn new(
         py: Python<'_>,
         scenario: &str,
         obs_mode: &str,
         actions: &str,
+        action_repeat: Option<u64>,
         camera: bool,
     ) -> PyResult<CoreEnv> {
-        let mode = ObsMode::parse(obs_mode)?;
-        let units = Units::parse(actions)?;
+        let mode = convert::obs_mode(obs_mode)?;
+        let repeat = action_repeat
+            .map(actions::action_repeat)
+            .transpose()?
+            .unwrap_or(DEFAULT_ACTION_REPEAT);
         let loaded = errors::load_scenario(scenario)?;
         let with_camera = camera || mode.needs_image();
         let built = py.detach(move || -> Result<_, sim::EnvError> {
@@ -121,25 +144,25 @@ impl CoreEnv {
                 car,
                 renderer,
                 frame: None,
+                observe_image: mode.needs_image(),
             })),
             mode,
-            map: ActionMap::new(units, &spec),
+            map: actions::action_map(actions, &spec)?,
+            repeat,
             has_camera: with_camera,
         })
     }
 
     /// Starts an episode from `seed`: `(obs, info)`.
     fn reset<'py>(&self, py: Python<'py>, seed: u64) -> PyResult<Bound<'py, PyTuple>> {
-        let o = self.with_inner(py, |inner| {
-            inner.car.reset(seed);
-            self.observe(inner)
-        })?;
-        let obs = convert::obs(py, self.mode, o.image, o.state)?;
-        let info = convert::info_dict(py, &o.info, None)?;
-        PyTuple::new(py, [obs.into_any(), info.into_any()])
+        let (obs, info) = errors::with_inner(py, &self.inner, |inner| Ok(inner.reset(seed)?))?;
+        let (obs, info) = self.to_python(py, obs, &info, None)?;
+        PyTuple::new(py, [obs, info.into_any()])
     }
 
-    /// One step: `(obs, reward, terminated, truncated, info)`.
+    /// One decision, applied for `action_repeat` env steps (fewer if the episode ends):
+    /// `(obs, reward, terminated, truncated, info)` with the rewards summed and the last
+    /// step's observation and `info`.
     fn step<'py>(
         &self,
         py: Python<'py>,
@@ -149,14 +172,12 @@ impl CoreEnv {
             unreachable!("read_actions(None) returns one action")
         };
         let action: Action = self.map.to_physical(a);
-        let (o, reward, terminated, truncated) = self.with_inner(py, |inner| {
-            let (reward, terminated, truncated) = inner.car.advance(&action)?;
-            Ok((self.observe(inner)?, reward, terminated, truncated))
+        let d = errors::with_inner(py, &self.inner, |inner| {
+            Ok(step_repeated(inner, &action, self.repeat)?)
         })?;
-        let ended = convert::ended(&o.info, terminated, truncated);
-        let obs = convert::obs(py, self.mode, o.image, o.state)?;
-        let info = convert::info_dict(py, &o.info, ended)?;
-        (obs, reward, terminated, truncated, info).into_pyobject(py)
+        let ended = convert::ended(&d.info, d.terminated, d.truncated);
+        let (obs, info) = self.to_python(py, d.obs, &d.info, ended)?;
+        (obs, d.reward, d.terminated, d.truncated, info).into_pyobject(py)
     }
 
     /// The camera image of the current state scaled up `scale` times, `(64·scale, 64·scale,
@@ -169,7 +190,7 @@ impl CoreEnv {
                 "this env was made without a camera: pass render_mode=\"rgb_array\"",
             ));
         }
-        let frame = self.with_inner(py, |inner| {
+        let frame = errors::with_inner(py, &self.inner, |inner| {
             Ok(convert::upscale(&inner.render_now()?, scale))
         })?;
         convert::frame_array(py, frame)

@@ -33,6 +33,12 @@ impl From<EnvError> for CoreError {
     }
 }
 
+impl From<sim::protocol::DecisionError> for CoreError {
+    fn from(e: sim::protocol::DecisionError) -> Self {
+        CoreError::Env(e.into_env_error())
+    }
+}
+
 impl CoreError {
     pub fn into_py(self, py: Python<'_>) -> PyErr {
         match self {
@@ -67,6 +73,20 @@ fn reset_needed(py: Python<'_>, message: &str) -> PyErr {
 }
 
 pub type CoreResult<T> = Result<T, CoreError>;
+
+/// Runs `f` on an env's state with the GIL released, raising the Python exception of its
+/// error.
+pub fn with_inner<I: Send, T: Send>(
+    py: Python<'_>,
+    m: &std::sync::Mutex<Option<I>>,
+    f: impl FnOnce(&mut I) -> CoreResult<T> + Send,
+) -> PyResult<T> {
+    py.detach(|| {
+        let mut guard = lock(m)?;
+        f(guard.as_mut().expect("lock() refuses a closed env"))
+    })
+    .map_err(|e| e.into_py(py))
+}
 
 /// Locks an env's state, mapping a poisoned lock and a closed env to [`CoreError`].
 pub fn lock<T>(

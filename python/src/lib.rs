@@ -60,6 +60,10 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(scenario_names, m)?)?;
     m.add_function(wrap_pyfunction!(scenario_info, m)?)?;
     m.add("STATE_NAMES", sim::env::STATE_NAMES.to_vec())?;
+    m.add(
+        "DEFAULT_ACTION_REPEAT",
+        sim::protocol::DEFAULT_ACTION_REPEAT,
+    )?;
     let size = sim::render::IMAGE_SIZE as usize;
     m.add("IMAGE_SHAPE", (size, size, 3))?;
     Ok(())

@@ -1,7 +1,7 @@
 //! The simulator's scripted policies for Python: the seeded Gaussian random policy and the
 //! lane-follow controller, the same code `bench sim` and the report's reference lines use.
 
-use crate::actions::{ActionMap, Units};
+use crate::actions::action_map;
 use crate::convert::info_from_dict;
 use crate::errors;
 use numpy::ndarray::Array2;
@@ -20,7 +20,7 @@ use std::sync::Mutex;
 pub struct ScriptedPolicy {
     policies: Mutex<Vec<Box<dyn Policy + Send>>>,
     batched: bool,
-    map: ActionMap,
+    map: sim::ActionMap,
 }
 
 #[pymethods]
@@ -34,7 +34,6 @@ impl ScriptedPolicy {
         num_envs: Option<usize>,
         actions: &str,
     ) -> PyResult<ScriptedPolicy> {
-        let units = Units::parse(actions)?;
         let loaded = errors::load_scenario(scenario)?;
         let sc = &loaded.scenario;
         let spec = sim::env::World::new(sc).spec();
@@ -56,7 +55,7 @@ impl ScriptedPolicy {
         Ok(ScriptedPolicy {
             policies: Mutex::new(policies),
             batched: num_envs.is_some(),
-            map: ActionMap::new(units, &spec),
+            map: action_map(actions, &spec)?,
         })
     }
 

@@ -2,14 +2,15 @@
 //! only states are observed and nothing is rendered), and the VecEnv's next-step auto-reset
 //! (env `i` seeded `base + i`, then `base + i + k·N`).
 
-use crate::actions::{read_actions, ActionMap, Units};
-use crate::convert::{self, ObsMode};
-use crate::errors::{self, CoreError, CoreResult};
+use crate::actions::{self, read_actions};
+use crate::convert;
+use crate::errors::{self, CoreError};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyTuple;
-use sim::env::{Obs, Step};
-use sim::{Action, Info, VecEnv};
+use sim::env::Obs;
+use sim::protocol::{Decision, DEFAULT_ACTION_REPEAT};
+use sim::{Action, Info, ObsMode, VecEnv};
 use std::sync::Mutex;
 
 struct Inner {
@@ -66,24 +67,13 @@ pub struct CoreVecEnv {
     inner: Mutex<Option<Inner>>,
     n: usize,
     mode: ObsMode,
-    map: ActionMap,
+    map: sim::ActionMap,
+    repeat: u32,
     /// Keep each batch's images for `render()`.
     keep_frames: bool,
 }
 
 impl CoreVecEnv {
-    fn with_inner<T: Send>(
-        &self,
-        py: Python<'_>,
-        f: impl FnOnce(&mut Inner) -> CoreResult<T> + Send,
-    ) -> PyResult<T> {
-        py.detach(|| {
-            let mut guard = errors::lock(&self.inner)?;
-            f(guard.as_mut().expect("lock() refuses a closed env"))
-        })
-        .map_err(|e| e.into_py(py))
-    }
-
     fn keep(&self, inner: &mut Inner, batch: &Batch) {
         if self.keep_frames {
             inner.frames = Some(batch.images.clone());
@@ -113,23 +103,27 @@ impl CoreVecEnv {
 
 #[pymethods]
 impl CoreVecEnv {
-    /// `num_envs` envs of `scenario`; `obs_mode` and `actions` as for `CoreEnv`; `keep_frames`
-    /// keeps each batch's camera images for `render()`.
+    /// `num_envs` envs of `scenario`; `obs_mode`, `actions` and `action_repeat` as for
+    /// `CoreEnv`; `keep_frames` keeps each batch's camera images for `render()`.
     #[new]
-    #[pyo3(signature = (scenario, num_envs, obs_mode = "image", actions = "physical", keep_frames = false))]
+    #[pyo3(signature = (scenario, num_envs, obs_mode = "image", actions = "physical", action_repeat = None, keep_frames = false))]
     fn new(
         py: Python<'_>,
         scenario: &str,
         num_envs: usize,
         obs_mode: &str,
         actions: &str,
+        action_repeat: Option<u64>,
         keep_frames: bool,
     ) -> PyResult<CoreVecEnv> {
         if num_envs == 0 {
             return Err(PyValueError::new_err("num_envs must be at least 1"));
         }
-        let mode = ObsMode::parse(obs_mode)?;
-        let units = Units::parse(actions)?;
+        let mode = convert::obs_mode(obs_mode)?;
+        let repeat = action_repeat
+            .map(actions::action_repeat)
+            .transpose()?
+            .unwrap_or(DEFAULT_ACTION_REPEAT);
         let loaded = errors::load_scenario(scenario)?;
         // State observations without render(): no renderer, the batch runs at physics speed.
         let camera = mode.needs_image() || keep_frames;
@@ -142,12 +136,13 @@ impl CoreVecEnv {
                 }
             })
             .map_err(|e| CoreError::Env(e).into_py(py))?;
-        let map = ActionMap::new(units, &venv.spec());
+        let map = actions::action_map(actions, &venv.spec())?;
         Ok(CoreVecEnv {
             inner: Mutex::new(Some(Inner { venv, frames: None })),
             n: num_envs,
             mode,
             map,
+            repeat,
             keep_frames,
         })
     }
@@ -155,7 +150,7 @@ impl CoreVecEnv {
     /// Resets every env, env `i` with seed `base_seed + i`: `(obs, info)`.
     fn reset<'py>(&self, py: Python<'py>, base_seed: u64) -> PyResult<Bound<'py, PyTuple>> {
         let images = self.images_needed();
-        let batch = self.with_inner(py, |inner| {
+        let batch = errors::with_inner(py, &self.inner, |inner| {
             let out = inner.venv.reset(base_seed)?;
             let items = out.iter().map(|(o, i)| (o, i, 0.0, false, false));
             let batch = Batch::gather(self.n, items, images);
@@ -166,8 +161,9 @@ impl CoreVecEnv {
         PyTuple::new(py, [obs, info.into_any()])
     }
 
-    /// One step of every env, `actions` of shape `(num_envs, 2)`; an env whose episode ended
-    /// on the previous step ignores its action and starts its next episode (reward 0).
+    /// One decision of every env, `actions` of shape `(num_envs, 2)`, each applied for
+    /// `action_repeat` env steps (fewer if its episode ends); an env whose episode ended on
+    /// the previous call ignores its action and starts its next episode (reward 0).
     /// `(obs, rewards, terminated, truncated, info)`.
     fn step<'py>(
         &self,
@@ -179,11 +175,11 @@ impl CoreVecEnv {
             .map(|a| self.map.to_physical(a))
             .collect();
         let images = self.images_needed();
-        let batch = self.with_inner(py, |inner| {
-            let steps: Vec<Step> = inner.venv.step(&actions)?;
-            let items = steps
+        let batch = errors::with_inner(py, &self.inner, |inner| {
+            let decisions: Vec<Decision> = inner.venv.step_repeated(&actions, self.repeat)?;
+            let items = decisions
                 .iter()
-                .map(|s| (&s.obs, &s.info, s.reward, s.terminated, s.truncated));
+                .map(|d| (&d.obs, &d.info, d.reward, d.terminated, d.truncated));
             let batch = Batch::gather(self.n, items, images);
             self.keep(inner, &batch);
             Ok(batch)
@@ -208,7 +204,7 @@ impl CoreVecEnv {
                 "this vector env keeps no frames: pass render_mode=\"rgb_array\"",
             ));
         }
-        let frames = self.with_inner(py, |inner| {
+        let frames = errors::with_inner(py, &self.inner, |inner| {
             let all = inner
                 .frames
                 .as_ref()

@@ -369,6 +369,22 @@ impl Car {
         Ok((self.info.reward_terms.total(), terminated, truncated))
     }
 
+    /// [`Car::advance`] as an [`Env::step_unrendered`]: the step with an empty image.
+    pub fn step_unrendered(&mut self, action: &Action) -> Result<Step, EnvError> {
+        let (reward, terminated, truncated) = self.advance(action)?;
+        Ok(Step {
+            obs: Obs {
+                image: Vec::new(),
+                state: self.state_vector(),
+                is_first: false,
+            },
+            reward,
+            terminated,
+            truncated,
+            info: self.info,
+        })
+    }
+
     fn measure(&self, applied: Action, accel_clipped: bool, steer_clipped: bool) -> Info {
         let sc = &self.world.scenario;
         let st = self.dynamics.state();
@@ -505,18 +521,7 @@ impl Env for DrivingEnv {
     }
 
     fn step_unrendered(&mut self, action: &Action) -> Result<Step, EnvError> {
-        let (reward, terminated, truncated) = self.car.advance(action)?;
-        Ok(Step {
-            obs: Obs {
-                image: Vec::new(),
-                state: self.car.state_vector(),
-                is_first: false,
-            },
-            reward,
-            terminated,
-            truncated,
-            info: self.car.info,
-        })
+        self.car.step_unrendered(action)
     }
 
     fn observe(&mut self) -> Result<Obs, EnvError> {

@@ -39,3 +39,56 @@ pub fn step_repeated(
     time.env_s += t0.elapsed().as_secs_f64();
     Ok(out)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::run::actions::{ActionMap, GaussianPolicy};
+    use crate::run::plan::HarnessConfig;
+
+    /// The fixture python/tests/test_harness_rewards.py replays through the Python binding.
+    const FIXTURE: &str = "python/tests/data/harness_episode.json";
+
+    /// One training episode as the harness's job loop steps it (`job.rs`, under `bench run`'s
+    /// default preset): prefill actions through the harness's action map and action repeat.
+    fn harness_episode(seed: u64, decisions: usize) -> serde_json::Value {
+        let repeat = HarnessConfig::preset(agents::config::Preset::Cpu).action_repeat;
+        let mut env = sim::DrivingEnv::new(&sim::Scenario::ring()).unwrap();
+        let map = ActionMap::new(&env.spec());
+        let mut policy = GaussianPolicy::new(seed ^ 0x9a55);
+        env.reset(seed).unwrap();
+        let (mut actions, mut rewards, mut steps) = (Vec::new(), Vec::new(), Vec::new());
+        let mut time = TimeSplit::default();
+        for _ in 0..decisions {
+            let a = policy.act();
+            let r = step_repeated(&mut env, &map.to_physical(&a), repeat, &mut time).unwrap();
+            actions.push(a.0.iter().map(|&x| x as f64).collect::<Vec<_>>());
+            rewards.push(r.reward);
+            steps.push(r.info.step);
+            if r.terminated || r.truncated {
+                break;
+            }
+        }
+        serde_json::json!({
+            "scenario": "ring",
+            "seed": seed,
+            "action_repeat": repeat,
+            "actions": actions,
+            "rewards": rewards,
+            "steps": steps,
+        })
+    }
+
+    /// The harness's rewards for fixed actions are pinned in a fixture that the Python test
+    /// suite replays (`LVMDRIVE_WRITE_FIXTURE=1` writes it anew after a deliberate change).
+    #[test]
+    fn the_harness_episode_matches_the_python_fixture() {
+        let text = serde_json::to_string_pretty(&harness_episode(11, 120)).unwrap() + "\n";
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(FIXTURE);
+        if std::env::var_os("LVMDRIVE_WRITE_FIXTURE").is_some() {
+            std::fs::write(&path, &text).unwrap();
+        }
+        let fixture = std::fs::read_to_string(&path).expect("the fixture exists");
+        assert_eq!(text, fixture, "the harness's episode changed: {FIXTURE}");
+    }
+}
