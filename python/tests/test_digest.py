@@ -14,8 +14,9 @@ from conftest import bench_path
 
 def python_digest(scenario: str, seed: int, steps: int, policy: str) -> tuple[str, int]:
     """`bench sim --steps`'s loop: reset(seed), then reset() (seed + 1, + 2, ...) after each
-    episode while steps remain; hash each image and its reward (0 for a reset) as f64 LE."""
-    env = lvmdrive.DrivingEnv(scenario)
+    episode while steps remain; hash each image and its reward (0 for a reset) as f64 LE.
+    `bench sim` draws every 0.05 s step: action repeat 1."""
+    env = lvmdrive.DrivingEnv(scenario, action_repeat=1)
     actor = lvmdrive.ScriptedPolicy(policy, scenario, seed=seed)
     h = hashlib.sha256()
 

@@ -36,7 +36,8 @@ def test_every_step_returns_new_arrays():
 
 
 def test_info_holds_reward_terms_lateral_error_and_how_the_episode_ended():
-    env = lvmdrive.DrivingEnv("ring", obs_mode="state")
+    # One simulator step per call: the reward is that step's terms.
+    env = lvmdrive.DrivingEnv("ring", obs_mode="state", action_repeat=1)
     _, info = env.reset(seed=4)
     assert info["ended"] is None and info["step"] == 0 and info["seed"] == 4
     _, reward, terminated, truncated, info = env.step(np.array([0.5, 0.0]))
@@ -53,7 +54,7 @@ def test_info_holds_reward_terms_lateral_error_and_how_the_episode_ended():
 
 
 def test_time_limit_is_the_only_truncation(short_ring):
-    env = lvmdrive.DrivingEnv(short_ring, obs_mode="state")
+    env = lvmdrive.DrivingEnv(short_ring, obs_mode="state", action_repeat=1)
     policy = lvmdrive.ScriptedPolicy("lane-follow", short_ring)
     _, info = env.reset(seed=0)
     for step in range(1, 26):

@@ -119,6 +119,8 @@ def test_unknown_ids_and_names():
         ({"render_mode": "human"}, "render_mode"),
         ({"render_scale": 0}, "render_scale"),
         ({"episode_seed_stride": 0}, "episode_seed_stride"),
+        ({"action_repeat": 0}, "action_repeat"),
+        ({"action_repeat": 2**32}, "action_repeat"),
     ],
 )
 def test_bad_constructor_arguments_are_value_errors(kwargs, match):
@@ -147,7 +149,7 @@ def test_vector_env_rejects_bad_batches_and_stays_usable():
     with pytest.raises(ValueError, match="env 1"):
         envs.step(np.array([[0.0, 0.0], [np.nan, 0.0]]))
     _, _, _, _, info = envs.step(np.zeros((2, 2)))
-    assert list(info["step"]) == [1, 1]
+    assert list(info["step"]) == [lvmdrive.DEFAULT_ACTION_REPEAT] * 2
     with pytest.raises(ValueError, match="num_envs"):
         lvmdrive.DrivingVectorEnv(0)
     envs.close()
