@@ -12,9 +12,13 @@ pub fn action_map(actions: &str, spec: &sim::EnvSpec) -> PyResult<sim::ActionMap
     Ok(sim::ActionMap::new(units, spec))
 }
 
-/// The `action_repeat` argument: env steps per `step()` call, at least one.
-pub fn action_repeat(repeat: u64) -> PyResult<u32> {
-    sim::protocol::check_action_repeat(repeat).map_err(PyValueError::new_err)
+/// The `action_repeat` argument: env steps per `step()` call, at least one; by default the
+/// harness's ([`sim::protocol::DEFAULT_ACTION_REPEAT`]).
+pub fn action_repeat(repeat: Option<u64>) -> PyResult<u32> {
+    match repeat {
+        None => Ok(sim::protocol::DEFAULT_ACTION_REPEAT),
+        Some(r) => sim::protocol::check_action_repeat(r).map_err(PyValueError::new_err),
+    }
 }
 
 /// Reads `n` actions from a float array of shape `(2,)` (`n` = None: one env) or `(n, 2)`.

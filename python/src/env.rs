@@ -11,7 +11,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
 use sim::env::{Car, World};
-use sim::protocol::{step_repeated, DEFAULT_ACTION_REPEAT};
+use sim::protocol::step_repeated;
 use sim::render::{Renderer, IMAGE_BYTES};
 use sim::{Action, Env, EnvError, EnvSpec, Info, Obs, ObsMode, Step};
 use std::sync::Mutex;
@@ -122,10 +122,7 @@ impl CoreEnv {
         camera: bool,
     ) -> PyResult<CoreEnv> {
         let mode = convert::obs_mode(obs_mode)?;
-        let repeat = action_repeat
-            .map(actions::action_repeat)
-            .transpose()?
-            .unwrap_or(DEFAULT_ACTION_REPEAT);
+        let repeat = actions::action_repeat(action_repeat)?;
         let loaded = errors::load_scenario(scenario)?;
         let with_camera = camera || mode.needs_image();
         let built = py.detach(move || -> Result<_, sim::EnvError> {

@@ -9,7 +9,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyTuple;
 use sim::env::Obs;
-use sim::protocol::{Decision, DEFAULT_ACTION_REPEAT};
+use sim::protocol::Decision;
 use sim::{Action, Info, ObsMode, VecEnv};
 use std::sync::Mutex;
 
@@ -120,10 +120,7 @@ impl CoreVecEnv {
             return Err(PyValueError::new_err("num_envs must be at least 1"));
         }
         let mode = convert::obs_mode(obs_mode)?;
-        let repeat = action_repeat
-            .map(actions::action_repeat)
-            .transpose()?
-            .unwrap_or(DEFAULT_ACTION_REPEAT);
+        let repeat = actions::action_repeat(action_repeat)?;
         let loaded = errors::load_scenario(scenario)?;
         // State observations without render(): no renderer, the batch runs at physics speed.
         let camera = mode.needs_image() || keep_frames;

@@ -130,7 +130,10 @@ impl Info {
     /// Every numeric field by name (the floats, then the reward terms), for finiteness checks
     /// and logs.
     pub fn numbers(&self) -> Vec<(&'static str, f64)> {
-        let mut v: Vec<_> = Info::FLOATS.iter().map(|f| (f.name, (f.get)(self))).collect();
+        let mut v: Vec<_> = Info::FLOATS
+            .iter()
+            .map(|f| (f.name, (f.get)(self)))
+            .collect();
         v.extend(self.reward_terms.named());
         v
     }

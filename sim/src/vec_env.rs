@@ -220,7 +220,9 @@ mod tests {
         for i in 0..2 {
             let mut car = Car::new(World::new(&sc));
             car.reset(10 + i as u64);
-            let rewards: Vec<f64> = (0..5).map(|_| car.advance(&actions[i]).unwrap().0).collect();
+            let rewards: Vec<f64> = (0..5)
+                .map(|_| car.advance(&actions[i]).unwrap().0)
+                .collect();
             assert_eq!(first[i].reward, 0.0 + rewards[0] + rewards[1] + rewards[2]);
             assert_eq!((second[i].steps, second[i].truncated), (2, true));
             assert_eq!(second[i].reward, 0.0 + rewards[3] + rewards[4]);

@@ -72,12 +72,39 @@ mod tests {
             action_high: [2.0, 0.4],
         };
         let n = ActionMap::new(ActionUnits::Normalised, &spec);
-        assert_eq!(n.to_physical([-0.25, 2.0]), Action { accel: -1.0, steer: 0.4 });
-        assert_eq!(n.express(&Action { accel: 1.0, steer: -0.2 }), [0.5, -0.5]);
+        assert_eq!(
+            n.to_physical([-0.25, 2.0]),
+            Action {
+                accel: -1.0,
+                steer: 0.4
+            }
+        );
+        assert_eq!(
+            n.express(&Action {
+                accel: 1.0,
+                steer: -0.2
+            }),
+            [0.5, -0.5]
+        );
         let p = ActionMap::new(ActionUnits::Physical, &spec);
-        assert_eq!(p.to_physical([9.0, -1.0]), Action { accel: 9.0, steer: -1.0 });
-        assert_eq!(p.express(&Action { accel: 1.0, steer: -0.2 }), [1.0, -0.2]);
-        assert_eq!(ActionUnits::parse("normalized"), Ok(ActionUnits::Normalised));
+        assert_eq!(
+            p.to_physical([9.0, -1.0]),
+            Action {
+                accel: 9.0,
+                steer: -1.0
+            }
+        );
+        assert_eq!(
+            p.express(&Action {
+                accel: 1.0,
+                steer: -0.2
+            }),
+            [1.0, -0.2]
+        );
+        assert_eq!(
+            ActionUnits::parse("normalized"),
+            Ok(ActionUnits::Normalised)
+        );
         assert!(ActionUnits::parse("raw").is_err());
     }
 }

@@ -65,7 +65,10 @@ mod tests {
         let image = ObsMode::Image.select(obs.clone());
         assert_eq!((image.image.len(), image.state.len()), (3, 0));
         let state = ObsMode::State.select(obs.clone());
-        assert_eq!((state.image.len(), state.state, state.is_first), (0, vec![0.5], true));
+        assert_eq!(
+            (state.image.len(), state.state, state.is_first),
+            (0, vec![0.5], true)
+        );
         assert_eq!(ObsMode::Both.select(obs.clone()), obs);
         assert!(!ObsMode::State.needs_image() && ObsMode::Both.needs_image());
     }
@@ -78,7 +81,10 @@ mod tests {
         }
         let t: T = toml::from_str("obs = \"state\"").unwrap();
         assert_eq!(t.obs, ObsMode::State);
-        let err = toml::from_str::<T>("obs = \"both\"").err().unwrap().to_string();
+        let err = toml::from_str::<T>("obs = \"both\"")
+            .err()
+            .unwrap()
+            .to_string();
         assert!(err.contains("expected `image` or `state`"), "{err}");
         assert_eq!(ObsMode::parse("both"), Ok(ObsMode::Both));
         assert!(ObsMode::parse("pixels").unwrap_err().contains("\"pixels\""));

@@ -136,7 +136,10 @@ mod tests {
         repeated.reset(3).unwrap();
         let d = step_repeated(&mut repeated, &action, 3).unwrap();
         assert_eq!(d.steps, 3);
-        assert_eq!(d.reward, 0.0 + steps[0].reward + steps[1].reward + steps[2].reward);
+        assert_eq!(
+            d.reward,
+            0.0 + steps[0].reward + steps[1].reward + steps[2].reward
+        );
         assert_eq!(d.hour, steps[0].info.hour);
         assert_eq!(d.info, steps[2].info);
         assert_eq!(d.obs, steps[2].obs);
@@ -158,7 +161,10 @@ mod tests {
             step_repeated(&mut env, &a, 3),
             Err(DecisionError::Step(EnvError::EpisodeOver))
         ));
-        assert_eq!(check_action_repeat(0).unwrap_err(), format!("action_repeat must be from 1 to {}, not 0", u32::MAX));
+        assert_eq!(
+            check_action_repeat(0).unwrap_err(),
+            format!("action_repeat must be from 1 to {}, not 0", u32::MAX)
+        );
         assert_eq!(check_action_repeat(4), Ok(4));
         assert!(check_action_repeat(1 << 32).is_err());
     }
