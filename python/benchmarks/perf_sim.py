@@ -5,7 +5,8 @@
 Each round runs `bench perf sim --json` and then the same loops from Python: one env with the
 camera and a VecEnv of 16 with the camera, both driven by the lane-follow controller as
 `bench perf sim` drives them (in Python its actions come from `lvmdrive.ScriptedPolicy`, so
-the `info` round trip is part of the Python figure). Rounds alternate so that both sides see
+the `info` round trip is part of the Python figure) and one simulator step per call
+(`action_repeat=1`, as `bench perf sim` steps). Rounds alternate so that both sides see
 the same load. Then the per-step overhead of the single env is split into its layers: the
 controller's `act(info)`, the extension's `step` (action check, GIL release, arrays and the
 info dict), the `DrivingEnv` method and the wrappers `gym.make` adds.
@@ -35,7 +36,7 @@ def rust(bench: Path, scenario: str, steps: int, vec: int) -> dict:
 
 
 def single(scenario: str, steps: int) -> float:
-    env = lvmdrive.DrivingEnv(scenario)
+    env = lvmdrive.DrivingEnv(scenario, action_repeat=1)
     policy = lvmdrive.ScriptedPolicy("lane-follow", scenario)
     _, info = env.reset(seed=0)
     start = time.perf_counter()
@@ -49,7 +50,7 @@ def single(scenario: str, steps: int) -> float:
 
 
 def vector(scenario: str, steps: int, n: int) -> float:
-    envs = lvmdrive.DrivingVectorEnv(n, scenario=scenario)
+    envs = lvmdrive.DrivingVectorEnv(n, scenario=scenario, action_repeat=1)
     policy = lvmdrive.ScriptedPolicy("lane-follow", scenario, num_envs=n)
     _, info = envs.reset(seed=0)
     batches = -(-steps // n)
@@ -78,13 +79,13 @@ def per_step_us(step, reset, steps: int) -> float:
 def layers(scenario: str, steps: int) -> dict:
     """µs per step of each layer, with the camera, for a constant action."""
     action = np.array([0.3, 0.0], dtype=np.float32)
-    raw = lvmdrive.DrivingEnv(scenario)
-    made = gym.make(f"lvmdrive/{raw.scenario['id']}", scenario=scenario)
+    raw = lvmdrive.DrivingEnv(scenario, action_repeat=1)
+    made = gym.make(f"lvmdrive/{raw.scenario['id']}", scenario=scenario, action_repeat=1)
     core = raw._core
     core_us = per_step_us(lambda: any(core.step(action)[2:4]), lambda: core.reset(0), steps)
     env_us = per_step_us(lambda: any(raw.step(action)[2:4]), lambda: raw.reset(seed=0), steps)
     made_us = per_step_us(lambda: any(made.step(action)[2:4]), lambda: made.reset(seed=0), steps)
-    state = lvmdrive.DrivingEnv(scenario, obs_mode="state")._core
+    state = lvmdrive.DrivingEnv(scenario, obs_mode="state", action_repeat=1)._core
     state_us = per_step_us(lambda: any(state.step(action)[2:4]), lambda: state.reset(0), steps * 5)
     _, _, _, _, info = raw.step(action)
     policy = lvmdrive.ScriptedPolicy("lane-follow", scenario)
