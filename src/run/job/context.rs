@@ -49,7 +49,7 @@ impl<'a> JobContext<'a> {
     pub fn agent(&self) -> agents::Result<Box<dyn agents::Agent>> {
         agents::build(
             &self.cfg,
-            &self.plan.harness.obs.spec(),
+            &crate::run::plan::obs_spec(self.plan.harness.obs),
             &agents::ActionSpec::default(),
         )
     }
