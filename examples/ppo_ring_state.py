@@ -120,7 +120,10 @@ def main():
     args = p.parse_args()
     torch.set_num_threads(1)
 
-    venv = lvmdrive.DrivingVectorEnv(args.envs, scenario=args.scenario, obs_mode="state", actions="normalised")
+    # One 0.05 s simulator step per call, so that --steps and the rate below count env steps.
+    venv = lvmdrive.DrivingVectorEnv(
+        args.envs, scenario=args.scenario, obs_mode="state", actions="normalised", action_repeat=1
+    )
     env = VecNormalize(NextStepVecEnv(venv, seed=args.seed), norm_obs=True, norm_reward=True, gamma=0.99)
     model = PPO(
         "MlpPolicy", env, n_steps=256, batch_size=512, n_epochs=10, gamma=0.99, gae_lambda=0.95,

@@ -7,6 +7,7 @@ mod eval_cmd;
 mod io;
 pub mod logging;
 pub mod machine;
+mod perf_peak;
 mod perf_sim;
 mod perf_train;
 pub mod process;
@@ -82,6 +83,8 @@ pub enum PerfCmd {
     Sim(perf_sim::PerfSimArgs),
     /// Seconds per world-model and imagination update.
     Train(perf_train::PerfTrainArgs),
+    /// The machine's achievable GFLOP/s: large fp32 and bf16 matmuls and convs.
+    Peak(perf_peak::PerfPeakArgs),
 }
 
 /// The environment variable that chooses the render adapter when `--render-adapter` is not given.
@@ -126,6 +129,7 @@ pub fn execute(cli: Cli) -> anyhow::Result<()> {
         Command::Perf { what } => match what {
             PerfCmd::Sim(args) => perf_sim::run(args),
             PerfCmd::Train(args) => perf_train::run(args),
+            PerfCmd::Peak(args) => perf_peak::run(args),
         },
         Command::Config { cmd } => config_cmd::run(cmd),
         Command::Doctor => sim_cmd::doctor(),

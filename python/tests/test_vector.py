@@ -1,10 +1,7 @@
 """The Rust vector env against N single envs in Gymnasium's SyncVectorEnv, step for step.
 
-Everything is compared bit for bit except the camera images of envs whose tile in the
-VecEnv's render atlas is not at its origin: under a shifted viewport the rasteriser decides
-a few edge pixels the other way (seen on lavapipe: now and then one pixel of env 2 of 3, at
-an edge, by 1 to 107 levels). Env 0's tile is at the origin and matches exactly; in the others
-at most 0.5 % of the pixels may differ.
+Everything is compared bit for bit, the camera images included: every camera of a batch is
+drawn at the same pixel coordinates as a lone env's.
 """
 
 import gymnasium as gym
@@ -22,17 +19,16 @@ def assert_same_batch(a, b, names, when):
     for x, y, what in zip(a, b, names):
         if what == "obs" and isinstance(x, dict):
             assert data_equivalence(x["state"], y["state"], exact=True), f"states differ at {when}"
-            assert np.array_equal(x["image"][0], y["image"][0]), f"env 0's image differs at {when}"
-            diff = np.abs(x["image"].astype(np.int16) - y["image"])
-            off = np.mean(diff.max(axis=-1) > 0, axis=(1, 2))
-            assert off.max() < 0.005, f"images differ at {when}: fraction of pixels {off}"
+            for i in range(N):
+                differ = int(np.sum(np.any(x["image"][i] != y["image"][i], axis=-1)))
+                assert differ == 0, f"env {i}'s image differs at {when} in {differ} pixel(s)"
         else:
             assert data_equivalence(x, y, exact=True), f"{what} differs at {when}"
 
 
-# Images under action repeat 1 only: the tolerance above was measured on those trajectories
-# (under the default repeat, env 2's tile once passed it, at 0.56 %, with every state equal).
-@pytest.mark.parametrize("obs_mode,repeat", [("both", 1), ("state", 1), ("state", None)])
+@pytest.mark.parametrize(
+    "obs_mode,repeat", [("both", 1), ("both", None), ("state", 1), ("state", None)]
+)
 def test_vector_env_matches_sync_vector_env_through_autoresets(short_ring, obs_mode, repeat):
     vec = lvmdrive.DrivingVectorEnv(N, scenario=short_ring, obs_mode=obs_mode, action_repeat=repeat)
     sync = SyncVectorEnv(
