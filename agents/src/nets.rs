@@ -23,10 +23,8 @@ impl Activation {
 
 /// Whether `x` is on the CPU with bf16 autocast on: the convolutions then run channels-last
 /// (NHWC). oneDNN's bf16 kernels work in that layout and, given NCHW tensors, reorder each
-/// activation in and out of every conv, forward and backward: on the `cpu` preset that made
-/// a bf16 world-model update 0.34–0.40 s instead of 0.30–0.32 s (`bench perf train --algo
-/// lvm --preset cpu --B 16 --T 32 --threads 1`, Xeon with AMX). fp32 keeps the layout it is
-/// given (the camera's is channels-last already; the decoder's own is NCHW), so that its
+/// activation in and out of every conv, forward and backward (docs/performance.md has the
+/// measurement). fp32 keeps the layout it is given (the camera's is channels-last already; the decoder's own is NCHW), so that its
 /// results do not change.
 fn bf16_cpu_autocast(x: &Tensor) -> bool {
     x.device() == tch::Device::Cpu && crate::precision::autocast_enabled()

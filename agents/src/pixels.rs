@@ -121,9 +121,9 @@ fn host_values(t: &mut Tensor) -> &mut [f32] {
 
 /// `per_frame` scaling of HWC frames given their statistics, in one pass on the host, in the
 /// frames' own layout. The libtorch chain it stands for (to float, /255, −mean, /(std +
-/// floor), ×0.25: [`PixelScaling::apply`]) made five passes over a batch's 6.3 M values:
-/// 35 ms a batch on a busy 2-core Xeon, against 4.5 ms for this. Every value goes through the
-/// same f32 operations in the same order, so the bits are the chain's (tested).
+/// floor), ×0.25: [`PixelScaling::apply`]) made five passes over a batch's 6.3 M values
+/// (docs/performance.md has the timings). Every value goes through the same f32 operations
+/// in the same order, so the bits are the chain's (tested).
 fn per_frame_scaled(bytes: &[u8], stats: &[f32], frame_len: usize, out: &mut [f32]) {
     let (floor, spread) = (SPREAD_FLOOR as f32, FRAME_SPREAD as f32);
     let frames = bytes
