@@ -11,15 +11,40 @@ from lvmdrive import spaces as sp
 from lvmdrive._core import CoreVecEnv, scenario_info
 
 
+_CORE_AUTORESET = {AutoresetMode.NEXT_STEP: "next_step", AutoresetMode.SAME_STEP: "same_step"}
+
+
+def _autoreset_mode(mode: str | AutoresetMode) -> AutoresetMode:
+    """``autoreset_mode`` as Gymnasium's enum, from the enum or its value (``"SameStep"``)."""
+    try:
+        parsed = AutoresetMode(mode)
+    except ValueError:
+        parsed = None
+    if parsed not in _CORE_AUTORESET:
+        names = " or ".join(f"AutoresetMode.{m.name} ({m.value!r})" for m in _CORE_AUTORESET)
+        raise ValueError(f"autoreset_mode must be {names}, not {mode!r}")
+    return parsed
+
+
 class DrivingVectorEnv(VectorEnv):
     """``num_envs`` cars of one scenario stepped together in Rust, every camera rendered in one
     submission and read back once.
 
     Arguments as :class:`lvmdrive.DrivingEnv` (``action_repeat`` included: each ``step()`` is
-    one decision per env, each env stopping early where its episode ends). Auto-reset is Gymnasium's next-step mode (the
-    Rust VecEnv's): the step that ends an episode returns its last observation; the next
-    ``step`` of that env ignores its action and returns the first observation of a new episode
-    with reward 0. ``reset(seed=s)`` seeds env ``i`` with ``s + i`` and its k-th later episode
+    one decision per env, each env stopping early where its episode ends), and
+    ``autoreset_mode``, one of Gymnasium's modes (``metadata["autoreset_mode"]`` says which):
+
+    - ``AutoresetMode.NEXT_STEP`` (the default, the Rust VecEnv's own): the step that ends an
+      episode returns its last observation; the next ``step`` of that env ignores its action
+      and returns the first observation of a new episode with reward 0.
+    - ``AutoresetMode.SAME_STEP``: the step that ends an episode returns its reward,
+      ``terminated`` and ``truncated`` with the next episode's first observation and reset
+      ``info``; the last observation is in ``info["final_obs"]`` (an object array, None for
+      the envs that did not end) and the last info in ``info["final_info"]``, with masks
+      ``_final_obs`` and ``_final_info``. Both keys appear only on steps where an episode
+      ended. This is the mode Stable-Baselines3's ``VecEnv`` wants.
+
+    ``reset(seed=s)`` seeds env ``i`` with ``s + i`` and its k-th later episode
     with ``s + i + k·num_envs``; a list of seeds must be ``[s, s + 1, ...]``. ``reset()``
     without a seed draws a new base seed from ``np_random``.
 
@@ -42,8 +67,10 @@ class DrivingVectorEnv(VectorEnv):
         render_mode: str | None = None,
         render_scale: int = 4,
         action_repeat: int | None = None,
+        autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
     ):
         sp.check_render(render_mode, render_scale)
+        autoreset_mode = _autoreset_mode(autoreset_mode)
         if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive int, not {num_envs!r}")
         self.scenario = scenario_info(scenario)
@@ -56,7 +83,11 @@ class DrivingVectorEnv(VectorEnv):
         self.action_space = batch_space(self.single_action_space, num_envs)
         self.render_mode = render_mode
         self.render_scale = render_scale
-        self.metadata = {**self.metadata, "render_fps": sp.render_fps(self.scenario, self.action_repeat)}
+        self.metadata = {
+            **self.metadata,
+            "autoreset_mode": autoreset_mode,
+            "render_fps": sp.render_fps(self.scenario, self.action_repeat),
+        }
         self._core: CoreVecEnv | None = CoreVecEnv(
             scenario,
             num_envs,
@@ -64,6 +95,7 @@ class DrivingVectorEnv(VectorEnv):
             actions=actions,
             action_repeat=self.action_repeat,
             keep_frames=render_mode is not None,
+            autoreset=_CORE_AUTORESET[autoreset_mode],
         )
 
     def reset(

@@ -1,8 +1,9 @@
 //! Observations and `info` as Python objects: new arrays and dicts on every call.
 //!
 //! A single env's `info` and a batch's hold the same keys; the batch's follow Gymnasium's
-//! vector convention (an array per key, and a `_key` mask, here always all true), so a
-//! `SyncVectorEnv` of single envs and the Rust batch give equal dicts.
+//! vector convention (an array per key, and a `_key` mask: all true, except in a same-step
+//! batch's `final_info`), so a `SyncVectorEnv` of single envs and the Rust batch give equal
+//! dicts.
 
 use numpy::ndarray::{Array1, Array2, Array3, Array4, ShapeError};
 use numpy::{IntoPyArray, PyArray1};
@@ -59,8 +60,8 @@ pub fn info_dict<'py>(
     Ok(d)
 }
 
-fn mask<'py>(py: Python<'py>, n: usize) -> Bound<'py, PyArray1<bool>> {
-    Array1::from_elem(n, true).into_pyarray(py)
+fn mask<'py>(py: Python<'py>, present: &[bool]) -> Bound<'py, PyArray1<bool>> {
+    PyArray1::from_slice(py, present)
 }
 
 fn column<'py, T: numpy::Element>(
@@ -68,54 +69,67 @@ fn column<'py, T: numpy::Element>(
     d: &Bound<'py, PyDict>,
     name: &str,
     values: Vec<T>,
+    present: &[bool],
 ) -> PyResult<()> {
-    let n = values.len();
     d.set_item(name, Array1::from_vec(values).into_pyarray(py))?;
-    d.set_item(format!("_{name}"), mask(py, n))
+    d.set_item(format!("_{name}"), mask(py, present))
 }
 
 /// A batch's `info`: the keys of [`info_dict`], each an array over the envs with its mask.
+/// `present[i]` false marks an env without this info (Gymnasium's `final_info` holds only
+/// the envs whose episode ended): its mask entries are false and its values those of
+/// `SyncVectorEnv`'s fill (0, false, None), whatever `infos[i]` holds.
 pub fn batch_info_dict<'py>(
     py: Python<'py>,
     infos: &[Info],
     ended: &[Option<&str>],
+    present: &[bool],
 ) -> PyResult<Bound<'py, PyDict>> {
-    let n = infos.len();
+    let blank = Info::default();
+    let infos: Vec<&Info> = infos
+        .iter()
+        .zip(present)
+        .map(|(i, &p)| if p { i } else { &blank })
+        .collect();
     let d = PyDict::new(py);
-    column(
-        py,
-        &d,
-        "step",
-        infos.iter().map(|i| i.step as i64).collect(),
-    )?;
-    column(
-        py,
-        &d,
-        "seed",
-        infos.iter().map(|i| i.seed as i64).collect(),
-    )?;
+    let ints = |get: fn(&Info) -> i64| infos.iter().map(|&i| get(i)).collect::<Vec<_>>();
+    column(py, &d, "step", ints(|i| i.step as i64), present)?;
+    column(py, &d, "seed", ints(|i| i.seed as i64), present)?;
     for f in Info::FLOATS {
-        column(py, &d, f.name, infos.iter().map(f.get).collect())?;
+        column(
+            py,
+            &d,
+            f.name,
+            infos.iter().map(|&i| (f.get)(i)).collect(),
+            present,
+        )?;
     }
     for f in Info::FLAGS {
-        column(py, &d, f.name, infos.iter().map(f.get).collect())?;
+        column(
+            py,
+            &d,
+            f.name,
+            infos.iter().map(|&i| (f.get)(i)).collect(),
+            present,
+        )?;
     }
     let terms = PyDict::new(py);
-    for (k, (name, _)) in Info::default().reward_terms.named().iter().enumerate() {
+    for (k, (name, _)) in blank.reward_terms.named().iter().enumerate() {
         let values = infos.iter().map(|i| i.reward_terms.named()[k].1).collect();
-        column(py, &terms, name, values)?;
+        column(py, &terms, name, values, present)?;
     }
     d.set_item("reward_terms", terms)?;
-    d.set_item("_reward_terms", mask(py, n))?;
+    d.set_item("_reward_terms", mask(py, present))?;
     let ended: Vec<Py<PyAny>> = ended
         .iter()
-        .map(|e| match e {
-            Some(s) => PyString::new(py, s).into_any().unbind(),
-            None => py.None(),
+        .zip(present)
+        .map(|(e, &p)| match e {
+            Some(s) if p => PyString::new(py, s).into_any().unbind(),
+            _ => py.None(),
         })
         .collect();
     d.set_item("ended", PyArray1::from_vec(py, ended))?;
-    d.set_item("_ended", mask(py, n))?;
+    d.set_item("_ended", mask(py, present))?;
     Ok(d)
 }
 
@@ -243,4 +257,25 @@ fn shape_error(e: ShapeError) -> PyErr {
     PyRuntimeError::new_err(format!(
         "internal error: observation buffer of the wrong size: {e}"
     ))
+}
+
+/// An object array of `n` entries: `items`' objects at their indices, None elsewhere (as
+/// `SyncVectorEnv` builds `final_obs`).
+pub fn object_array<'py>(
+    py: Python<'py>,
+    n: usize,
+    items: Vec<(usize, Bound<'py, PyAny>)>,
+) -> Bound<'py, PyArray1<Py<PyAny>>> {
+    let mut all: Vec<Py<PyAny>> = (0..n).map(|_| py.None()).collect();
+    for (i, obj) in items {
+        all[i] = obj.unbind();
+    }
+    PyArray1::from_vec(py, all)
+}
+
+/// A `_key` mask over `n` envs, true at `indices`.
+pub fn mask_at<'py>(py: Python<'py>, n: usize, indices: &[usize]) -> Bound<'py, PyArray1<bool>> {
+    let mut present = vec![false; n];
+    indices.iter().for_each(|&i| present[i] = true);
+    mask(py, &present)
 }

@@ -8,6 +8,8 @@
 //! exception; nothing here panics on user input.
 
 mod actions;
+mod autoreset;
+mod batch;
 mod convert;
 mod env;
 mod errors;

@@ -1,64 +1,23 @@
 //! A batch on `sim::VecEnv`: N cars, one renderer, every camera in one submission (none when
-//! only states are observed and nothing is rendered), and the VecEnv's next-step auto-reset
-//! (env `i` seeded `base + i`, then `base + i + k·N`).
+//! only states are observed and nothing is rendered), and Gymnasium's next-step (the
+//! VecEnv's) or same-step auto-reset (env `i` seeded `base + i`, then `base + i + k·N`).
 
 use crate::actions::{self, read_actions};
+use crate::autoreset::{Autoreset, Finals};
+use crate::batch::Batch;
 use crate::convert;
 use crate::errors::{self, CoreError};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyTuple;
-use sim::env::Obs;
 use sim::protocol::Decision;
-use sim::{Action, Info, ObsMode, VecEnv};
+use sim::{Action, ObsMode, VecEnv};
 use std::sync::Mutex;
 
 struct Inner {
     venv: VecEnv,
     /// The last batch of camera images, kept for `render()` when it was asked for.
     frames: Option<Vec<u8>>,
-}
-
-/// What one batch reset or step hands back to Python, gathered without the GIL.
-struct Batch {
-    images: Vec<u8>,
-    states: Vec<f32>,
-    infos: Vec<Info>,
-    rewards: Vec<f64>,
-    terminated: Vec<bool>,
-    truncated: Vec<bool>,
-}
-
-impl Batch {
-    fn gather<'a>(
-        n: usize,
-        items: impl Iterator<Item = (&'a Obs, &'a Info, f64, bool, bool)>,
-        images: bool,
-    ) -> Batch {
-        let mut b = Batch {
-            images: Vec::with_capacity(if images {
-                n * sim::render::IMAGE_BYTES
-            } else {
-                0
-            }),
-            states: Vec::with_capacity(n * sim::env::STATE_NAMES.len()),
-            infos: Vec::with_capacity(n),
-            rewards: Vec::with_capacity(n),
-            terminated: Vec::with_capacity(n),
-            truncated: Vec::with_capacity(n),
-        };
-        for (obs, info, reward, terminated, truncated) in items {
-            if images {
-                b.images.extend_from_slice(&obs.image);
-            }
-            b.states.extend_from_slice(&obs.state);
-            b.infos.push(*info);
-            b.rewards.push(reward);
-            b.terminated.push(terminated);
-            b.truncated.push(truncated);
-        }
-        b
-    }
 }
 
 /// N envs of one scenario stepped together. The GIL is released while they run.
@@ -71,6 +30,7 @@ pub struct CoreVecEnv {
     repeat: u32,
     /// Keep each batch's images for `render()`.
     keep_frames: bool,
+    autoreset: Autoreset,
 }
 
 impl CoreVecEnv {
@@ -88,7 +48,7 @@ impl CoreVecEnv {
         &self,
         py: Python<'py>,
         batch: Batch,
-        ended: Vec<Option<&'static str>>,
+        ended: &[Option<&'static str>],
     ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, pyo3::types::PyDict>)> {
         let images = if self.mode.needs_image() {
             batch.images
@@ -96,7 +56,7 @@ impl CoreVecEnv {
             Vec::new()
         };
         let obs = convert::batch_obs(py, self.mode, self.n, images, batch.states)?;
-        let info = convert::batch_info_dict(py, &batch.infos, &ended)?;
+        let info = convert::batch_info_dict(py, &batch.infos, ended, &vec![true; self.n])?;
         Ok((obs, info))
     }
 }
@@ -104,9 +64,11 @@ impl CoreVecEnv {
 #[pymethods]
 impl CoreVecEnv {
     /// `num_envs` envs of `scenario`; `obs_mode`, `actions` and `action_repeat` as for
-    /// `CoreEnv`; `keep_frames` keeps each batch's camera images for `render()`.
+    /// `CoreEnv`; `keep_frames` keeps each batch's camera images for `render()`; `autoreset`
+    /// `"next_step"` or `"same_step"`, Gymnasium's modes.
     #[new]
-    #[pyo3(signature = (scenario, num_envs, obs_mode = "image", actions = "physical", action_repeat = None, keep_frames = false))]
+    #[pyo3(signature = (scenario, num_envs, obs_mode = "image", actions = "physical", action_repeat = None, keep_frames = false, autoreset = "next_step"))]
+    #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
         scenario: &str,
@@ -115,7 +77,9 @@ impl CoreVecEnv {
         actions: &str,
         action_repeat: Option<u64>,
         keep_frames: bool,
+        autoreset: &str,
     ) -> PyResult<CoreVecEnv> {
+        let autoreset = Autoreset::parse(autoreset)?;
         if num_envs == 0 {
             return Err(PyValueError::new_err("num_envs must be at least 1"));
         }
@@ -141,6 +105,7 @@ impl CoreVecEnv {
             map,
             repeat,
             keep_frames,
+            autoreset,
         })
     }
 
@@ -154,14 +119,15 @@ impl CoreVecEnv {
             self.keep(inner, &batch);
             Ok(batch)
         })?;
-        let (obs, info) = self.to_python(py, batch, vec![None; self.n])?;
+        let (obs, info) = self.to_python(py, batch, &vec![None; self.n])?;
         PyTuple::new(py, [obs, info.into_any()])
     }
 
     /// One decision of every env, `actions` of shape `(num_envs, 2)`, each applied for
-    /// `action_repeat` env steps (fewer if its episode ends); an env whose episode ended on
-    /// the previous call ignores its action and starts its next episode (reward 0).
-    /// `(obs, rewards, terminated, truncated, info)`.
+    /// `action_repeat` env steps (fewer if its episode ends). Next-step: an env whose episode
+    /// ended on the previous call ignores its action and starts its next episode (reward 0).
+    /// Same-step: an env whose episode ends returns its next episode's first observation,
+    /// the last one in `info["final_obs"]`. `(obs, rewards, terminated, truncated, info)`.
     fn step<'py>(
         &self,
         py: Python<'py>,
@@ -172,22 +138,29 @@ impl CoreVecEnv {
             .map(|a| self.map.to_physical(a))
             .collect();
         let images = self.images_needed();
-        let batch = errors::with_inner(py, &self.inner, |inner| {
+        let (batch, ended, finals) = errors::with_inner(py, &self.inner, |inner| {
             let decisions: Vec<Decision> = inner.venv.step_repeated(&actions, self.repeat)?;
             let items = decisions
                 .iter()
                 .map(|d| (&d.obs, &d.info, d.reward, d.terminated, d.truncated));
-            let batch = Batch::gather(self.n, items, images);
+            let mut batch = Batch::gather(self.n, items, images);
+            let mut ended = batch.ended();
+            let finals = match self.autoreset {
+                Autoreset::SameStep => {
+                    Some(Finals::restart(&mut inner.venv, &mut batch, &mut ended)?)
+                }
+                Autoreset::NextStep => None,
+            };
             self.keep(inner, &batch);
-            Ok(batch)
+            Ok((batch, ended, finals))
         })?;
-        let ended: Vec<_> = (0..self.n)
-            .map(|i| convert::ended(&batch.infos[i], batch.terminated[i], batch.truncated[i]))
-            .collect();
         let rewards = numpy::PyArray1::from_slice(py, &batch.rewards);
         let terminated = numpy::PyArray1::from_slice(py, &batch.terminated);
         let truncated = numpy::PyArray1::from_slice(py, &batch.truncated);
-        let (obs, info) = self.to_python(py, batch, ended)?;
+        let (obs, info) = self.to_python(py, batch, &ended)?;
+        if let Some(finals) = finals {
+            finals.add_to(py, self.mode, self.n, &info)?;
+        }
         (obs, rewards, terminated, truncated, info).into_pyobject(py)
     }
 

@@ -5,6 +5,8 @@
 //! episode and returns its first observation (`is_first`, reward 0). Env `i` is seeded
 //! `base + i` for its first episode and `base + i + k·n` for its k-th after that, so every
 //! episode of the batch has its own seed and the batch is reproducible from `base`.
+//! [`VecEnv::reset_done`] starts the ended episodes at once instead, for a caller that wants
+//! Gymnasium's "same-step" rule.
 //! [`VecEnv::without_camera`] is the same batch with no renderer, for state observations.
 
 use crate::env::{Action, Car, EnvError, EnvSpec, Info, Obs, Step, World};
@@ -149,6 +151,34 @@ impl VecEnv {
         Ok(out)
     }
 
+    /// Starts the next episode of every env whose episode has ended, now instead of on its
+    /// next step (Gymnasium's same-step auto-reset, where the step that ends an episode
+    /// returns the next one's first observation): `(i, first obs, info)` for each such env,
+    /// seeded as the next-step rule would seed it, their cameras drawn in one submission.
+    pub fn reset_done(&mut self) -> Result<Vec<(usize, Obs, Info)>, EnvError> {
+        let done: Vec<usize> = (0..self.cars.len())
+            .filter(|&i| self.cars[i].done())
+            .collect();
+        let infos: Vec<Info> = done.iter().map(|&i| self.next_episode(i)).collect();
+        if let Some(renderer) = &mut self.renderer {
+            let views: Vec<_> = done.iter().map(|&i| self.cars[i].camera_view()).collect();
+            let mut frames: Vec<Vec<u8>> = done
+                .iter()
+                .map(|&i| std::mem::take(&mut self.frames[i]))
+                .collect();
+            let drawn = renderer.render(&views, &mut frames);
+            for (&i, frame) in done.iter().zip(frames) {
+                self.frames[i] = frame;
+            }
+            drawn?;
+        }
+        Ok(done
+            .into_iter()
+            .zip(infos)
+            .map(|(i, info)| (i, self.obs(i, true), info))
+            .collect())
+    }
+
     /// Validates the whole batch first, so a bad action leaves every env untouched.
     fn check_actions(&self, actions: &[Action]) -> Result<(), EnvError> {
         if !self.started {
@@ -235,5 +265,36 @@ mod tests {
             assert_eq!((d.info.seed, d.info.step), (12 + i as u64, 0));
         }
         assert_eq!(venv.step_repeated(&actions, 3).unwrap()[0].steps, 3);
+    }
+
+    #[test]
+    fn reset_done_starts_the_next_episodes_that_the_next_step_would_have_started() {
+        let mut sc = Scenario::ring();
+        sc.task.max_steps = 2;
+        let action = Action {
+            accel: 1.0,
+            steer: 0.0,
+        };
+        let mut same = VecEnv::without_camera(&sc, 2);
+        let mut next = VecEnv::without_camera(&sc, 2);
+        same.reset(3).unwrap();
+        next.reset(3).unwrap();
+        assert!(same.reset_done().unwrap().is_empty());
+        for venv in [&mut same, &mut next] {
+            venv.step(&[action; 2]).unwrap();
+            venv.step(&[action; 2]).unwrap();
+        }
+        let restarted = same.reset_done().unwrap();
+        let auto = next.step(&[action; 2]).unwrap();
+        assert_eq!(restarted.len(), 2);
+        for (i, obs, info) in restarted {
+            assert_eq!(
+                (info.seed, info.step, obs.is_first),
+                (5 + i as u64, 0, true)
+            );
+            assert_eq!((info, &obs.state), (auto[i].info, &auto[i].obs.state));
+        }
+        let stepped = same.step(&[action; 2]).unwrap();
+        assert!(stepped.iter().all(|s| !s.obs.is_first && s.info.step == 1));
     }
 }
