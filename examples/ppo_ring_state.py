@@ -18,39 +18,33 @@ import time
 
 import numpy as np
 import torch
+from gymnasium.vector import AutoresetMode
 from stable_baselines3 import PPO
-from stable_baselines3.common.vec_env import VecEnv, VecNormalize
+from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 
 import lvmdrive
 
 
-class NextStepVecEnv(VecEnv):
-    """SB3's VecEnv interface on a Gymnasium vector env with next-step auto-reset.
+class SameStepVecEnv(VecEnv):
+    """SB3's VecEnv interface on lvmdrive's vector env in Gymnasium's same-step auto-reset mode.
 
-    SB3 wants the first observation of the next episode on the step an episode ends, and the
-    last one in `info["terminal_observation"]`; a next-step vector env returns the last
-    observation, and the next episode's first one a step later (ignoring that step's action,
-    reward 0). So each episode end reaches SB3 as the true last transition (done, with
-    `TimeLimit.truncated` for the time limit so that PPO bootstraps it) followed by one
-    transition from the last observation with reward 0, which PPO cannot tell apart: one
-    sample per episode (0.1 % of them for 1000-step episodes). Episode statistics are
-    counted here, without that extra step.
+    That mode is SB3's own rule: the step that ends an episode returns its true reward and
+    the first observation of the next episode, and the last observation rides along in the
+    info (Gymnasium's `info["final_obs"]`, SB3's `infos[i]["terminal_observation"]`), so every
+    transition SB3 sees is one the simulator took. `TimeLimit.truncated` marks the time limit,
+    so that PPO bootstraps it; VecMonitor counts the episode statistics.
     """
 
     def __init__(self, venv, seed: int):
+        if venv.metadata["autoreset_mode"] is not AutoresetMode.SAME_STEP:
+            raise ValueError("SB3 needs the vector env's autoreset_mode=AutoresetMode.SAME_STEP")
         super().__init__(venv.num_envs, venv.single_observation_space, venv.single_action_space)
-        self.venv, self._seed, self._actions = venv, seed, None
-        self._returns = np.zeros(self.num_envs)
-        self._lengths = np.zeros(self.num_envs, dtype=np.int64)
-        self._restarting = np.zeros(self.num_envs, dtype=bool)
-        self._start = time.time()
+        self.venv, self._first_seed, self._actions = venv, seed, None
 
     def reset(self):
-        obs, _ = self.venv.reset(seed=self._seed)
-        self._seed = None  # later resets continue from np_random
-        self._returns[:] = 0
-        self._lengths[:] = 0
-        self._restarting[:] = False
+        obs, info = self.venv.reset(seed=self._first_seed)
+        self._first_seed = None  # later resets continue from np_random
+        self.reset_infos = [{"seed": int(s)} for s in info["seed"]]
         return obs
 
     def step_async(self, actions):
@@ -58,20 +52,14 @@ class NextStepVecEnv(VecEnv):
 
     def step_wait(self):
         obs, rewards, terminated, truncated, info = self.venv.step(self._actions)
-        counted = ~self._restarting
-        self._returns[counted] += rewards[counted]
-        self._lengths[counted] += 1
         dones = terminated | truncated
         infos = [{} for _ in range(self.num_envs)]
         for i in np.flatnonzero(dones):
             infos[i] = {
-                "terminal_observation": obs[i],
+                "terminal_observation": info["final_obs"][i],
                 "TimeLimit.truncated": bool(truncated[i] and not terminated[i]),
-                "episode": {"r": self._returns[i], "l": int(self._lengths[i]), "t": time.time() - self._start},
-                "ended": info["ended"][i],
+                "ended": info["final_info"]["ended"][i],
             }
-            self._returns[i], self._lengths[i] = 0.0, 0
-        self._restarting = dones
         return obs, rewards.astype(np.float32), dones, infos
 
     def close(self):
@@ -122,9 +110,12 @@ def main():
 
     # One 0.05 s simulator step per call, so that --steps and the rate below count env steps.
     venv = lvmdrive.DrivingVectorEnv(
-        args.envs, scenario=args.scenario, obs_mode="state", actions="normalised", action_repeat=1
+        args.envs, scenario=args.scenario, obs_mode="state", actions="normalised", action_repeat=1,
+        autoreset_mode=AutoresetMode.SAME_STEP,
     )
-    env = VecNormalize(NextStepVecEnv(venv, seed=args.seed), norm_obs=True, norm_reward=True, gamma=0.99)
+    env = VecNormalize(
+        VecMonitor(SameStepVecEnv(venv, seed=args.seed)), norm_obs=True, norm_reward=True, gamma=0.99
+    )
     model = PPO(
         "MlpPolicy", env, n_steps=256, batch_size=512, n_epochs=10, gamma=0.99, gae_lambda=0.95,
         learning_rate=3e-4, ent_coef=0.0, seed=args.seed, verbose=1, device="cpu",
