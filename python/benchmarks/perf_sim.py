@@ -6,8 +6,10 @@ Each round runs `bench perf sim --json` and then the same loops from Python: one
 camera and a VecEnv of 16 with the camera, both driven by the lane-follow controller as
 `bench perf sim` drives them (in Python its actions come from `lvmdrive.ScriptedPolicy`, so
 the `info` round trip is part of the Python figure) and one simulator step per call
-(`action_repeat=1`, as `bench perf sim` steps). Rounds alternate so that both sides see
-the same load. Then the per-step overhead of the single env is split into its layers: the
+(`action_repeat=1`, as `bench perf sim` steps). Then a user's loop: `gym.make_vec` of 16 with
+the camera, stepped with `envs.action_space.sample()` each call, in both auto-reset modes
+(random actions end episodes often, so same-step's restarts within the step are part of
+it). Each vector env steps a few batches before its clock starts. Rounds alternate so that both sides see the same load. Then the per-step overhead of the single env is split into its layers: the
 controller's `act(info)`, the extension's `step` (action check, GIL release, arrays and the
 info dict), the `DrivingEnv` method and the wrappers `gym.make` adds.
 """
@@ -25,6 +27,10 @@ import numpy as np
 import lvmdrive
 
 REPO = Path(__file__).resolve().parents[2]
+# Batches stepped before a vector env's clock starts: a new renderer's first draws compile
+# lavapipe's shaders, which `bench perf sim` has done (for its single env) before it times
+# its VecEnv.
+WARM_UP_BATCHES = 4
 
 
 def rust(bench: Path, scenario: str, steps: int, vec: int) -> dict:
@@ -53,10 +59,31 @@ def vector(scenario: str, steps: int, n: int) -> float:
     envs = lvmdrive.DrivingVectorEnv(n, scenario=scenario, action_repeat=1)
     policy = lvmdrive.ScriptedPolicy("lane-follow", scenario, num_envs=n)
     _, info = envs.reset(seed=0)
+    for _ in range(WARM_UP_BATCHES):
+        _, _, _, _, info = envs.step(policy.act(info))
     batches = -(-steps // n)
     start = time.perf_counter()
     for _ in range(batches):
         _, _, _, _, info = envs.step(policy.act(info))
+    rate = batches * n / (time.perf_counter() - start)
+    envs.close()
+    return rate
+
+
+def user_loop(scenario: str, steps: int, n: int, autoreset_mode: str) -> float:
+    """Env-steps/s of `gym.make_vec` stepped with actions sampled in Python, as a user writes it."""
+    envs = gym.make_vec(
+        f"lvmdrive/{lvmdrive.scenario_info(scenario)['id']}", num_envs=n, scenario=scenario,
+        action_repeat=1, autoreset_mode=autoreset_mode,
+    )
+    envs.action_space.seed(0)
+    envs.reset(seed=0)
+    for _ in range(WARM_UP_BATCHES):
+        envs.step(envs.action_space.sample())
+    batches = -(-steps // n)
+    start = time.perf_counter()
+    for _ in range(batches):
+        envs.step(envs.action_space.sample())
     rate = batches * n / (time.perf_counter() - start)
     envs.close()
     return rate
@@ -123,10 +150,16 @@ def main() -> None:
             "rust_physics": r["physics_steps_per_s"],
             "python_1": single(args.scenario, args.steps),
             "python_vec": vector(args.scenario, args.steps, args.vec),
+            "user_vec_next_step": user_loop(args.scenario, args.steps, args.vec, "NextStep"),
+            "user_vec_same_step": user_loop(args.scenario, args.steps, args.vec, "SameStep"),
         })
     med = {k: statistics.median(row[k] for row in rows) for k in rows[0]}
     ratio_1 = [row["python_1"] / row["rust_1"] for row in rows]
     ratio_vec = [row["python_vec"] / row["rust_vec"] for row in rows]
+    ratio_user = {
+        mode: [row[f"user_vec_{mode}"] / row["rust_vec"] for row in rows]
+        for mode in ("next_step", "same_step")
+    }
     lay = layers(args.scenario, args.steps)
     summary = {
         "scenario": args.scenario,
@@ -134,6 +167,7 @@ def main() -> None:
         "median": med,
         "ratio_1": ratio_1,
         "ratio_vec": ratio_vec,
+        "ratio_user_vec": ratio_user,
         "overhead_us_per_step": 1e6 / med["python_1"] - 1e6 / med["rust_1"],
         "layers": lay,
     }
@@ -146,6 +180,11 @@ def main() -> None:
           f"{' '.join(f'{x:.2f}' for x in ratio_1):>24}")
     print(f"{f'VecEnv of {args.vec}, camera':<34} {med['rust_vec']:>10.0f} {med['python_vec']:>10.0f} "
           f"{' '.join(f'{x:.2f}' for x in ratio_vec):>24}")
+    for mode, ratios in ratio_user.items():
+        label = f"user loop, {args.vec}, {mode.replace('_', '-')}"
+        print(f"{label:<34} {'':>10} {med[f'user_vec_{mode}']:>10.0f} "
+              f"{' '.join(f'{x:.2f}' for x in ratios):>24}")
+    print("  (the user loop samples its actions with envs.action_space.sample(); Rust drives lane-follow)")
     print(f"overhead of the single env: {summary['overhead_us_per_step']:.1f} µs per step (medians)")
     print("per-step µs, constant action, camera on:")
     print(f"  extension step (core)            {lay['core_step_us']:8.1f}")
