@@ -8,7 +8,8 @@ Importing the package registers every shipped scenario under the ``lvmdrive`` na
     env = gym.make("lvmdrive/ring-v1")                       # 64x64x3 uint8 camera
     env = gym.make("lvmdrive/ring-v1", obs_mode="state")     # the 8 ground-truth values
     env = gym.make("lvmdrive/ring-v1", scenario="my.toml")   # any scenario file
-    envs = gym.make_vec("lvmdrive/ring-v1", num_envs=16)     # the Rust VecEnv
+    envs = gym.make_vec("lvmdrive/ring-v1", num_envs=16)     # the Rust VecEnv (next-step reset)
+    envs = gym.make_vec("lvmdrive/ring-v1", num_envs=16, autoreset_mode="SameStep")  # SB3's rule
     env = gym.make("lvmdrive/ring-v1", action_repeat=1)      # one 0.05 s sim step per step()
 
 Each ``step()`` applies its action for ``action_repeat`` simulator steps (by default
