@@ -10,6 +10,7 @@ use numpy::{IntoPyArray, PyArray1};
 use pyo3::exceptions::{PyKeyError, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
+use sim::env::InfoField;
 use sim::render::IMAGE_SIZE;
 use sim::{Info, ObsMode};
 
@@ -75,6 +76,20 @@ fn column<'py, T: numpy::Element>(
     d.set_item(format!("_{name}"), mask(py, present))
 }
 
+fn field_columns<'py, T: numpy::Element>(
+    py: Python<'py>,
+    d: &Bound<'py, PyDict>,
+    fields: &[InfoField<T>],
+    infos: &[&Info],
+    present: &[bool],
+) -> PyResult<()> {
+    for f in fields {
+        let values = infos.iter().map(|&i| (f.get)(i)).collect();
+        column(py, d, f.name, values, present)?;
+    }
+    Ok(())
+}
+
 /// A batch's `info`: the keys of [`info_dict`], each an array over the envs with its mask.
 /// `present[i]` false marks an env without this info (Gymnasium's `final_info` holds only
 /// the envs whose episode ended): its mask entries are false and its values those of
@@ -95,24 +110,8 @@ pub fn batch_info_dict<'py>(
     let ints = |get: fn(&Info) -> i64| infos.iter().map(|&i| get(i)).collect::<Vec<_>>();
     column(py, &d, "step", ints(|i| i.step as i64), present)?;
     column(py, &d, "seed", ints(|i| i.seed as i64), present)?;
-    for f in Info::FLOATS {
-        column(
-            py,
-            &d,
-            f.name,
-            infos.iter().map(|&i| (f.get)(i)).collect(),
-            present,
-        )?;
-    }
-    for f in Info::FLAGS {
-        column(
-            py,
-            &d,
-            f.name,
-            infos.iter().map(|&i| (f.get)(i)).collect(),
-            present,
-        )?;
-    }
+    field_columns(py, &d, &Info::FLOATS, &infos, present)?;
+    field_columns(py, &d, &Info::FLAGS, &infos, present)?;
     let terms = PyDict::new(py);
     for (k, (name, _)) in blank.reward_terms.named().iter().enumerate() {
         let values = infos.iter().map(|i| i.reward_terms.named()[k].1).collect();
