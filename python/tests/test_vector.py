@@ -137,13 +137,14 @@ def test_same_step_autoreset_matches_sync_vector_env(stalling_ring, obs_mode, re
     sync.close()
 
 
-def test_unsupported_autoreset_mode_is_refused():
+def test_autoreset_mode_takes_gymnasiums_enum_or_its_value_and_refuses_disabled():
     with pytest.raises(ValueError, match="autoreset_mode must be"):
         lvmdrive.DrivingVectorEnv(2, obs_mode="state", autoreset_mode=AutoresetMode.DISABLED)
     with pytest.raises(ValueError, match="'nextstep'"):
         lvmdrive.DrivingVectorEnv(2, obs_mode="state", autoreset_mode="nextstep")
-    envs = lvmdrive.DrivingVectorEnv(2, obs_mode="state", autoreset_mode="SameStep")
+    envs = gym.make_vec("lvmdrive/ring-v1", num_envs=2, obs_mode="state", autoreset_mode="SameStep")
     assert envs.metadata["autoreset_mode"] is AutoresetMode.SAME_STEP
+    assert lvmdrive.DrivingVectorEnv.metadata["autoreset_mode"] is AutoresetMode.NEXT_STEP
     envs.close()
 
 
