@@ -41,6 +41,23 @@ def action_space(scenario: dict[str, Any], actions: str) -> spaces.Box:
     raise ValueError(f"actions must be one of {ACTION_UNITS}, not {actions!r}")
 
 
+class BoundedBox(spaces.Box):
+    """A float ``Box`` bounded on both sides of every entry whose ``sample()`` draws the very
+    numbers ``Box.sample`` draws from the same generator, in one call: ``Box.sample`` builds
+    four masks and fills each kind of interval in turn, most of a user's per-step Python cost
+    when actions come from ``envs.action_space.sample()``."""
+
+    def __init__(self, box: spaces.Box):
+        if box.dtype.kind != "f" or not box.is_bounded("both"):
+            raise ValueError(f"BoundedBox needs a float Box bounded on both sides, not {box}")
+        super().__init__(box.low, box.high, box.shape, box.dtype)
+
+    def sample(self, mask: None = None, probability: None = None) -> np.ndarray:
+        if mask is not None or probability is not None:
+            return super().sample(mask=mask, probability=probability)
+        return self.np_random.uniform(self.low, self.high, self.shape).astype(self.dtype)
+
+
 def check_render(render_mode: str | None, render_scale: int) -> None:
     if render_mode is not None and render_mode not in RENDER_MODES:
         raise ValueError(f"render_mode must be None or one of {RENDER_MODES}, not {render_mode!r}")

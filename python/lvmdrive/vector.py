@@ -80,7 +80,7 @@ class DrivingVectorEnv(VectorEnv):
         self.single_observation_space = sp.observation_space(obs_mode)
         self.single_action_space = sp.action_space(self.scenario, actions)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
-        self.action_space = batch_space(self.single_action_space, num_envs)
+        self.action_space = sp.BoundedBox(batch_space(self.single_action_space, num_envs))
         self.render_mode = render_mode
         self.render_scale = render_scale
         self.metadata = {

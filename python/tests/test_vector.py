@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import data_equivalence
 from gymnasium.vector import AutoresetMode, SyncVectorEnv
+from gymnasium.vector.utils import batch_space
 
 import lvmdrive
 from conftest import scenario_text, with_max_steps
@@ -145,6 +146,21 @@ def test_autoreset_mode_takes_gymnasiums_enum_or_its_value_and_refuses_disabled(
     envs = gym.make_vec("lvmdrive/ring-v1", num_envs=2, obs_mode="state", autoreset_mode="SameStep")
     assert envs.metadata["autoreset_mode"] is AutoresetMode.SAME_STEP
     assert lvmdrive.DrivingVectorEnv.metadata["autoreset_mode"] is AutoresetMode.NEXT_STEP
+    envs.close()
+
+
+@pytest.mark.parametrize("actions", ["physical", "normalised"])
+def test_batched_action_space_samples_what_gymnasiums_box_samples(actions):
+    envs = lvmdrive.DrivingVectorEnv(4, obs_mode="state", actions=actions)
+    box = batch_space(envs.single_action_space, 4)
+    assert envs.action_space == box and isinstance(envs.action_space, gym.spaces.Box)
+    envs.action_space.seed(3)
+    box.seed(3)
+    for _ in range(5):
+        ours, theirs = envs.action_space.sample(), box.sample()
+        assert ours.dtype == theirs.dtype and np.array_equal(ours, theirs)
+    with pytest.raises(gym.error.Error, match="mask"):
+        envs.action_space.sample(mask=np.ones((4, 2), np.int8))
     envs.close()
 
 
