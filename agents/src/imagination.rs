@@ -11,6 +11,7 @@ use crate::error::Result;
 use crate::guard::{check_loss, Poison};
 use crate::nets::{Activation, Mlp};
 use crate::optim::Adam;
+use crate::part_clock::lap;
 use crate::returns::{lambda_return, min_target};
 use crate::rng::TorchRng;
 use crate::rssm::{LatentState, WorldModel};
@@ -219,6 +220,7 @@ impl ImaginationLearner {
                 (&loss * share).backward();
                 m.critic_losses[i] += loss.double_value(&[]) * share;
             }
+            lap("critics");
             m.actor_loss += actor_loss * share;
             m.value_mean += target.mean(Kind::Float).double_value(&[]) * share;
             entropy.extend(rollout.entropy.map(|e| e * share));
@@ -293,12 +295,15 @@ impl ImaginationLearner {
         wm.vs.freeze();
         self.critic_vs.freeze();
         let rollout = self.imagine(wm, chunk, rng);
+        lap("rollout");
         let (actor_loss, target, weights) = self.actor_loss(wm, &rollout);
+        lap("returns");
         let actor_loss = poison.apply("actor", actor_loss);
         let checked = check_loss("actor", &actor_loss);
         if checked.is_ok() {
             (&actor_loss * share).backward();
         }
+        lap("actor backward");
         wm.vs.unfreeze();
         self.critic_vs.unfreeze();
         checked?;
@@ -306,10 +311,22 @@ impl ImaginationLearner {
         Ok((rollout, loss, target, weights))
     }
 
-    /// Forward FLOPs of one update for `starts` start states (rollout + targets + critic fit).
-    pub fn update_flops(&self, wm: &WorldModel, starts: i64) -> f64 {
+    /// FLOPs of one update for `starts` start states by part, as `update` marks its parts,
+    /// forward and backward. The rollout and the returns run forward once and backward once:
+    /// the model and the critics are frozen and the actor reads its input through a
+    /// stop-gradient, so each network computes either input gradients or weight gradients,
+    /// never both (counting 3× had the update above the machine's fp32 peak). The critic fit
+    /// computes both (forward × 3, one input layer's gradients high).
+    pub fn update_flops_by_part(&self, wm: &WorldModel, starts: i64) -> Vec<(&'static str, f64)> {
         let n = (starts * self.cfg.traj_num * self.cfg.horizon) as f64;
-        let critic = self.critics.first().map_or(0.0, Mlp::flops);
-        n * (self.actor.flops() + wm.imagine_flops() + 2.0 * critic * self.critics.len() as f64)
+        let critics = self.critics.first().map_or(0.0, Mlp::flops) * self.critics.len() as f64;
+        let rollout = n * (self.actor.flops() + wm.prior_step_flops());
+        let returns = n * (wm.heads_flops() + critics);
+        vec![
+            ("rollout", rollout),
+            ("returns", returns),
+            ("actor backward", rollout + returns),
+            ("critics", 3.0 * n * critics),
+        ]
     }
 }

@@ -21,6 +21,7 @@ pub mod metrics;
 pub mod nets;
 pub mod optim;
 pub mod overrides;
+pub mod part_clock;
 pub mod perf;
 pub mod pixels;
 pub mod precision;

@@ -85,6 +85,7 @@ impl Adam {
         crate::guard::check_loss(&self.name, loss)?;
         self.zero_grad();
         loss.backward();
+        crate::part_clock::lap("backward");
         self.step_with_grads()
     }
 
@@ -118,6 +119,7 @@ impl Adam {
             let denom = (self.v[i].sqrt() / bc2.sqrt()) + self.eps;
             let _ = p.addcdiv_(&self.m[i], &(denom * (-bc1 / self.lr)));
         }
+        crate::part_clock::lap("optimiser");
         Ok(norm)
     }
 

@@ -110,11 +110,20 @@ fn sync(device: Device) {
     }
 }
 
+/// `threads` intra-op threads and one inter-op thread. libtorch takes the inter-op count only
+/// once a process, so a second workload in the same process (the peak after an update's
+/// timing, or tests) leaves it as the first set it.
+pub fn set_threads(threads: i32) {
+    tch::set_num_threads(threads);
+    if tch::get_num_interop_threads() != 1 {
+        tch::set_num_interop_threads(1);
+    }
+}
+
 /// Measures the four rates on `threads` intra-op threads. `reps` timings of each, the best
 /// kept; a matmul of `size`² (1024 takes a few hundred ms a call on one CPU core in fp32).
 pub fn measure(threads: i32, device: Device, size: i64, reps: usize) -> Peak {
-    tch::set_num_threads(threads);
-    tch::set_num_interop_threads(1);
+    set_threads(threads);
     let _grad = tch::no_grad_guard();
     Peak {
         fp32_matmul: matmul_rate(Kind::Float, device, size, reps),
@@ -124,10 +133,25 @@ pub fn measure(threads: i32, device: Device, size: i64, reps: usize) -> Peak {
     }
 }
 
+/// The better of one precision's matmul and conv rates, quickly (`reps` timings each, the
+/// best kept): the ceiling `bench perf train` holds an update of that precision against.
+pub fn measure_peak(bf16: bool, threads: i32, device: Device, size: i64, reps: usize) -> Rate {
+    set_threads(threads);
+    let _grad = tch::no_grad_guard();
+    let kind = if bf16 { Kind::BFloat16 } else { Kind::Float };
+    let matmul = matmul_rate(kind, device, size, reps);
+    let conv = conv_rate(kind, device, reps);
+    if matmul.gflops >= conv.gflops {
+        matmul
+    } else {
+        conv
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::nets::{ConvEncoder, Mlp};
+    use crate::nets::{ConvDecoder, ConvEncoder, GruCell, Mlp};
     use tch::nn;
 
     #[test]
@@ -157,6 +181,34 @@ mod tests {
             crate::nets::Activation::Elu,
         );
         assert_eq!(mlp.flops(), matmul_flops(1, 5, 7) + matmul_flops(1, 7, 3));
+    }
+
+    #[test]
+    fn decoder_and_gru_counts_agree_with_a_hand_count() {
+        let vs = nn::VarStore::new(Device::Cpu);
+        // Decoder of depth 1 from 6 features: dense 6 -> 32, then transposed convs on
+        // 1 -> 5 -> 13 -> 30 -> 64 pixels a side, channels 32 -> 4 -> 2 -> 1 -> 3, kernels
+        // 5, 5, 6, 6. A transposed conv's input pixel scatters c_in × k² × c_out products:
+        // a conv of its kernel counted on its input grid.
+        let hand = matmul_flops(1, 6, 32)
+            + conv_flops(1, 32, 4, (5, 5), (1, 1))
+            + conv_flops(1, 4, 2, (5, 5), (5, 5))
+            + conv_flops(1, 2, 1, (6, 6), (13, 13))
+            + conv_flops(1, 1, 3, (6, 6), (30, 30));
+        let dec = ConvDecoder::new(&(vs.root() / "dec"), 6, 1, 3);
+        assert_eq!(dec.flops(), hand);
+        let out = dec.forward(&Tensor::zeros([1, 6], (Kind::Float, Device::Cpu)));
+        assert_eq!(
+            out.size(),
+            [1, 3, 64, 64],
+            "the hand count's grid is the decoder's"
+        );
+        // GRU cell 5 -> 7: three gates, each an input and a recurrent matmul of one row.
+        let gru = GruCell::new(&(vs.root() / "gru"), 5, 7);
+        assert_eq!(
+            gru.flops(),
+            3.0 * (matmul_flops(1, 5, 7) + matmul_flops(1, 7, 7))
+        );
     }
 
     #[test]

@@ -7,6 +7,7 @@
 
 use crate::dist::DiagGaussian;
 use crate::nets::{Activation, GruCell, Mlp};
+use crate::part_clock::lap;
 use crate::rng::TorchRng;
 use crate::spec::ObsSpec;
 use crate::state_codec::{state_input, CodecSizes, ObsCodec};
@@ -348,6 +349,7 @@ impl WorldModel {
             .collect();
         let flat_obs = obs.view(flat_shape.as_slice());
         let embed = self.embed(&flat_obs).view([b, t, -1]);
+        lap("encoder");
         let device = self.vs.device();
         // All posterior noise for the sequence in one draw: [T, B, stoch].
         let noise = rng.randn(&[t, b, self.cfg.stoch], device);
@@ -381,8 +383,10 @@ impl WorldModel {
         let deter = Tensor::stack(&deters, 1).view([b * t, -1]);
         let stoch = Tensor::stack(&stochs, 1).view([b * t, -1]);
         let feat = Tensor::cat(&[&deter, &stoch], -1);
+        lap("RSSM steps");
 
         let recon = self.decode(&feat);
+        lap("decoder");
         let inv_var = 1.0 / (self.cfg.image_std * self.cfg.image_std);
         let recon_loss = ((recon - flat_obs).square().flatten(1, -1).sum_dim_intlist(
             [1].as_slice(),
@@ -390,8 +394,11 @@ impl WorldModel {
             Kind::Float,
         ) * (0.5 * inv_var))
             .mean(Kind::Float);
+        lap("losses");
+        let reward_pred = self.reward(&feat);
+        lap("heads");
         let reward_loss =
-            ((self.reward(&feat) - batch.rewards.view([b * t])).square() * 0.5).mean(Kind::Float);
+            ((reward_pred - batch.rewards.view([b * t])).square() * 0.5).mean(Kind::Float);
         let kl_mean = Tensor::stack(&kls, 1).mean(Kind::Float);
         // Free nats: no gradient while the KL is below the threshold (Dreamer v1).
         let kl_loss = kl_mean.clamp_min(self.cfg.free_nats) * self.cfg.kl_scale;
@@ -399,7 +406,9 @@ impl WorldModel {
         let mut cont = 0.0;
         if let Some(head) = &self.cont_head {
             let target = 1.0 - batch.terminals.view([b * t]);
+            lap("losses");
             let logits = head.forward(&feat).squeeze_dim(-1);
+            lap("heads");
             let cont_loss = logits.binary_cross_entropy_with_logits::<Tensor>(
                 &target,
                 None,
@@ -409,6 +418,7 @@ impl WorldModel {
             cont = cont_loss.double_value(&[]);
             loss += cont_loss * self.cfg.cont_scale;
         }
+        lap("losses");
         WmOutput {
             recon: recon_loss.double_value(&[]),
             reward: reward_loss.double_value(&[]),
@@ -422,25 +432,39 @@ impl WorldModel {
         }
     }
 
-    /// Forward multiply-add FLOPs of `loss` for a B×T batch: convs and matmuls only.
-    pub fn loss_flops(&self, b: i64, t: i64) -> f64 {
+    /// Forward FLOPs of `loss` for a B×T batch by part, as `loss` marks its parts (convs and
+    /// matmuls only; the losses' elementwise work is not counted).
+    pub fn loss_flops_by_part(&self, b: i64, t: i64) -> Vec<(&'static str, f64)> {
         let n = (b * t) as f64;
-        let cfg = &self.cfg;
-        let step = 2.0 * ((cfg.stoch + self.action_dim) * cfg.hidden) as f64
-            + self.gru.flops()
-            + self.prior_net.flops()
-            + self.post_net.flops();
-        let heads = self.reward_head.flops() + self.cont_head.as_ref().map_or(0.0, Mlp::flops);
-        n * (self.codec.flops() + step + heads)
+        let step = self.prior_step_flops() + self.post_net.flops();
+        vec![
+            ("encoder", n * self.codec.encoder_flops()),
+            ("RSSM steps", n * step),
+            ("decoder", n * self.codec.decoder_flops()),
+            ("heads", n * self.heads_flops()),
+        ]
     }
 
-    /// Forward FLOPs of one imagination step for one state (prior step + reward + discount).
-    pub fn imagine_flops(&self) -> f64 {
+    /// Forward multiply-add FLOPs of `loss` for a B×T batch: convs and matmuls only.
+    pub fn loss_flops(&self, b: i64, t: i64) -> f64 {
+        self.loss_flops_by_part(b, t).iter().map(|p| p.1).sum()
+    }
+
+    /// Forward FLOPs of one prior step for one state: input layer, GRU, prior net.
+    pub fn prior_step_flops(&self) -> f64 {
         let cfg = &self.cfg;
         2.0 * ((cfg.stoch + self.action_dim) * cfg.hidden) as f64
             + self.gru.flops()
             + self.prior_net.flops()
-            + self.reward_head.flops()
-            + self.cont_head.as_ref().map_or(0.0, Mlp::flops)
+    }
+
+    /// Forward FLOPs of the reward and continuation heads for one state.
+    pub fn heads_flops(&self) -> f64 {
+        self.reward_head.flops() + self.cont_head.as_ref().map_or(0.0, Mlp::flops)
+    }
+
+    /// Forward FLOPs of one imagination step for one state (prior step + reward + discount).
+    pub fn imagine_flops(&self) -> f64 {
+        self.prior_step_flops() + self.heads_flops()
     }
 }

@@ -122,13 +122,17 @@ impl Ctx<'_> {
     /// the model resets its state at each `is_first`).
     pub fn stream_batch(&mut self, batch: usize, seq_len: usize) -> Result<WmBatch> {
         let b = self.replay.sample_stream(batch, seq_len)?;
-        Ok(self.inputs.batch(&b))
+        let b = self.inputs.batch(&b);
+        crate::part_clock::lap("batch");
+        Ok(b)
     }
 
     /// `batch` sequences of `seq_len` steps inside one episode each.
     pub fn episode_batch(&mut self, batch: usize, seq_len: usize) -> Result<WmBatch> {
         let b = self.replay.sample(batch, seq_len)?;
-        Ok(self.inputs.batch(&b))
+        let b = self.inputs.batch(&b);
+        crate::part_clock::lap("batch");
+        Ok(b)
     }
 }
 

@@ -114,9 +114,20 @@ impl ObsCodec {
 
     /// Forward FLOPs of encoding and decoding one observation.
     pub fn flops(&self) -> f64 {
+        self.encoder_flops() + self.decoder_flops()
+    }
+
+    pub fn encoder_flops(&self) -> f64 {
         match self {
-            ObsCodec::Camera { encoder, decoder } => encoder.flops() + decoder.flops(),
-            ObsCodec::State { encoder, decoder } => encoder.flops() + decoder.flops(),
+            ObsCodec::Camera { encoder, .. } => encoder.flops(),
+            ObsCodec::State { encoder, .. } => encoder.flops(),
+        }
+    }
+
+    pub fn decoder_flops(&self) -> f64 {
+        match self {
+            ObsCodec::Camera { decoder, .. } => decoder.flops(),
+            ObsCodec::State { decoder, .. } => decoder.flops(),
         }
     }
 }

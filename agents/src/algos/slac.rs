@@ -14,6 +14,7 @@ use crate::dist::DiagGaussian;
 use crate::error::{AgentError, Result};
 use crate::nets::{Activation, ConvDecoder, ConvEncoder, Mlp};
 use crate::optim::Adam;
+use crate::part_clock;
 use crate::rng::TorchRng;
 use crate::shared::{Shared, TrainConfig};
 use crate::shell::{ActInput, AgentShell, Ctx, Init, Learner, Steps};
@@ -384,14 +385,18 @@ impl SlacLearner {
 
     /// One latent-model step.
     fn model_step(&mut self, ctx: &mut Ctx) -> Result<ModelLosses> {
+        part_clock::group("SLAC model");
         let batch = ctx.episode_batch(self.slac.model_batch, self.slac.seq_len)?;
         let _precision = ctx.autocast();
         let feats = self.seq_features(&batch.images);
+        part_clock::lap("encoder");
         let (lat, kl) = self.model.posterior(&feats, &batch.actions, ctx.rng);
+        part_clock::lap("latent steps");
         let s = batch.images.size();
         let (b, l) = (s[0], s[1]);
         let z = Tensor::cat(&[&lat.z1, &lat.z2], -1);
         let recon = self.model.decoder.forward(&z.view([b * l, -1]));
+        part_clock::lap("decoder");
         let inv_var = 1.0 / (self.slac.decoder_std * self.slac.decoder_std);
         let target = batch.images.view([b * l, s[2], s[3], s[4]]);
         let recon_loss =
@@ -409,7 +414,9 @@ impl SlacLearner {
             ],
             -1,
         );
+        part_clock::lap("losses");
         let r = self.model.reward.forward(&zin);
+        part_clock::lap("heads");
         let r_target = batch.rewards.narrow(1, 1, l - 1).unsqueeze(-1);
         let reward_nll =
             (((&r.mean - r_target) / &r.std).square() * 0.5 + r.std.log()).mean(Kind::Float);
@@ -417,6 +424,7 @@ impl SlacLearner {
         let loss = ctx
             .poison
             .apply("latent_model", &recon_loss + &reward_nll + &kl_mean);
+        part_clock::lap("losses");
         self.model_opt.backward_step(&loss)?;
         Ok(ModelLosses {
             total: loss.double_value(&[]),
@@ -443,6 +451,7 @@ impl SlacLearner {
 
     /// One SAC step (critics, actor, α, targets). Returns (critic losses, actor loss, entropy).
     fn sac_step(&mut self, ctx: &mut Ctx) -> Result<([f64; 2], f64, f64)> {
+        part_clock::group("SAC");
         let batch = ctx.episode_batch(self.slac.sac_batch, self.slac.seq_len)?;
         let l = self.slac.seq_len as i64;
         // Latents and features are inputs to SAC: no gradient into the model.
@@ -457,6 +466,7 @@ impl SlacLearner {
         let reward = batch.rewards.select(1, l - 1);
         let not_done = 1.0 - batch.terminals.select(1, l - 1);
         let alpha = self.log_alpha.exp().detach();
+        part_clock::lap("latents");
 
         // One autocast phase per optimiser step: the actor's phase reads the critics the
         // critic step has just changed.
@@ -470,6 +480,7 @@ impl SlacLearner {
                 .squeeze_dim(-1);
             &reward + not_done * self.slac.gamma * (q_next - &alpha * logp_next)
         });
+        part_clock::lap("target");
         let qin = Self::q_input(&z_now, &action);
         let losses: Vec<Tensor> = self
             .critics
@@ -486,6 +497,7 @@ impl SlacLearner {
         for (i, l) in losses.iter().enumerate() {
             crate::guard::check_loss(&format!("critic{}", i + 1), l)?;
         }
+        part_clock::lap("critics");
         self.critic_opt.backward_step(&(&losses[0] + &losses[1]))?;
         drop(critic_phase);
 
@@ -500,6 +512,7 @@ impl SlacLearner {
         let actor_loss = ctx
             .poison
             .apply("actor", (&alpha * &logp - q).mean(Kind::Float));
+        part_clock::lap("actor");
         let stepped = self.actor_opt.backward_step(&actor_loss);
         self.critic_vs.unfreeze();
         drop(actor_phase);
@@ -518,6 +531,7 @@ impl SlacLearner {
                 let _ = t.lerp_(&src[&name], self.slac.tau);
             }
         });
+        part_clock::lap("α and target critics");
         Ok((
             [losses[0].double_value(&[]), losses[1].double_value(&[])],
             actor_loss.double_value(&[]),
@@ -543,6 +557,40 @@ impl SlacLearner {
     /// τ of the target critics' update.
     pub fn tau(&self) -> f64 {
         self.slac.tau
+    }
+
+    /// FLOPs of one update by part, forward and backward, as `model_step` and `sac_step`
+    /// mark their parts: (the model's, SAC's). Convs and matmuls only.
+    pub fn update_flops_by_part(&self) -> (Vec<(&'static str, f64)>, Vec<(&'static str, f64)>) {
+        let c = &self.slac;
+        let (l, bm, bs) = (c.seq_len as f64, c.model_batch as f64, c.sac_batch as f64);
+        let m = &self.model;
+        let features =
+            m.encoder.flops() + crate::roofline::matmul_flops(1, m.encoder.out_dim, c.feature_dim);
+        // The first step's two nets, then each later step's three, per sequence.
+        let latents = m.z1_post_init.0.flops()
+            + m.z2_init.0.flops()
+            + (l - 1.0) * (m.z1_prior.0.flops() + m.z1_post.0.flops() + m.z2_step.0.flops());
+        let model_fwd = [
+            ("encoder", bm * l * features),
+            ("latent steps", bm * latents),
+            ("decoder", bm * l * m.decoder.flops()),
+            ("heads", bm * (l - 1.0) * m.reward.0.flops()),
+        ];
+        let model_total: f64 = model_fwd.iter().map(|p| p.1).sum();
+        let mut model = model_fwd.to_vec();
+        model.push(("backward", 2.0 * model_total));
+        let (q, actor) = (self.critics[0].flops(), self.actor.0.flops());
+        // Critic fit: both critics forward and backward (× 2). Actor step: the actor with its
+        // weight and input gradients (× 2), the frozen critics with input gradients only.
+        let sac = vec![
+            ("latents", bs * (l * features + latents)),
+            ("target", bs * (actor + 2.0 * q)),
+            ("critics", bs * 2.0 * q),
+            ("actor", bs * (actor + 2.0 * q)),
+            ("backward", bs * (4.0 * q + 2.0 * actor + 2.0 * q)),
+        ];
+        (model, sac)
     }
 }
 
