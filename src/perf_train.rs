@@ -80,23 +80,25 @@ fn peak(args: &PerfTrainArgs, setup: &PerfSetup) -> Peak {
     }
 }
 
-/// The networks to time and how the table names them; `None` for SLAC's model and SAC.
-fn networks(
-    args: &PerfTrainArgs,
-) -> anyhow::Result<(
-    agents::rssm::RssmConfig,
-    agents::imagination::ImaginationConfig,
-    String,
-    Option<agents::AgentConfig>,
-)> {
+/// The networks to time and how the table names them.
+struct Networks {
+    model: agents::rssm::RssmConfig,
+    imagination: agents::imagination::ImaginationConfig,
+    label: String,
+    /// SLAC's config: its model and SAC updates are timed through the agent instead.
+    slac: Option<agents::AgentConfig>,
+}
+
+fn networks(args: &PerfTrainArgs) -> anyhow::Result<Networks> {
     let Some(algo) = &args.algo else {
-        return Ok((
-            baseline_model(),
-            baseline_imagination(args.horizon as i64),
-            "Dreamer v1 world model as in the PyTorch baseline (depth 32, GRU 200, stoch 30)"
+        return Ok(Networks {
+            model: baseline_model(),
+            imagination: baseline_imagination(args.horizon as i64),
+            label: "Dreamer v1 world model as in the PyTorch baseline (depth 32, GRU 200, \
+                    stoch 30)"
                 .to_string(),
-            None,
-        ));
+            slac: None,
+        });
     };
     let cfg = crate::run::plan::settings::agent_config(algo, &args.preset)?;
     if let agents::AlgoConfig::Slac(s) = &cfg.algorithm {
@@ -106,7 +108,12 @@ fn networks(
              --B/--T/--H are the world-model agents')",
             args.preset, s.z1, s.z2, s.depth, s.model_batch, s.seq_len, s.sac_batch, s.seq_len
         );
-        return Ok((baseline_model(), baseline_imagination(1), label, Some(cfg)));
+        return Ok(Networks {
+            model: baseline_model(),
+            imagination: baseline_imagination(1),
+            label,
+            slac: Some(cfg),
+        });
     }
     let (model, imag) = cfg
         .algorithm
@@ -116,15 +123,24 @@ fn networks(
         "{algo} {} networks (deter {}, stoch {}, K={}, {} critic(s))",
         args.preset, model.deter, model.stoch, imag.traj_num, imag.n_critics
     );
-    let imag = agents::imagination::ImaginationConfig {
-        horizon: args.horizon as i64,
-        ..imag.clone()
-    };
-    Ok((model.clone(), imag, label, None))
+    Ok(Networks {
+        model: model.clone(),
+        imagination: agents::imagination::ImaginationConfig {
+            horizon: args.horizon as i64,
+            ..imag.clone()
+        },
+        label,
+        slac: None,
+    })
 }
 
 pub fn run(args: PerfTrainArgs) -> anyhow::Result<()> {
-    let (model, imagination, label, slac) = networks(&args)?;
+    let Networks {
+        model,
+        imagination,
+        label,
+        slac,
+    } = networks(&args)?;
     let precision: Precision = toml::Value::String(args.precision.clone())
         .try_into()
         .map_err(|_| anyhow::anyhow!("--precision: `{}` is not fp32 or bf16", args.precision))?;

@@ -14,6 +14,7 @@ use crate::optim::Adam;
 use crate::part_clock::lap;
 use crate::returns::{lambda_return, min_target};
 use crate::rng::TorchRng;
+use crate::roofline::PartFlops;
 use crate::rssm::{LatentState, WorldModel};
 use serde::{Deserialize, Serialize};
 use tch::{nn, Device, Kind, Tensor};
@@ -317,7 +318,7 @@ impl ImaginationLearner {
     /// stop-gradient, so each network computes either input gradients or weight gradients,
     /// never both (counting 3× had the update above the machine's fp32 peak). The critic fit
     /// computes both (forward × 3, one input layer's gradients high).
-    pub fn update_flops_by_part(&self, wm: &WorldModel, starts: i64) -> Vec<(&'static str, f64)> {
+    pub fn update_flops_by_part(&self, wm: &WorldModel, starts: i64) -> PartFlops {
         let n = (starts * self.cfg.traj_num * self.cfg.horizon) as f64;
         let critics = self.critics.first().map_or(0.0, Mlp::flops) * self.critics.len() as f64;
         let rollout = n * (self.actor.flops() + wm.prior_step_flops());

@@ -8,6 +8,9 @@ use crate::nets::channels_last;
 use std::time::Instant;
 use tch::{Device, Kind, Tensor};
 
+/// Counted FLOPs of an update by part, in the order the update runs its parts.
+pub type PartFlops = Vec<(&'static str, f64)>;
+
 /// FLOPs of `[m, k] × [k, n]`: one multiply and one add per product term.
 pub fn matmul_flops(m: i64, k: i64, n: i64) -> f64 {
     2.0 * (m * k * n) as f64

@@ -9,6 +9,7 @@ use crate::dist::DiagGaussian;
 use crate::nets::{Activation, GruCell, Mlp};
 use crate::part_clock::lap;
 use crate::rng::TorchRng;
+use crate::roofline::PartFlops;
 use crate::spec::ObsSpec;
 use crate::state_codec::{state_input, CodecSizes, ObsCodec};
 use serde::{Deserialize, Serialize};
@@ -434,7 +435,7 @@ impl WorldModel {
 
     /// Forward FLOPs of `loss` for a B×T batch by part, as `loss` marks its parts (convs and
     /// matmuls only; the losses' elementwise work is not counted).
-    pub fn loss_flops_by_part(&self, b: i64, t: i64) -> Vec<(&'static str, f64)> {
+    pub fn loss_flops_by_part(&self, b: i64, t: i64) -> PartFlops {
         let n = (b * t) as f64;
         let step = self.prior_step_flops() + self.post_net.flops();
         vec![

@@ -14,6 +14,7 @@ use crate::dist::DiagGaussian;
 use crate::error::{AgentError, Result};
 use crate::nets::{Activation, ConvDecoder, ConvEncoder, Mlp};
 use crate::optim::Adam;
+use crate::roofline::PartFlops;
 use crate::part_clock;
 use crate::rng::TorchRng;
 use crate::shared::{Shared, TrainConfig};
@@ -561,7 +562,7 @@ impl SlacLearner {
 
     /// FLOPs of one update by part, forward and backward, as `model_step` and `sac_step`
     /// mark their parts: (the model's, SAC's). Convs and matmuls only.
-    pub fn update_flops_by_part(&self) -> (Vec<(&'static str, f64)>, Vec<(&'static str, f64)>) {
+    pub fn update_flops_by_part(&self) -> (PartFlops, PartFlops) {
         let c = &self.slac;
         let (l, bm, bs) = (c.seq_len as f64, c.model_batch as f64, c.sac_batch as f64);
         let m = &self.model;
