@@ -306,3 +306,59 @@ fn print_update(u: &UpdateFigures, peak: f64) {
         );
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use agents::perf::PartFigures;
+    use clap::Parser;
+
+    #[derive(clap::Parser)]
+    struct Cli {
+        #[command(flatten)]
+        args: PerfTrainArgs,
+    }
+
+    #[test]
+    fn a_peak_is_a_positive_rate() {
+        assert_eq!(positive_rate("95.5"), Ok(95.5));
+        for bad in ["0", "-1", "NaN", "inf", "fast"] {
+            let e = positive_rate(bad).unwrap_err();
+            assert!(e.contains(bad), "{e}");
+        }
+    }
+
+    #[test]
+    fn the_json_line_carries_each_update_as_a_share_of_the_peak() {
+        let args = Cli::parse_from(["perf", "--peak-gflops", "100"]).args;
+        let part = |name, seconds, flops| PartFigures {
+            name,
+            seconds,
+            flops,
+        };
+        let r = PerfResult {
+            updates: vec![UpdateFigures {
+                name: "world model",
+                seconds: 2.0,
+                flops: 50e9,
+                parts: vec![part("encoder", 0.5, 20e9), part("backward", 1.5, 30e9)],
+            }],
+            imag_actor_update_s: None,
+            whole_update_s: None,
+            sanity_loss: (2.0, 1.0),
+            peak_rss_mib: None,
+        };
+        let peak = Peak {
+            gflops: args.peak_gflops.unwrap(),
+            source: "--peak-gflops".into(),
+        };
+        let machine = crate::machine::Machine::probe(1, "cpu", false);
+        let line = json(&args, "test", &r, &peak, &machine);
+        let wm = &line["updates"][0];
+        assert_eq!(wm["gflops_per_s"], 25.0);
+        assert_eq!(wm["share_of_peak"], 0.25);
+        assert_eq!(wm["parts"][1]["name"], "backward");
+        assert_eq!(line["wm_update_s"], 2.0);
+        assert_eq!(line["peak_gflops_per_s"], 100.0);
+    }
+}
