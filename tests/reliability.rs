@@ -941,3 +941,115 @@ fn seeded_mutation_fuzzing_of_the_parsers_finds_no_panic() {
         &panics[..panics.len().min(3)]
     );
 }
+
+/// Kills a held process tree when a test fails before releasing it (else it waits forever).
+struct KillOnDrop(u32);
+
+impl Drop for KillOnDrop {
+    fn drop(&mut self) {
+        kill_tree(self.0);
+    }
+}
+
+/// Waits until `bench status` shows job 0 of `run` running (its lock held), while `child`
+/// lives.
+fn wait_until_running(run: &Path, child: &mut std::process::Child) {
+    let start = std::time::Instant::now();
+    loop {
+        if run.join("run.toml").is_file() {
+            let status = common::stdout(&run_ok(bench().arg("status").arg(run)));
+            if status.contains(" 1 running") {
+                return;
+            }
+        }
+        assert!(child.try_wait().unwrap().is_none(), "the held run ended");
+        assert!(start.elapsed() < Duration::from_secs(120), "never running");
+        std::thread::sleep(Duration::from_millis(100));
+    }
+}
+
+/// Issue 32: a run directory being written (a job's lock held by `bench run-job`, or a
+/// `bench run` holding the run's lock) is never replaced, deleted or resumed by another
+/// command, even before any checkpoint exists; once no process owns it, it is replaced and
+/// the message names the directory.
+#[test]
+fn a_run_being_written_is_never_replaced_or_deleted_by_another_command() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scenario = short_ring(tmp.path());
+    let no_checkpoint = ["--set", "run.checkpoint_every=1000"];
+    for by_run_job in [true, false] {
+        let out = tmp.path().join(format!("held-{by_run_job}"));
+        let release = tmp.path().join(format!("release-{by_run_job}"));
+        let hold = format!("hold-at:update:1:{}", release.display());
+        let mut first = if by_run_job {
+            run_ok(
+                smoke_run("lvm", 1, 300, &scenario, &out, &no_checkpoint).args(["--emit", "slurm"]),
+            );
+            let mut c = bench();
+            c.arg("run-job").arg(&out).args(["--index", "0"]);
+            c
+        } else {
+            smoke_run("lvm", 1, 300, &scenario, &out, &no_checkpoint)
+        };
+        let mut first = first
+            .env("BENCH_FAULT", &hold)
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let guard = KillOnDrop(first.id());
+        wait_until_running(&out, &mut first);
+        assert!(!out.join(JOB).join("checkpoint.made").exists());
+        let run_toml = read(&out.join("run.toml"));
+        let owner = if by_run_job {
+            "job lvm/seed-0"
+        } else {
+            "another bench run"
+        };
+        fails_with(
+            &mut smoke_run("dreamer", 1, 300, &scenario, &out, &no_checkpoint),
+            &["being written by", owner, &out.display().to_string()],
+        );
+        fails_with(
+            &mut smoke_run("lvm", 1, 300, &scenario, &out, &no_checkpoint).args([
+                "--resume",
+                "--restart",
+                JOB,
+            ]),
+            &[if by_run_job {
+                "the job is running"
+            } else {
+                "being written by another bench run"
+            }],
+        );
+        assert_eq!(read(&out.join("run.toml")), run_toml, "run.toml replaced");
+        assert!(first.try_wait().unwrap().is_none(), "the hold did not hold");
+        std::fs::write(&release, "").unwrap();
+        let done = first.wait_with_output().unwrap();
+        std::mem::forget(guard);
+        assert!(
+            done.status.success(),
+            "{}",
+            String::from_utf8_lossy(&done.stderr)
+        );
+        assert!(finished(&out), "the first run's job is not finished");
+        assert!(read(&out.join(JOB).join("eval.csv")).lines().count() > 1);
+    }
+    // No process owns it and no job wrote a checkpoint: replaced, and the message says where.
+    let out = tmp.path().join("idle");
+    run_ok(smoke_run("lvm", 1, 300, &scenario, &out, &no_checkpoint).args(["--emit", "slurm"]));
+    let err = stderr(&run_ok(&mut smoke_run(
+        "dreamer",
+        1,
+        200,
+        &scenario,
+        &out,
+        &[],
+    )));
+    assert!(
+        err.contains(&format!("replacing the run in {}", out.display())),
+        "{err}"
+    );
+    assert!(out.join("dreamer/seed-0/eval.csv").is_file());
+    assert!(!out.join(JOB).exists());
+}

@@ -455,7 +455,7 @@ fn a_run_that_fails_before_any_checkpoint_can_be_rerun_corrected() {
         &["--jobs", "1"],
     ));
     assert!(
-        stderr(&rerun).contains("replacing it"),
+        stderr(&rerun).contains(&format!("replacing the run in {}", out.display())),
         "{}",
         stderr(&rerun)
     );

@@ -6,6 +6,12 @@
 //! to its CSVs. The lock goes with the process, however it ends, so a killed job never
 //! leaves a stale lock behind. The file stays (removing it would race with a new holder) and
 //! says who holds it, for the error message and `bench status`.
+//!
+//! `bench run` also holds its run directory's `run.lock` from the moment it makes (or
+//! resumes) the directory until its last worker ends: between the two, no job lock may be
+//! held, and the directory is still this process's. [`owner`] reads both, so no other command
+//! replaces, deletes or resumes a directory a live process is writing (`acquire_run`, then
+//! [`job_owner`]).
 
 use anyhow::{bail, Context, Result};
 use std::fs::{File, OpenOptions, TryLockError};
@@ -14,6 +20,9 @@ use std::path::Path;
 use std::time::Duration;
 
 pub const LOCK_FILE: &str = "job.lock";
+/// The run directory's own lock, held by `bench run` (not by a Slurm array's tasks: each
+/// holds its job's lock).
+pub const RUN_LOCK_FILE: &str = "run.lock";
 
 /// Held while a job runs; released when dropped (or when the process ends).
 #[derive(Debug)]
@@ -42,14 +51,13 @@ fn describe_self() -> String {
     )
 }
 
-fn open(job_dir: &Path) -> Result<File> {
-    let path = job_dir.join(LOCK_FILE);
+fn open(path: &Path) -> Result<File> {
     OpenOptions::new()
         .read(true)
         .write(true)
         .create(true)
         .truncate(false)
-        .open(&path)
+        .open(path)
         .with_context(|| format!("opening {}", path.display()))
 }
 
@@ -66,7 +74,27 @@ fn holder_text(file: &mut File) -> String {
 /// cover `bench status`, which probes the lock for an instant.
 pub fn acquire(job_dir: &Path, job_name: &str) -> Result<JobLock> {
     std::fs::create_dir_all(job_dir).with_context(|| format!("creating {}", job_dir.display()))?;
-    let mut file = open(job_dir)?;
+    take(&job_dir.join(LOCK_FILE), |who| {
+        format!(
+            "{job_name} is already running ({who}): one process per job at a time; wait for \
+             it to end, or stop it, then run this again (it continues from its checkpoint)"
+        )
+    })
+}
+
+/// Takes the run directory's lock (`run_dir` exists) or says who holds it.
+pub fn acquire_run(run_dir: &Path) -> Result<JobLock> {
+    take(&run_dir.join(RUN_LOCK_FILE), |who| {
+        format!(
+            "{} is being written by another bench run ({who}): one process per run \
+             directory; wait for it to end, or stop it, then run this again",
+            run_dir.display()
+        )
+    })
+}
+
+fn take(path: &Path, refusal: impl Fn(&str) -> String) -> Result<JobLock> {
+    let mut file = open(path)?;
     for attempt in 0..5 {
         match file.try_lock() {
             Ok(()) => {
@@ -74,20 +102,15 @@ pub fn acquire(job_dir: &Path, job_name: &str) -> Result<JobLock> {
                     .and_then(|_| file.rewind())
                     .and_then(|_| writeln!(file, "{}", describe_self()))
                     .and_then(|_| file.flush())
-                    .with_context(|| format!("writing {}", job_dir.join(LOCK_FILE).display()))?;
+                    .with_context(|| format!("writing {}", path.display()))?;
                 return Ok(JobLock { _file: file });
             }
             Err(TryLockError::WouldBlock) if attempt < 4 => {
                 std::thread::sleep(Duration::from_millis(200))
             }
-            Err(TryLockError::WouldBlock) => bail!(
-                "{job_name} is already running ({}): one process per job at a time; wait for \
-                 it to end, or stop it, then run this again (it continues from its checkpoint)",
-                holder_text(&mut file)
-            ),
+            Err(TryLockError::WouldBlock) => bail!("{}", refusal(&holder_text(&mut file))),
             Err(TryLockError::Error(e)) => {
-                return Err(e)
-                    .with_context(|| format!("locking {}", job_dir.join(LOCK_FILE).display()))
+                return Err(e).with_context(|| format!("locking {}", path.display()))
             }
         }
     }
@@ -97,11 +120,24 @@ pub fn acquire(job_dir: &Path, job_name: &str) -> Result<JobLock> {
 /// `Some(holder)` while a process runs the job in `job_dir`; `None` when none does (or the
 /// job never started). Probes with a shared lock, released at once.
 pub fn holder(job_dir: &Path) -> Result<Option<String>> {
-    let path = job_dir.join(LOCK_FILE);
+    holder_of(&job_dir.join(LOCK_FILE))
+}
+
+/// Who holds one of the job locks of `plan` in `run_dir`, named with the job, if anyone.
+pub fn job_owner(run_dir: &Path, plan: &crate::run::plan::Plan) -> Result<Option<String>> {
+    for job in &plan.jobs {
+        if let Some(who) = holder(&run_dir.join(&job.dir))? {
+            return Ok(Some(format!("job {}, {who}", job.dir)));
+        }
+    }
+    Ok(None)
+}
+
+fn holder_of(path: &Path) -> Result<Option<String>> {
     if !path.is_file() {
         return Ok(None);
     }
-    let mut file = File::open(&path).with_context(|| format!("opening {}", path.display()))?;
+    let mut file = File::open(path).with_context(|| format!("opening {}", path.display()))?;
     match file.try_lock_shared() {
         Ok(()) => Ok(None),
         Err(TryLockError::WouldBlock) => Ok(Some(holder_text(&mut file))),

@@ -88,27 +88,12 @@ pub fn start(args: &RunArgs, plan: &Plan, log_level: LogLevel) -> Result<()> {
         );
     }
     let machine = preflight(plan)?;
-    let (pending, refused) = if args.resume {
+    // Held until every worker has ended: the directory is this process's meanwhile.
+    let (_run_lock, pending, refused) = if args.resume {
         prepare_resume(&out, plan, &args.restart)?
     } else {
-        if out.exists() && replaceable(&out) {
-            // A run none of whose jobs wrote a checkpoint (it failed at start): a resume
-            // would restart every job anyway, so the corrected command takes its place.
-            log::warn!(
-                "{}: no job of the run there wrote a checkpoint; replacing it with this run",
-                out.display()
-            );
-            std::fs::remove_dir_all(&out).with_context(|| format!("removing {}", out.display()))?;
-        }
-        if out.exists() {
-            bail!(
-                "output directory {} already exists: pass --resume to continue it, or choose \
-                 another --out (it is never overwritten)",
-                out.display()
-            );
-        }
-        run_dir::create(&out, plan, Some(machine))?;
-        ((0..plan.jobs.len()).collect(), Vec::new())
+        let lock = claim_new(&out, plan, machine)?;
+        (lock, (0..plan.jobs.len()).collect(), Vec::new())
     };
     for why in &refused {
         log::error!("not resumed: {why}");
@@ -158,6 +143,45 @@ fn with_refused(e: anyhow::Error, refused: &[String]) -> anyhow::Error {
     )
 }
 
+/// Makes `out` for a new run and takes its lock. An existing run there is replaced only when
+/// no job of it wrote a checkpoint and no process is writing it (its run lock and every job
+/// lock free, taken first so that none starts meanwhile); anything else there is refused.
+fn claim_new(out: &Path, plan: &Plan, machine: Machine) -> Result<lock::JobLock> {
+    if out.exists() && replaceable(out) {
+        let saved = RunFile::read(out)?;
+        let _old = lock::acquire_run(out).map_err(|e| live_refusal(out, &e.to_string()))?;
+        if let Some(who) = lock::job_owner(out, &saved.plan)? {
+            return Err(live_refusal(out, &who));
+        }
+        // A run none of whose jobs wrote a checkpoint (it failed at start): a resume
+        // would restart every job anyway, so the corrected command takes its place.
+        log::warn!(
+            "replacing the run in {} (made by `{}`): no job of it wrote a checkpoint and no \
+             process is writing it",
+            out.display(),
+            saved.provenance.command.join(" ")
+        );
+        std::fs::remove_dir_all(out).with_context(|| format!("removing {}", out.display()))?;
+    }
+    if out.exists() {
+        bail!(
+            "output directory {} already exists: pass --resume to continue it, or choose \
+             another --out (it is never overwritten)",
+            out.display()
+        );
+    }
+    run_dir::create(out, plan, Some(machine))?;
+    lock::acquire_run(out)
+}
+
+fn live_refusal(out: &Path, who: &str) -> anyhow::Error {
+    anyhow::anyhow!(
+        "output directory {} is being written by a live process ({who}): a running run is \
+         never replaced; wait for it to end or stop it, or choose another --out",
+        out.display()
+    )
+}
+
 /// Whether `out` holds a run (its run.toml readable) of which no job wrote a checkpoint.
 fn replaceable(out: &Path) -> bool {
     RunFile::read(out).is_ok_and(|saved| resume::no_progress(out, &saved.plan))
@@ -174,13 +198,14 @@ fn start_over_hint(out: &Path) -> String {
     }
 }
 
-/// The jobs of `out` still to run, after checking that `plan` is the one in its run.toml
-/// and restarting the `restart` jobs; and the jobs refused, each with its reason and fix.
+/// The run's lock and the jobs of `out` still to run, after checking that `plan` is the one
+/// in its run.toml and restarting the `restart` jobs; and the jobs refused, each with its
+/// reason and fix.
 fn prepare_resume(
     out: &Path,
     plan: &Plan,
     restart: &[String],
-) -> Result<(Vec<usize>, Vec<String>)> {
+) -> Result<(lock::JobLock, Vec<usize>, Vec<String>)> {
     if !out.join(RUN_FILE).is_file() {
         bail!(
             "--resume: {} has no {}: nothing to resume",
@@ -188,6 +213,7 @@ fn prepare_resume(
             RUN_FILE
         );
     }
+    let run_lock = lock::acquire_run(out).map_err(|e| anyhow::anyhow!("--resume: {e:#}"))?;
     let saved = RunFile::read(out)?;
     if saved.plan != *plan {
         let what = [
@@ -237,5 +263,5 @@ fn prepare_resume(
             resume::Standing::Refused(why) => refused.push(why),
         }
     }
-    Ok((pending, refused))
+    Ok((run_lock, pending, refused))
 }

@@ -105,6 +105,16 @@ pub fn restart(out: &Path, plan: &Plan, names: &[String]) -> Result<()> {
     }
     for name in names {
         let dir = out.join(name.trim().trim_end_matches('/'));
+        if let Some(who) = super::lock::holder(&dir)? {
+            bail!(
+                "--restart {}: the job is running ({who}); a running job is never deleted: \
+                 wait for it to end, or stop it, then run this again",
+                name.trim()
+            );
+        }
+    }
+    for name in names {
+        let dir = out.join(name.trim().trim_end_matches('/'));
         if dir.exists() {
             std::fs::remove_dir_all(&dir)
                 .with_context(|| format!("--restart: removing {}", dir.display()))?;
