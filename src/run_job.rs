@@ -37,12 +37,18 @@ pub fn run(args: RunJobArgs) -> Result<()> {
             jobs.len().saturating_sub(1)
         );
     };
-    if resume::finished(&args.dir.join(&job.dir))? {
-        println!(
-            "job {} ({}) is already finished: nothing to do",
-            args.index, job.dir
-        );
-        return Ok(());
+    // Judged as `bench run --resume` judges it: a job whose checkpoint is gone after it
+    // made progress or finished is refused, never rerun from scratch over its results.
+    match resume::standing(&args.dir, job, file.plan.harness.steps) {
+        resume::Standing::Finished => {
+            println!(
+                "job {} ({}) is already finished: nothing to do",
+                args.index, job.dir
+            );
+            return Ok(());
+        }
+        resume::Standing::Refused(why) => bail!("{why}"),
+        resume::Standing::Pending => {}
     }
     stop::install_sigterm_handler()?;
     progress::silence();

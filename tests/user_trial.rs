@@ -300,6 +300,37 @@ fn a_deleted_checkpoint_is_refused_by_resume_and_restart_reruns_the_job() {
     assert_eq!(csvs(&run, "lvm/seed-0"), before, "the rerun differs");
 }
 
+/// Issue 32: what marks a job done survives the loss of its checkpoint and its marker: such a
+/// job is refused by `--resume` and `run-job` (never rerun over its results) and shown done.
+#[test]
+fn a_finished_job_without_its_checkpoint_stays_finished() {
+    let f = fixture();
+    let tmp = tempfile::tempdir().unwrap();
+    let run = copy_run(&tmp.path().join("done"));
+    let before = csvs(&run, "lvm/seed-0");
+    assert!(run.join("lvm/seed-0/job.done").is_file());
+    std::fs::remove_dir_all(run.join("lvm/seed-0/checkpoint")).unwrap();
+    std::fs::remove_file(run.join("lvm/seed-0/checkpoint.made")).unwrap();
+    fails_with(
+        &mut smoke_run(
+            "lvm",
+            2,
+            200,
+            &f.scenario,
+            &run,
+            &["--jobs", "1", "--resume"],
+        ),
+        &["lvm/seed-0", "finished", "--restart lvm/seed-0"],
+    );
+    fails_with(
+        bench().arg("run-job").arg(&run).args(["--index", "0"]),
+        &["lvm/seed-0", "finished", "--restart lvm/seed-0"],
+    );
+    assert_eq!(csvs(&run, "lvm/seed-0"), before, "its results were touched");
+    let status = stdout(&run_ok(bench().arg("status").arg(&run)));
+    assert!(status.contains("2 done"), "{status}");
+}
+
 #[test]
 fn the_torn_line_advice_works_on_a_finished_run() {
     let f = fixture();

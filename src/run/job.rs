@@ -514,6 +514,7 @@ impl Runner {
         )?;
         self.st.counters.finished = true;
         self.checkpoint()?;
+        state::mark_done(&self.dir, self.st.counters.env_step)?;
         // The checkpoint's own time is only known after it is written.
         self.st.time.total_s = self.total_at_start + self.started.elapsed().as_secs_f64();
         log::info!("{}: done; {}", self.job.dir, self.st.time.summary());

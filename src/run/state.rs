@@ -151,6 +151,27 @@ const SLOTS: [&str; 2] = ["checkpoint", "checkpoint.old"];
 /// progress, and `--resume` refuses to restart it from scratch over its results.
 pub const MADE_FILE: &str = "checkpoint.made";
 
+/// Written once a job's final checkpoint is in place, beside the checkpoints: a job folder
+/// with it finished, whatever becomes of its checkpoint (deleting `checkpoint/` and
+/// `checkpoint.made` must not make `--resume` rerun a finished job from scratch).
+pub const DONE_FILE: &str = "job.done";
+
+/// Marks the job in `job_dir` finished ([`DONE_FILE`]); its final checkpoint is written.
+pub fn mark_done(job_dir: &Path, env_steps: u64) -> Result<()> {
+    crate::io::write_text_atomically(
+        &job_dir.join(DONE_FILE),
+        &format!(
+            "This job finished at env step {env_steps}. Its results are final; `bench run ... \
+             --resume --restart JOB` reruns it from scratch.\n"
+        ),
+    )
+}
+
+/// Whether the job in `job_dir` was marked finished ([`mark_done`]).
+pub fn marked_done(job_dir: &Path) -> bool {
+    job_dir.join(DONE_FILE).is_file()
+}
+
 /// Whether the job in `job_dir` has ever written a checkpoint (one present, or the marker).
 pub fn made_progress(job_dir: &Path) -> bool {
     job_dir.join(MADE_FILE).is_file() || SLOTS.iter().any(|s| job_dir.join(s).exists())

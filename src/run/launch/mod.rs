@@ -247,7 +247,7 @@ fn prepare_resume(
     let mut pending = Vec::new();
     let mut refused = Vec::new();
     for (i, job) in plan.jobs.iter().enumerate() {
-        match resume::standing(out, job) {
+        match resume::standing(out, job, plan.harness.steps) {
             resume::Standing::Finished => {}
             resume::Standing::Pending => {
                 // Refused here, before any worker starts, for one clear message; the lock

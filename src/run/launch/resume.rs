@@ -19,12 +19,25 @@ pub enum Standing {
 
 const CSVS: [&str; 3] = ["curve.csv", "eval.csv", "train.csv"];
 
-/// The standing of `job` in the run folder `out`.
-pub fn standing(out: &Path, job: &Job) -> Standing {
+/// The standing of `job` in the run folder `out` of a plan of `steps` env steps per job.
+pub fn standing(out: &Path, job: &Job, steps: u64) -> Standing {
     let dir = out.join(&job.dir);
     let restart = format!("`--restart {}` reruns it from scratch", job.dir);
     let ckpt = match state::find(&dir) {
         Ok(Some(c)) => c,
+        // An unreadable eval.csv shows nothing finished; a rerun rewrites it.
+        Ok(None) if finished_without_checkpoint(&dir, steps).unwrap_or(false) => {
+            return Standing::Refused(format!(
+                "{}: the job finished ({}) but its checkpoint is gone, so its results cannot \
+                 be checked against it, and restarting it would overwrite them; {restart}",
+                job.dir,
+                if state::marked_done(&dir) {
+                    format!("{} exists", state::DONE_FILE)
+                } else {
+                    "eval.csv holds its final evaluation".to_string()
+                }
+            ))
+        }
         Ok(None) if state::made_progress(&dir) => {
             return Standing::Refused(format!(
                 "{}: its checkpoint is gone ({} exists, so the job had written one), and \
@@ -132,27 +145,25 @@ pub fn no_progress(out: &Path, plan: &Plan) -> bool {
         .all(|j| !state::made_progress(&out.join(&j.dir)))
 }
 
-/// Whether the job in `job_dir` has finished (its checkpoint says so).
-pub fn finished(job_dir: &Path) -> Result<bool> {
-    match state::find(job_dir)? {
-        Some(checkpoint) => checkpoint_says_finished(&checkpoint),
-        None => Ok(false),
-    }
-}
-
 fn checkpoint_says_finished(checkpoint: &Path) -> Result<bool> {
     Ok(state::read(checkpoint)?.counters.finished)
 }
 
 /// Whether the job in `job_dir` has finished, as far as its folder shows. Its checkpoint says
 /// so where it has one. A committed run has none (checkpoints are never committed), so a
-/// folder without any is judged by its evaluations: see [`final_evaluation_written`].
+/// folder without any is judged by [`finished_without_checkpoint`].
 pub fn finished_as_shown(job_dir: &Path, steps: u64) -> Result<bool> {
     // One `find`: it verifies the checkpoint's CRCs, which reads every file of it.
     match state::find(job_dir)? {
         Some(checkpoint) => checkpoint_says_finished(&checkpoint),
-        None => final_evaluation_written(job_dir, steps),
+        None => finished_without_checkpoint(job_dir, steps),
     }
+}
+
+/// Whether a job folder without a checkpoint shows a finished job: its done marker
+/// ([`state::DONE_FILE`]), or, in a committed run (which has neither), its final evaluation.
+pub fn finished_without_checkpoint(job_dir: &Path, steps: u64) -> Result<bool> {
+    Ok(state::marked_done(job_dir) || final_evaluation_written(job_dir, steps)?)
 }
 
 /// Whether `eval.csv` ends with the final evaluation: the only one taken at or past `steps`
