@@ -1,8 +1,8 @@
 //! `bench run-job DIR --index I`: exactly job I of the run in DIR, in this process, resuming
 //! from its checkpoint when it has one. Slurm array tasks call it (`slurm/array.sbatch`),
 //! and so can anything else, by hand or from another scheduler. A finished job is a no-op
-//! that says so; a job another process is running is refused (the job's lock). SIGTERM
-//! stops the job at its next episode boundary with a checkpoint (`run::job::stop`).
+//! that says so; a job another process is running is refused (the job's lock). SIGTERM or
+//! SIGINT stops the job at its next episode boundary with a checkpoint (`run::job::stop`).
 
 use crate::run::job::{progress, stop};
 use crate::run::launch::{self, resume, run_dir};
@@ -50,7 +50,7 @@ pub fn run(args: RunJobArgs) -> Result<()> {
         resume::Standing::Refused(why) => bail!("{why}"),
         resume::Standing::Pending => {}
     }
-    stop::install_sigterm_handler()?;
+    stop::install_stop_handlers()?;
     progress::silence();
     log::info!(
         "{}: job {} of {} in {}",

@@ -1053,3 +1053,103 @@ fn a_run_being_written_is_never_replaced_or_deleted_by_another_command() {
     assert!(out.join("dreamer/seed-0/eval.csv").is_file());
     assert!(!out.join(JOB).exists());
 }
+
+/// `bench run` of [`JOB`], 400 steps, held after its second update until `release` exists,
+/// its stderr into `log`; returns once it is held there.
+fn held_run(scenario: &Path, out: &Path, release: &Path, log: &Path) -> std::process::Child {
+    let mut child = smoke_run("lvm", 1, 400, scenario, out, &[])
+        .env(
+            "BENCH_FAULT",
+            format!("hold-at:update:2:{}", release.display()),
+        )
+        .stdout(Stdio::null())
+        .stderr(std::fs::File::create(log).unwrap())
+        .spawn()
+        .unwrap();
+    let start = std::time::Instant::now();
+    while !std::fs::read_to_string(log)
+        .unwrap_or_default()
+        .contains("holding at")
+    {
+        if child.try_wait().unwrap().is_some() || start.elapsed() > Duration::from_secs(120) {
+            kill_tree(child.id());
+            panic!("never held:\n{}", read(log));
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    child
+}
+
+/// SIGINT to `bench run` and each of its workers, as a terminal's Ctrl-C sends it to the
+/// whole foreground process group.
+fn interrupt_group(child: &std::process::Child) {
+    let pid = child.id();
+    let children =
+        std::fs::read_to_string(format!("/proc/{pid}/task/{pid}/children")).unwrap_or_default();
+    assert!(!children.trim().is_empty(), "bench run has no worker");
+    for target in children
+        .split_whitespace()
+        .chain([pid.to_string().as_str()])
+    {
+        let status = Command::new("kill")
+            .args(["-INT", target])
+            .status()
+            .unwrap();
+        assert!(status.success(), "kill -INT {target}");
+    }
+}
+
+/// Issue 32: Ctrl-C (SIGINT to `bench run` and its workers) does what SIGTERM does: the job
+/// checkpoints at its next episode boundary, says what it saved, the run exits non-zero and
+/// `--resume` ends with the CSVs of an uninterrupted run; a second SIGINT exits at once.
+#[test]
+fn ctrl_c_checkpoints_says_so_and_resumes_to_the_same_csvs_and_twice_exits_at_once() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scenario = short_ring(tmp.path());
+    let whole = reference(tmp.path(), &scenario);
+
+    let out = tmp.path().join("interrupted");
+    let release = tmp.path().join("release");
+    let log = tmp.path().join("interrupted.log");
+    let run = held_run(&scenario, &out, &release, &log);
+    let guard = KillOnDrop(run.id());
+    interrupt_group(&run);
+    std::thread::sleep(Duration::from_millis(300));
+    std::fs::write(&release, "").unwrap();
+    let done = run.wait_with_output().unwrap();
+    std::mem::forget(guard);
+    let err = read(&log);
+    assert!(!done.status.success(), "{err}");
+    assert!(
+        err.contains("lvm/seed-0: stopped by SIGINT at env step")
+            && err.contains("after writing a checkpoint")
+            && err.contains("stopped by SIGINT: 1 job(s) stopped")
+            && err.contains("--resume"),
+        "{err}"
+    );
+    assert!(out.join(JOB).join("checkpoint").is_dir() && !finished(&out));
+    run_ok(smoke_run("lvm", 1, 400, &scenario, &out, &[]).arg("--resume"));
+    assert_same_csvs(&whole, &out);
+
+    // A second SIGINT: out at once, with a signal's exit status, whatever the job was doing.
+    let out = tmp.path().join("twice");
+    let never = tmp.path().join("never");
+    let mut run = held_run(&scenario, &out, &never, &tmp.path().join("twice.log"));
+    let guard = KillOnDrop(run.id());
+    interrupt_group(&run);
+    std::thread::sleep(Duration::from_millis(300));
+    interrupt_group(&run);
+    let deadline = std::time::Instant::now() + Duration::from_secs(60);
+    let status = loop {
+        if let Some(status) = run.try_wait().unwrap() {
+            break status;
+        }
+        assert!(
+            std::time::Instant::now() < deadline,
+            "a second SIGINT did not end a held run"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    std::mem::forget(guard);
+    assert_eq!(status.code(), Some(130), "{status}");
+}

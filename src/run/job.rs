@@ -16,7 +16,7 @@
 //! The second stage of `bench run`, below launching: a plan and a job index give the job's
 //! context (`context`, shared with `bench eval`), which this loop trains, evaluating
 //! (`eval`), logging (`csv_log`, `progress`), timing (`estimate`), drawing reconstructions
-//! (`recon`) and stopping on SIGTERM (`stop`) on the way.
+//! (`recon`) and stopping on SIGTERM or SIGINT (`stop`) on the way.
 
 pub mod context;
 pub mod csv_log;
@@ -181,15 +181,20 @@ impl Runner {
         self.finish()
     }
 
-    /// SIGTERM (`bench run-job`): a checkpoint at this episode boundary, then an error exit,
-    /// so that the next run continues from here.
+    /// SIGTERM or SIGINT ([`stop`]): a checkpoint at this episode boundary, then an error
+    /// exit, so that the next run continues from here.
     fn stop_on_request(&mut self) -> Result<()> {
         self.checkpoint()?;
+        let c = &self.st.counters;
         anyhow::bail!(
-            "{}: stopped by SIGTERM at env step {} after writing a checkpoint; running the job \
-             again continues from it",
+            "{}: stopped by {} at env step {} of {} (episode {}, {} updates) after writing a \
+             checkpoint there; running the job again continues from it",
             self.job.dir,
-            self.st.counters.env_step
+            stop::signal_name(),
+            c.env_step,
+            self.harness.steps,
+            c.episode,
+            c.updates
         )
     }
 

@@ -40,6 +40,7 @@ pub fn run(args: RunArgs, log_level: LogLevel) -> Result<()> {
 /// `bench worker`: one job, in its own process.
 pub fn worker(args: WorkerArgs) -> Result<()> {
     launch::pool::exit_when_parent_dies();
+    job::stop::install_stop_handlers()?;
     let file = RunFile::read(&args.run)?;
     launch::run_job(&args.run, &file.plan, args.job)
 }

@@ -1,37 +1,57 @@
-//! A polite stop on SIGTERM for `bench run-job`: Slurm sends SIGTERM when it cancels,
-//! preempts or requeues a task (and, with the array script's `--signal`, shortly before the
-//! time limit), then SIGKILL after its `KillWait`. On the first SIGTERM the job finishes the
-//! episode it is in, writes a checkpoint there and exits (see [`super`]); a checkpoint
-//! at any episode boundary resumes exactly, so the results stay those of an uninterrupted
-//! run. A second SIGTERM exits at once, relying on the last checkpoint, as SIGKILL does.
+//! A polite stop on SIGTERM or SIGINT. Slurm sends SIGTERM when it cancels, preempts or
+//! requeues a task (and, with the array script's `--signal`, shortly before the time limit),
+//! then SIGKILL after its `KillWait`; Ctrl-C sends SIGINT to `bench run` and its workers
+//! alike (one process group). On the first of either the job finishes the episode it is in,
+//! writes a checkpoint there, says so and exits non-zero (see [`super`]); a checkpoint at any
+//! episode boundary resumes exactly, so the results stay those of an uninterrupted run. A
+//! second signal exits at once, relying on the last checkpoint, as SIGKILL does.
 //!
-//! `bench run`'s own workers do not install this: they stop with their parent.
+//! `bench run-job` and `bench run`'s workers install it; so does `bench run` itself, which
+//! then starts no further job and waits for its workers' checkpoints.
 
 use anyhow::{Context, Result};
-use std::sync::atomic::{AtomicBool, Ordering};
+use signal_hook::consts::{SIGINT, SIGTERM};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, OnceLock};
 
 static REQUESTED: OnceLock<Arc<AtomicBool>> = OnceLock::new();
+/// The signal that asked for the stop (the latest one).
+static SIGNAL: OnceLock<Arc<AtomicUsize>> = OnceLock::new();
 
-/// Exit status of the second SIGTERM: 128 + 15, what a shell reports for a SIGTERM death.
-const SECOND_TERM_EXIT: i32 = 143;
+/// Exit status of a second signal: 128 + its number, what a shell reports for that death.
+fn second_signal_exit(signal: i32) -> i32 {
+    128 + signal
+}
 
-pub fn install_sigterm_handler() -> Result<()> {
+pub fn install_stop_handlers() -> Result<()> {
     let flag = REQUESTED.get_or_init(|| Arc::new(AtomicBool::new(false)));
-    // Registered first, so it sees the flag as it was before this signal: exits only when
-    // an earlier SIGTERM already set it.
-    signal_hook::flag::register_conditional_shutdown(
-        signal_hook::consts::SIGTERM,
-        SECOND_TERM_EXIT,
-        Arc::clone(flag),
-    )
-    .context("installing the SIGTERM handler")?;
-    signal_hook::flag::register(signal_hook::consts::SIGTERM, Arc::clone(flag))
-        .context("installing the SIGTERM handler")?;
+    let which = SIGNAL.get_or_init(|| Arc::new(AtomicUsize::new(0)));
+    for signal in [SIGTERM, SIGINT] {
+        // Registered first, so it sees the flag as it was before this signal: exits only
+        // when an earlier SIGTERM or SIGINT already set it.
+        signal_hook::flag::register_conditional_shutdown(
+            signal,
+            second_signal_exit(signal),
+            Arc::clone(flag),
+        )
+        .context("installing the stop handlers")?;
+        signal_hook::flag::register_usize(signal, Arc::clone(which), signal as usize)
+            .context("installing the stop handlers")?;
+        signal_hook::flag::register(signal, Arc::clone(flag))
+            .context("installing the stop handlers")?;
+    }
     Ok(())
 }
 
-/// Whether a SIGTERM has arrived (always false where no handler is installed).
+/// Whether a SIGTERM or SIGINT has arrived (always false where no handler is installed).
 pub fn requested() -> bool {
     REQUESTED.get().is_some_and(|f| f.load(Ordering::Relaxed))
+}
+
+/// The name of the signal that asked for the stop, for messages.
+pub fn signal_name() -> &'static str {
+    match SIGNAL.get().map(|s| s.load(Ordering::Relaxed) as i32) {
+        Some(SIGINT) => "SIGINT",
+        _ => "SIGTERM",
+    }
 }

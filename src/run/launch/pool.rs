@@ -2,10 +2,13 @@
 //! thread pool, renderer and memory; one crash cannot take the others down), at most
 //! `workers` at a time. Workers report progress on stdout; their logs go to our stderr.
 //! A worker exits as soon as its stdin closes, i.e. when this process dies, so killing
-//! `bench run` stops the whole run.
+//! `bench run` stops the whole run. On Ctrl-C (SIGINT to the whole process group) or a
+//! SIGTERM, no further job starts and the running ones stop at a checkpoint
+//! (`run::job::stop`), which this process waits for; a second signal ends everything at once.
 
 use crate::logging::LogLevel;
 use crate::run::job::progress::Report;
+use crate::run::job::stop;
 use crate::run::plan::Plan;
 use anyhow::{bail, Context, Result};
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -56,7 +59,18 @@ pub fn run_all(
     let mut queue: std::collections::VecDeque<usize> = pending.iter().copied().collect();
     let mut running: Vec<Running> = Vec::new();
     let mut failed: Vec<String> = Vec::new();
+    stop::install_stop_handlers()?;
+    let mut not_started = None;
     while !queue.is_empty() || !running.is_empty() {
+        if stop::requested() && not_started.is_none() {
+            log::warn!(
+                "{}: no further job starts; each running job stops at its next episode \
+                 boundary with a checkpoint (a second signal exits at once)",
+                stop::signal_name()
+            );
+            not_started = Some(queue.len());
+            queue.clear();
+        }
         while running.len() < workers {
             let Some(index) = queue.pop_front() else {
                 break;
@@ -121,6 +135,14 @@ pub fn run_all(
         }
     }
     overall_bar.finish_and_clear();
+    if let Some(queued) = not_started {
+        bail!(
+            "stopped by {}: {} job(s) stopped, each with a checkpoint where it says so above, \
+             {queued} not started; the same command with --resume continues the run",
+            stop::signal_name(),
+            failed.len()
+        );
+    }
     if !failed.is_empty() {
         bail!(
             "{} of {} jobs failed: {}; fix the cause and rerun with --resume",
