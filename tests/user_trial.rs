@@ -331,6 +331,58 @@ fn a_finished_job_without_its_checkpoint_stays_finished() {
     assert!(status.contains("2 done"), "{status}");
 }
 
+/// Issue 32: a report is honest about what it averages: a finished seed whose evaluation at
+/// the planned last step is gone makes the report interim, with the seed named; a one-seed
+/// std is undefined ("–", empty in summary.csv), never 0; a non-finite threshold is refused.
+#[test]
+fn a_report_marks_a_missing_final_evaluation_interim_and_a_one_seed_std_undefined() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = copy_run(&tmp.path().join("honest"));
+    for t in ["nan", "inf", "-inf"] {
+        fails_with(
+            bench()
+                .arg("report")
+                .arg(&run)
+                .arg(format!("--threshold={t}")),
+            &["--threshold", "finite"],
+        );
+    }
+    // The final evaluation's line deleted, as the torn-line advice says.
+    let eval0 = run.join("lvm/seed-0/eval.csv");
+    let text = read(&eval0);
+    let kept: Vec<&str> = text.lines().collect();
+    assert!(kept.last().unwrap().starts_with("200,"), "{text}");
+    std::fs::write(&eval0, kept[..kept.len() - 1].join("\n") + "\n").unwrap();
+    let out = run_ok(bench().arg("report").arg(&run));
+    assert!(
+        stderr(&out).contains("lvm/seed-0 (its eval.csv lacks the final evaluation"),
+        "{}",
+        stderr(&out)
+    );
+    let md = read(&run.join("summary.md"));
+    assert!(md.contains("| lvm (interim) |"), "{md}");
+
+    // One seed: its std is undefined.
+    let one = copy_run(&tmp.path().join("one"));
+    std::fs::remove_dir_all(one.join("lvm/seed-1")).unwrap();
+    run_ok(bench().arg("report").arg(&one));
+    let md = read(&one.join("summary.md"));
+    let row = md.lines().find(|l| l.starts_with("| lvm")).unwrap();
+    assert!(row.contains(" ± – ") && !row.contains("± 0.0"), "{row}");
+    let csv = read(&one.join("summary.csv"));
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let std_at = header.iter().position(|h| *h == "std").unwrap();
+    let final_return = csv
+        .lines()
+        .find(|l| l.contains(",lvm,final_return,"))
+        .unwrap_or_else(|| panic!("{csv}"));
+    assert_eq!(
+        final_return.split(',').nth(std_at),
+        Some(""),
+        "{final_return}"
+    );
+}
+
 #[test]
 fn the_torn_line_advice_works_on_a_finished_run() {
     let f = fixture();

@@ -210,7 +210,7 @@ pub(crate) mod tests {
     #[test]
     fn late_std_uses_only_the_last_third_of_training() {
         // steps = 300: evaluations at 200 and later count. Seed 0: 10, 14 -> std √8;
-        // the early 1000 is ignored. Seed 1: one late point -> 0.
+        // the early 1000 is ignored. Seed 1: one late point -> undefined.
         let g = group_of(vec![
             vec![
                 point(100, 1000.0, None),
@@ -221,7 +221,7 @@ pub(crate) mod tests {
         ]);
         let late = g.late_return_std(300);
         assert!((late[0] - 8f64.sqrt()).abs() < 1e-12, "{late:?}");
-        assert_eq!(late[1], 0.0);
+        assert!(late[1].is_nan(), "{late:?}");
     }
 
     #[test]

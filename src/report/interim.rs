@@ -3,6 +3,7 @@
 //! stderr, and the marks that label those jobs' figures as interim (their "final" evaluation
 //! is only their latest so far).
 
+use crate::run::launch::resume;
 use anyhow::Result;
 use std::collections::BTreeSet;
 
@@ -32,14 +33,22 @@ impl Interim {
             out.total += source.jobs.len();
             for job in &source.jobs {
                 let steps = source.file.plan.harness.steps;
-                if !crate::run::launch::resume::finished_as_shown(
-                    &source.dir.join(&job.dir),
-                    steps,
-                )? {
-                    out.jobs
-                        .insert((job.scenario.clone(), job.label(), job.seed));
-                    out.dirs.push(source.shown(&job.dir));
-                }
+                let dir = source.dir.join(&job.dir);
+                let shown = if !resume::finished_as_shown(&dir, steps)? {
+                    source.shown(&job.dir)
+                } else if !resume::final_evaluation_written(&dir, steps)? {
+                    // Finished, but its evaluation at the planned last step is gone (a line
+                    // deleted, say): its latest evaluation is not its final one.
+                    format!(
+                        "{} (its eval.csv lacks the final evaluation, at env step {steps})",
+                        source.shown(&job.dir)
+                    )
+                } else {
+                    continue;
+                };
+                out.jobs
+                    .insert((job.scenario.clone(), job.label(), job.seed));
+                out.dirs.push(shown);
             }
         }
         Ok(out)

@@ -41,6 +41,9 @@ pub struct ReportArgs {
 
 pub fn run(args: ReportArgs) -> Result<()> {
     let dir = &args.dir;
+    if let Some(t) = args.threshold.filter(|t| !t.is_finite()) {
+        bail!("--threshold {t}: the return threshold must be a finite number");
+    }
     let sources = sources::read(dir, &args.with)?;
     let plan = &sources[0].file.plan;
     let loaded = load::load_sources(&sources)?;

@@ -14,10 +14,12 @@ pub fn mean(x: &[f64]) -> f64 {
     x.iter().sum::<f64>() / x.len() as f64
 }
 
-/// Sample standard deviation (ddof 1); 0 for a single run.
+/// Sample standard deviation (ddof 1); undefined (NaN) for fewer than two runs, which the
+/// report shows as "–" and leaves empty in `summary.csv` (a one-seed "± 0.0" would claim a
+/// spread that was never measured).
 pub fn std(x: &[f64]) -> f64 {
     if x.len() < 2 {
-        return if x.is_empty() { f64::NAN } else { 0.0 };
+        return f64::NAN;
     }
     let m = mean(x);
     (x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (x.len() - 1) as f64).sqrt()
@@ -133,6 +135,7 @@ mod tests {
         // n = 8: cut 2 each end -> mean of the middle four.
         assert_eq!(iqm(&[1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0]), 4.5);
         assert_eq!(std(&[1.0, 2.0, 3.0, 4.0, 5.0]), 2.5f64.sqrt());
+        assert!(std(&[3.0]).is_nan(), "one run has no spread to measure");
     }
 
     #[test]

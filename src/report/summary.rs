@@ -44,7 +44,8 @@ pub fn csv(scenarios: &[ScenarioStats]) -> anyhow::Result<String> {
                     metric,
                     seeds: Some(s.n as u64),
                     mean: s.mean,
-                    std: Some(s.std),
+                    // Undefined for one seed: left empty.
+                    std: Some(s.std).filter(|x| x.is_finite()),
                     iqm: Some(s.iqm),
                     iqm_ci_low: Some(s.iqm_ci.0),
                     iqm_ci_high: Some(s.iqm_ci.1),
