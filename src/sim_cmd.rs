@@ -59,7 +59,22 @@ impl Digest256 {
     }
 }
 
+/// Zero steps, episodes or frames would run or draw nothing while looking like a result.
+fn check_sizes(args: &SimArgs) -> Result<()> {
+    for (flag, value) in [
+        ("--steps", args.steps),
+        ("--episodes", args.episodes),
+        ("--frame-count", Some(args.frame_count as u64)),
+    ] {
+        if value == Some(0) {
+            anyhow::bail!("{flag} 0: must be at least 1");
+        }
+    }
+    Ok(())
+}
+
 pub fn run(args: SimArgs) -> Result<()> {
+    check_sizes(&args)?;
     let loaded = scenario::load(&args.scenario)?;
     let mut env = DrivingEnv::from_loaded(&loaded).context("creating the environment")?;
     let spec = env.spec();
@@ -76,7 +91,7 @@ pub fn run(args: SimArgs) -> Result<()> {
     let mut film: Vec<Vec<u8>> = Vec::new();
     // Spread the filmstrip over the part of the first episode that will actually run.
     let filmed_steps = max_steps.min(step_budget);
-    let film_every = (filmed_steps / args.frame_count.max(1) as u64).max(1);
+    let film_every = (filmed_steps / args.frame_count as u64).max(1);
 
     let started = Instant::now();
     let (mut steps, mut episodes, mut returns, mut lengths) = (0u64, 0u64, Vec::new(), Vec::new());
@@ -131,7 +146,8 @@ pub fn run(args: SimArgs) -> Result<()> {
         "terminated_episodes": ended_early,
         "mean_return": mean(&returns),
         "mean_length": mean(&lengths.iter().map(|&l| l as f64).collect::<Vec<_>>()),
-        "mean_abs_lateral_error_m": abs_lat_sum / steps.max(1) as f64,
+        // Over the steps run (at least one: `check_sizes`), finished episodes or not.
+        "mean_abs_lateral_error_m": abs_lat_sum / steps as f64,
         "steps_per_s": steps as f64 / elapsed,
         "obs_digest": digest.hex(),
     });
@@ -141,7 +157,11 @@ pub fn run(args: SimArgs) -> Result<()> {
         println!("scenario   {} ({})", loaded.scenario.id, loaded.source);
         println!("policy     {:?}, seed {}", args.policy, args.seed);
         println!("steps      {steps} in {episodes} finished episode(s), {ended_early} ended off-road or in a collision");
-        println!("return     {:.2} mean per episode", mean(&returns));
+        if returns.is_empty() {
+            println!("return     – (no episode finished within {steps} steps)");
+        } else {
+            println!("return     {:.2} mean per episode", mean(&returns));
+        }
         println!(
             "|lateral|  {:.3} m mean",
             summary["mean_abs_lateral_error_m"]

@@ -383,6 +383,48 @@ fn a_report_marks_a_missing_final_evaluation_interim_and_a_one_seed_std_undefine
     );
 }
 
+/// Issue 32: sizes and Slurm options that would silently do something else are refused.
+#[test]
+fn zero_sim_sizes_and_slurm_options_the_run_cannot_use_are_refused() {
+    for args in [
+        &["sim", "--steps", "5", "--frame-count", "0"][..],
+        &["sim", "--steps", "0"],
+        &["sim", "--episodes", "0"],
+    ] {
+        fails_with(bench().args(args), &["0: must be at least 1"]);
+    }
+    let text = stdout(&run_ok(bench().args(["sim", "--steps", "3"])));
+    assert!(
+        text.contains("no episode finished within 3 steps"),
+        "{text}"
+    );
+    assert!(!text.contains("NaN"), "{text}");
+    let f = fixture();
+    let tmp = tempfile::tempdir().unwrap();
+    for (opt, needle) in [
+        ("array=0-1", "task 1 is not a job of this run"),
+        ("time=abc", "not a Slurm time"),
+        ("cpus-per-task=64", "each job of this run uses"),
+    ] {
+        let out = tmp.path().join(opt.replace('=', "-"));
+        fails_with(
+            smoke_run("lvm", 1, 200, &f.scenario, &out, &["--emit", "slurm"])
+                .args(["--slurm-opt", opt]),
+            &[opt, needle],
+        );
+        assert!(!out.exists(), "{opt} left {}", out.display());
+    }
+    let out = tmp.path().join("fine");
+    run_ok(
+        smoke_run("lvm", 1, 200, &f.scenario, &out, &["--emit", "slurm"]).args([
+            "--slurm-opt",
+            "array=0-0%1",
+            "--slurm-opt",
+            "time=1-00:00:00",
+        ]),
+    );
+}
+
 #[test]
 fn the_torn_line_advice_works_on_a_finished_run() {
     let f = fixture();

@@ -125,6 +125,81 @@ pub fn apply_overrides(mut options: Options, overrides: &[String]) -> Result<Opt
     Ok(options)
 }
 
+/// The options whose values `bench` can check against the plan: `array` (every task a job
+/// of the run: a task past the last job only fails), `time` (a form sbatch reads) and
+/// `cpus-per-task` (the jobs' thread count: more leaves cores idle, fewer makes the job's
+/// threads contend).
+pub fn check_options(options: &Options, plan: &Plan) -> Result<()> {
+    let n = plan.jobs.len() as u64;
+    for (key, value) in options {
+        let Some(v) = value.as_deref() else { continue };
+        match key.as_str() {
+            "array" => {
+                if let Some(bad) = array_indices_past(v, n)? {
+                    bail!(
+                        "--slurm-opt array={v}: task {bad} is not a job of this run: it has {n} \
+                         job(s), indices 0 to {}",
+                        n - 1
+                    );
+                }
+            }
+            "time" if !is_slurm_time(v) => bail!(
+                "--slurm-opt time={v}: not a Slurm time (MM, MM:SS, HH:MM:SS, D-HH, D-HH:MM, \
+                 D-HH:MM:SS or UNLIMITED)"
+            ),
+            "cpus-per-task" if v != plan.threads_per_job.max(1).to_string() => bail!(
+                "--slurm-opt cpus-per-task={v}: each job of this run uses {} thread(s); set \
+                 `--set threads=N` to change both, or leave cpus-per-task out",
+                plan.threads_per_job.max(1)
+            ),
+            _ => {}
+        }
+    }
+    Ok(())
+}
+
+/// The first task index of an `--array` value (`0-3`, `1,3`, `0-9:2`, each `%M` capped)
+/// that is `n` or past it; an error for a value that is not such a list.
+fn array_indices_past(value: &str, n: u64) -> Result<Option<u64>> {
+    let list = match value.split_once('%') {
+        Some((list, cap)) if cap.parse::<u64>().is_ok_and(|c| c >= 1) => list,
+        Some(_) => bail!("--slurm-opt array={value}: `%` must be followed by a count >= 1"),
+        None => value,
+    };
+    let number = |t: &str| {
+        t.parse::<u64>()
+            .map_err(|_| anyhow::anyhow!("--slurm-opt array={value}: `{t}` is not a task index"))
+    };
+    let mut past = None;
+    for item in list.split(',') {
+        let range = item.split_once(':').map_or(item, |(r, _)| r);
+        let (first, last) = match range.split_once('-') {
+            Some((a, b)) => (number(a)?, number(b)?),
+            None => (number(range)?, number(range)?),
+        };
+        if first > last {
+            bail!("--slurm-opt array={value}: the range `{item}` runs backwards");
+        }
+        if last >= n {
+            past = past.or(Some(last.max(first).max(n)));
+        }
+    }
+    Ok(past)
+}
+
+fn is_slurm_time(value: &str) -> bool {
+    if ["unlimited", "infinite"].contains(&value.to_ascii_lowercase().as_str()) {
+        return true;
+    }
+    let digits = |t: &str| !t.is_empty() && t.len() <= 4 && t.chars().all(|c| c.is_ascii_digit());
+    let (days, clock) = match value.split_once('-') {
+        Some((d, rest)) => (Some(d), rest),
+        None => (None, value),
+    };
+    let parts: Vec<&str> = clock.split(':').collect();
+    days.is_none_or(digits) && parts.len() <= 3 && parts.iter().all(|p| digits(p))
+}
+
 /// The array script: `#SBATCH` lines, then the one command each task runs. `exec` makes
 /// `bench` the batch step itself, so Slurm's SIGTERM reaches it directly.
 pub fn script(options: &Options, bench: &Path, run_dir: &Path) -> String {
@@ -240,6 +315,7 @@ pub fn emit(_: Emit, args: &RunArgs, plan: &Plan, out: &Path) -> Result<()> {
         default_options(plan, "probe", at_once, Path::new("logs")),
         &args.slurm_opts,
     )?;
+    check_options(&probe, plan)?;
     drop(probe);
     let bench = std::env::current_exe()
         .and_then(|p| p.canonicalize())
@@ -389,5 +465,23 @@ mod tests {
     fn times_are_slurm_durations() {
         assert_eq!(slurm_time(600), "00:10:00");
         assert_eq!(slurm_time(3 * 86_400 + 3723), "3-01:02:03");
+    }
+
+    #[test]
+    fn array_values_past_the_last_job_and_malformed_times_are_found() {
+        assert_eq!(array_indices_past("0-3%4", 4).unwrap(), None);
+        assert_eq!(array_indices_past("1,3", 4).unwrap(), None);
+        assert_eq!(array_indices_past("0-9:2", 10).unwrap(), None);
+        assert_eq!(array_indices_past("0-1", 1).unwrap(), Some(1));
+        assert_eq!(array_indices_past("0,7", 4).unwrap(), Some(7));
+        assert!(array_indices_past("3-1", 4).is_err());
+        assert!(array_indices_past("a-b", 4).is_err());
+        assert!(array_indices_past("0-3%0", 4).is_err());
+        for ok in ["30", "10:00", "04:00:00", "1-00", "2-12:30:00", "UNLIMITED"] {
+            assert!(is_slurm_time(ok), "{ok}");
+        }
+        for bad in ["abc", "1:2:3:4", "", "1-", "-5", "1h"] {
+            assert!(!is_slurm_time(bad), "{bad}");
+        }
     }
 }
