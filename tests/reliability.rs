@@ -1011,7 +1011,7 @@ fn a_run_being_written_is_never_replaced_or_deleted_by_another_command() {
             &["being written by", owner, &out.display().to_string()],
         );
         fails_with(
-            &mut smoke_run("lvm", 1, 300, &scenario, &out, &no_checkpoint).args([
+            smoke_run("lvm", 1, 300, &scenario, &out, &no_checkpoint).args([
                 "--resume",
                 "--restart",
                 JOB,

@@ -62,15 +62,7 @@ pub fn run_all(
     stop::install_stop_handlers()?;
     let mut not_started = None;
     while !queue.is_empty() || !running.is_empty() {
-        if stop::requested() && not_started.is_none() {
-            log::warn!(
-                "{}: no further job starts; each running job stops at its next episode \
-                 boundary with a checkpoint (a second signal exits at once)",
-                stop::signal_name()
-            );
-            not_started = Some(queue.len());
-            queue.clear();
-        }
+        stop_on_request(&mut queue, &mut not_started);
         while running.len() < workers {
             let Some(index) = queue.pop_front() else {
                 break;
@@ -136,12 +128,7 @@ pub fn run_all(
     }
     overall_bar.finish_and_clear();
     if let Some(queued) = not_started {
-        bail!(
-            "stopped by {}: {} job(s) stopped, each with a checkpoint where it says so above, \
-             {queued} not started; the same command with --resume continues the run",
-            stop::signal_name(),
-            failed.len()
-        );
+        return Err(stopped(failed.len(), queued));
     }
     if !failed.is_empty() {
         bail!(
@@ -152,6 +139,28 @@ pub fn run_all(
         );
     }
     Ok(())
+}
+
+/// On the first SIGINT or SIGTERM ([`stop`]): no queued job starts (`not_started`: how many
+/// were queued); the running ones stop at a checkpoint of their own.
+fn stop_on_request(queue: &mut std::collections::VecDeque<usize>, not_started: &mut Option<usize>) {
+    if stop::requested() && not_started.is_none() {
+        log::warn!(
+            "{}: no further job starts; each running job stops at its next episode boundary \
+             with a checkpoint (a second signal exits at once)",
+            stop::signal_name()
+        );
+        *not_started = Some(queue.len());
+        queue.clear();
+    }
+}
+
+fn stopped(jobs_stopped: usize, queued: usize) -> anyhow::Error {
+    anyhow::anyhow!(
+        "stopped by {}: {jobs_stopped} job(s) stopped, each with a checkpoint where it says so \
+         above, {queued} not started; the same command with --resume continues the run",
+        stop::signal_name()
+    )
 }
 
 /// Reads a worker's progress lines into its bar (and the latest into `latest`) until the
