@@ -425,6 +425,58 @@ fn zero_sim_sizes_and_slurm_options_the_run_cannot_use_are_refused() {
     );
 }
 
+/// Issue 32: `--dry-run --resume` reads run.toml: it refuses a plan the real resume would
+/// refuse (naming the original command) and lists only the jobs a resume would run.
+#[test]
+fn dry_run_resume_checks_the_plan_and_leaves_out_finished_jobs() {
+    let f = fixture();
+    let tmp = tempfile::tempdir().unwrap();
+    let run = copy_run(&tmp.path().join("dry"));
+    std::fs::remove_dir_all(run.join("lvm/seed-1")).unwrap();
+    let said = stdout(&run_ok(&mut smoke_run(
+        "lvm",
+        2,
+        200,
+        &f.scenario,
+        &run,
+        &["--jobs", "1", "--dry-run", "--resume"],
+    )));
+    assert!(
+        said.contains("1 of 2 jobs are finished and left out") && said.contains("1 jobs into"),
+        "{said}"
+    );
+    assert!(
+        said.contains("lvm/seed-1") && !said.contains("-> lvm/seed-0"),
+        "{said}"
+    );
+    fails_with(
+        &mut smoke_run(
+            "lvm",
+            2,
+            300,
+            &f.scenario,
+            &run,
+            &["--jobs", "1", "--dry-run", "--resume"],
+        ),
+        &["differs", "harness schedule", "it was `"],
+    );
+    fails_with(
+        &mut smoke_run(
+            "lvm",
+            2,
+            200,
+            &f.scenario,
+            &tmp.path().join("none"),
+            &["--dry-run", "--resume"],
+        ),
+        &["nothing to resume"],
+    );
+    assert!(
+        !run.join("lvm/seed-1").exists(),
+        "a dry run wrote a job folder"
+    );
+}
+
 #[test]
 fn the_torn_line_advice_works_on_a_finished_run() {
     let f = fixture();

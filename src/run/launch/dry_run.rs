@@ -1,26 +1,37 @@
 //! `bench run --dry-run`: the jobs, and how long they will take, from a short calibration of
-//! each algorithm on this machine (`estimate.rs`); nothing is written.
+//! each algorithm on this machine (`estimate.rs`); nothing is written. With `--resume`, only
+//! the jobs a resume would run.
 
 use crate::run::job::estimate::{self, human};
 use crate::run::plan::Plan;
 use anyhow::Result;
 use std::path::Path;
 
-pub fn print(plan: &Plan, out: &Path, workers: usize) -> Result<()> {
+/// Lists the jobs of `plan` (only those in `pending`, when given) with their estimates.
+pub fn print(plan: &Plan, out: &Path, workers: usize, pending: Option<&[usize]>) -> Result<()> {
+    let all: Vec<usize> = (0..plan.jobs.len()).collect();
+    let listed = pending.unwrap_or(&all);
     eprintln!(
         "calibrating: timing a few env steps and updates of each algorithm here (seconds per \
          algorithm; about a minute at paper sizes)..."
     );
     let calibration = estimate::calibrate(plan);
     let per_job: Option<Vec<f64>> = calibration.as_ref().ok().and_then(|cal| {
-        plan.jobs
+        listed
             .iter()
-            .map(|j| estimate::estimate_job_seconds(plan, j, cal).ok())
+            .map(|&i| estimate::estimate_job_seconds(plan, &plan.jobs[i], cal).ok())
             .collect()
     });
+    if pending.is_some() {
+        println!(
+            "--resume: {} of {} jobs are finished and left out",
+            plan.jobs.len() - listed.len(),
+            plan.jobs.len()
+        );
+    }
     println!(
         "{} jobs into {} ({} at a time, {} libtorch threads each; {} env steps each):",
-        plan.jobs.len(),
+        listed.len(),
         out.display(),
         workers,
         plan.threads_per_job,
@@ -33,10 +44,11 @@ pub fn print(plan: &Plan, out: &Path, workers: usize) -> Result<()> {
         .max()
         .unwrap_or(0)
         .max(8);
-    for (i, j) in plan.jobs.iter().enumerate() {
+    for (k, &i) in listed.iter().enumerate() {
+        let j = &plan.jobs[i];
         let est = per_job
             .as_ref()
-            .map_or_else(String::new, |s| format!("  ~{}", human(s[i])));
+            .map_or_else(String::new, |s| format!("  ~{}", human(s[k])));
         println!(
             "  {i:>3}  {:<width$} seed {:<3} {:<12} -> {}{est}",
             j.label(),

@@ -75,7 +75,12 @@ pub fn start(args: &RunArgs, plan: &Plan, log_level: LogLevel) -> Result<()> {
         bail!("--slurm-opt only applies with --emit slurm");
     }
     if args.dry_run {
-        return dry_run::print(plan, &out, workers);
+        let pending = if args.resume {
+            Some(resume_preview(&out, plan)?)
+        } else {
+            None
+        };
+        return dry_run::print(plan, &out, workers, pending.as_deref());
     }
     if let Some(emit) = args.emit {
         return slurm::emit(emit, args, plan, &out);
@@ -198,22 +203,8 @@ fn start_over_hint(out: &Path) -> String {
     }
 }
 
-/// The run's lock and the jobs of `out` still to run, after checking that `plan` is the one
-/// in its run.toml and restarting the `restart` jobs; and the jobs refused, each with its
-/// reason and fix.
-fn prepare_resume(
-    out: &Path,
-    plan: &Plan,
-    restart: &[String],
-) -> Result<(lock::JobLock, Vec<usize>, Vec<String>)> {
-    if !out.join(RUN_FILE).is_file() {
-        bail!(
-            "--resume: {} has no {}: nothing to resume",
-            out.display(),
-            RUN_FILE
-        );
-    }
-    let run_lock = lock::acquire_run(out).map_err(|e| anyhow::anyhow!("--resume: {e:#}"))?;
+/// `--resume`'s refusal of a plan other than the one in `out`'s run.toml, naming what differs.
+fn check_same_plan(out: &Path, plan: &Plan) -> Result<()> {
     let saved = RunFile::read(out)?;
     if saved.plan != *plan {
         let what = [
@@ -238,11 +229,51 @@ fn prepare_resume(
         .join(", ");
         bail!(
             "--resume: this command's plan differs from {}/run.toml in: {what}; repeat the \
-             original command with --resume{}",
+             original command with --resume (it was `{}`){}",
             out.display(),
+            saved.provenance.command.join(" "),
             start_over_hint(out)
         );
     }
+    Ok(())
+}
+
+/// `--dry-run --resume`: the plan checked as `--resume` checks it, and the jobs a resume would
+/// run (those not finished as their folders show); reads only.
+fn resume_preview(out: &Path, plan: &Plan) -> Result<Vec<usize>> {
+    if !out.join(RUN_FILE).is_file() {
+        bail!(
+            "--resume: {} has no {RUN_FILE}: nothing to resume",
+            out.display()
+        );
+    }
+    check_same_plan(out, plan)?;
+    let mut pending = Vec::new();
+    for (i, job) in plan.jobs.iter().enumerate() {
+        if !resume::finished_as_shown(&out.join(&job.dir), plan.harness.steps)? {
+            pending.push(i);
+        }
+    }
+    Ok(pending)
+}
+
+/// The run's lock and the jobs of `out` still to run, after checking that `plan` is the one
+/// in its run.toml and restarting the `restart` jobs; and the jobs refused, each with its
+/// reason and fix.
+fn prepare_resume(
+    out: &Path,
+    plan: &Plan,
+    restart: &[String],
+) -> Result<(lock::JobLock, Vec<usize>, Vec<String>)> {
+    if !out.join(RUN_FILE).is_file() {
+        bail!(
+            "--resume: {} has no {}: nothing to resume",
+            out.display(),
+            RUN_FILE
+        );
+    }
+    let run_lock = lock::acquire_run(out).map_err(|e| anyhow::anyhow!("--resume: {e:#}"))?;
+    check_same_plan(out, plan)?;
     resume::restart(out, plan, restart)?;
     let mut pending = Vec::new();
     let mut refused = Vec::new();
