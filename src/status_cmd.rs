@@ -75,11 +75,10 @@ pub fn job_status(job_dir: &Path, total_steps: u64) -> Result<JobStatus> {
             checkpoint_step,
         });
     }
-    // A committed run has no checkpoints: its evaluations show which jobs ended (and a
-    // finished job that lost its checkpoint, its done marker).
+    // A committed run has no checkpoints: its evaluations show which jobs ended.
     if ckpt.is_none()
         && running.is_none()
-        && resume::finished_without_checkpoint(job_dir, total_steps)?
+        && resume::final_evaluation_written(job_dir, total_steps)?
     {
         return Ok(JobStatus {
             state: State::Done,

@@ -26,7 +26,10 @@ pub fn standing(out: &Path, job: &Job, steps: u64) -> Standing {
     let ckpt = match state::find(&dir) {
         Ok(Some(c)) => c,
         // An unreadable eval.csv shows nothing finished; a rerun rewrites it.
-        Ok(None) if finished_without_checkpoint(&dir, steps).unwrap_or(false) => {
+        Ok(None)
+            if state::marked_done(&dir)
+                || final_evaluation_written(&dir, steps).unwrap_or(false) =>
+        {
             return Standing::Refused(format!(
                 "{}: the job finished ({}) but its checkpoint is gone, so its results cannot \
                  be checked against it, and restarting it would overwrite them; {restart}",
@@ -151,19 +154,15 @@ fn checkpoint_says_finished(checkpoint: &Path) -> Result<bool> {
 
 /// Whether the job in `job_dir` has finished, as far as its folder shows. Its checkpoint says
 /// so where it has one. A committed run has none (checkpoints are never committed), so a
-/// folder without any is judged by [`finished_without_checkpoint`].
+/// folder without any is judged by its evaluations: see [`final_evaluation_written`] (its
+/// done marker alone does not show it finished as a report reads it, but is enough for
+/// [`standing`] to refuse rerunning it over its results).
 pub fn finished_as_shown(job_dir: &Path, steps: u64) -> Result<bool> {
     // One `find`: it verifies the checkpoint's CRCs, which reads every file of it.
     match state::find(job_dir)? {
         Some(checkpoint) => checkpoint_says_finished(&checkpoint),
-        None => finished_without_checkpoint(job_dir, steps),
+        None => final_evaluation_written(job_dir, steps),
     }
-}
-
-/// Whether a job folder without a checkpoint shows a finished job: its done marker
-/// ([`state::DONE_FILE`]), or, in a committed run (which has neither), its final evaluation.
-pub fn finished_without_checkpoint(job_dir: &Path, steps: u64) -> Result<bool> {
-    Ok(state::marked_done(job_dir) || final_evaluation_written(job_dir, steps)?)
 }
 
 /// Whether `eval.csv` ends with the final evaluation: the only one taken at or past `steps`
