@@ -1,8 +1,8 @@
 //! `bench run-job DIR --index I`: exactly job I of the run in DIR, in this process, resuming
 //! from its checkpoint when it has one. Slurm array tasks call it (`slurm/array.sbatch`),
 //! and so can anything else, by hand or from another scheduler. A finished job is a no-op
-//! that says so; a job another process is running is refused (the job's lock). SIGTERM
-//! stops the job at its next episode boundary with a checkpoint (`run::job::stop`).
+//! that says so; a job another process is running is refused (the job's lock). SIGTERM or
+//! SIGINT stops the job at its next episode boundary with a checkpoint (`run::job::stop`).
 
 use crate::run::job::{progress, stop};
 use crate::run::launch::{self, resume, run_dir};
@@ -37,14 +37,20 @@ pub fn run(args: RunJobArgs) -> Result<()> {
             jobs.len().saturating_sub(1)
         );
     };
-    if resume::finished(&args.dir.join(&job.dir))? {
-        println!(
-            "job {} ({}) is already finished: nothing to do",
-            args.index, job.dir
-        );
-        return Ok(());
+    // Judged as `bench run --resume` judges it: a job whose checkpoint is gone after it
+    // made progress or finished is refused, never rerun from scratch over its results.
+    match resume::standing(&args.dir, job, file.plan.harness.steps) {
+        resume::Standing::Finished => {
+            println!(
+                "job {} ({}) is already finished: nothing to do",
+                args.index, job.dir
+            );
+            return Ok(());
+        }
+        resume::Standing::Refused(why) => bail!("{why}"),
+        resume::Standing::Pending => {}
     }
-    stop::install_sigterm_handler()?;
+    stop::install_stop_handlers()?;
     progress::silence();
     log::info!(
         "{}: job {} of {} in {}",

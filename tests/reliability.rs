@@ -941,3 +941,215 @@ fn seeded_mutation_fuzzing_of_the_parsers_finds_no_panic() {
         &panics[..panics.len().min(3)]
     );
 }
+
+/// Kills a held process tree when a test fails before releasing it (else it waits forever).
+struct KillOnDrop(u32);
+
+impl Drop for KillOnDrop {
+    fn drop(&mut self) {
+        kill_tree(self.0);
+    }
+}
+
+/// Waits until `bench status` shows job 0 of `run` running (its lock held), while `child`
+/// lives.
+fn wait_until_running(run: &Path, child: &mut std::process::Child) {
+    let start = std::time::Instant::now();
+    loop {
+        if run.join("run.toml").is_file() {
+            let status = common::stdout(&run_ok(bench().arg("status").arg(run)));
+            if status.contains(" 1 running") {
+                return;
+            }
+        }
+        assert!(child.try_wait().unwrap().is_none(), "the held run ended");
+        assert!(start.elapsed() < Duration::from_secs(120), "never running");
+        std::thread::sleep(Duration::from_millis(100));
+    }
+}
+
+/// Issue 32: a run directory being written (a job's lock held by `bench run-job`, or a
+/// `bench run` holding the run's lock) is never replaced, deleted or resumed by another
+/// command, even before any checkpoint exists; once no process owns it, it is replaced and
+/// the message names the directory.
+#[test]
+fn a_run_being_written_is_never_replaced_or_deleted_by_another_command() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scenario = short_ring(tmp.path());
+    let no_checkpoint = ["--set", "run.checkpoint_every=1000"];
+    for by_run_job in [true, false] {
+        let out = tmp.path().join(format!("held-{by_run_job}"));
+        let release = tmp.path().join(format!("release-{by_run_job}"));
+        let hold = format!("hold-at:update:1:{}", release.display());
+        let mut first = if by_run_job {
+            run_ok(
+                smoke_run("lvm", 1, 300, &scenario, &out, &no_checkpoint).args(["--emit", "slurm"]),
+            );
+            let mut c = bench();
+            c.arg("run-job").arg(&out).args(["--index", "0"]);
+            c
+        } else {
+            smoke_run("lvm", 1, 300, &scenario, &out, &no_checkpoint)
+        };
+        let mut first = first
+            .env("BENCH_FAULT", &hold)
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let guard = KillOnDrop(first.id());
+        wait_until_running(&out, &mut first);
+        assert!(!out.join(JOB).join("checkpoint.made").exists());
+        let run_toml = read(&out.join("run.toml"));
+        let owner = if by_run_job {
+            "job lvm/seed-0"
+        } else {
+            "another bench run"
+        };
+        fails_with(
+            &mut smoke_run("dreamer", 1, 300, &scenario, &out, &no_checkpoint),
+            &["being written by", owner, &out.display().to_string()],
+        );
+        fails_with(
+            smoke_run("lvm", 1, 300, &scenario, &out, &no_checkpoint).args([
+                "--resume",
+                "--restart",
+                JOB,
+            ]),
+            &[if by_run_job {
+                "the job is running"
+            } else {
+                "being written by another bench run"
+            }],
+        );
+        assert_eq!(read(&out.join("run.toml")), run_toml, "run.toml replaced");
+        assert!(first.try_wait().unwrap().is_none(), "the hold did not hold");
+        std::fs::write(&release, "").unwrap();
+        let done = first.wait_with_output().unwrap();
+        std::mem::forget(guard);
+        assert!(
+            done.status.success(),
+            "{}",
+            String::from_utf8_lossy(&done.stderr)
+        );
+        assert!(finished(&out), "the first run's job is not finished");
+        assert!(read(&out.join(JOB).join("eval.csv")).lines().count() > 1);
+    }
+    // No process owns it and no job wrote a checkpoint: replaced, and the message says where.
+    let out = tmp.path().join("idle");
+    run_ok(smoke_run("lvm", 1, 300, &scenario, &out, &no_checkpoint).args(["--emit", "slurm"]));
+    let err = stderr(&run_ok(&mut smoke_run(
+        "dreamer",
+        1,
+        200,
+        &scenario,
+        &out,
+        &[],
+    )));
+    assert!(
+        err.contains(&format!("replacing the run in {}", out.display())),
+        "{err}"
+    );
+    assert!(out.join("dreamer/seed-0/eval.csv").is_file());
+    assert!(!out.join(JOB).exists());
+}
+
+/// `bench run` of [`JOB`], 400 steps, held after its second update until `release` exists,
+/// its stderr into `log`; returns once it is held there.
+fn held_run(scenario: &Path, out: &Path, release: &Path, log: &Path) -> std::process::Child {
+    let mut child = smoke_run("lvm", 1, 400, scenario, out, &[])
+        .env(
+            "BENCH_FAULT",
+            format!("hold-at:update:2:{}", release.display()),
+        )
+        .stdout(Stdio::null())
+        .stderr(std::fs::File::create(log).unwrap())
+        .spawn()
+        .unwrap();
+    let start = std::time::Instant::now();
+    while !std::fs::read_to_string(log)
+        .unwrap_or_default()
+        .contains("holding at")
+    {
+        if child.try_wait().unwrap().is_some() || start.elapsed() > Duration::from_secs(120) {
+            kill_tree(child.id());
+            panic!("never held:\n{}", read(log));
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    child
+}
+
+/// SIGINT to `bench run` and each of its workers, as a terminal's Ctrl-C sends it to the
+/// whole foreground process group.
+fn interrupt_group(child: &std::process::Child) {
+    let pid = child.id();
+    let children =
+        std::fs::read_to_string(format!("/proc/{pid}/task/{pid}/children")).unwrap_or_default();
+    assert!(!children.trim().is_empty(), "bench run has no worker");
+    for target in children
+        .split_whitespace()
+        .chain([pid.to_string().as_str()])
+    {
+        let status = Command::new("kill")
+            .args(["-INT", target])
+            .status()
+            .unwrap();
+        assert!(status.success(), "kill -INT {target}");
+    }
+}
+
+/// Issue 32: Ctrl-C (SIGINT to `bench run` and its workers) does what SIGTERM does: the job
+/// checkpoints at its next episode boundary, says what it saved, the run exits non-zero and
+/// `--resume` ends with the CSVs of an uninterrupted run; a second SIGINT exits at once.
+#[test]
+fn ctrl_c_checkpoints_says_so_and_resumes_to_the_same_csvs_and_twice_exits_at_once() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scenario = short_ring(tmp.path());
+    let whole = reference(tmp.path(), &scenario);
+
+    let out = tmp.path().join("interrupted");
+    let release = tmp.path().join("release");
+    let log = tmp.path().join("interrupted.log");
+    let run = held_run(&scenario, &out, &release, &log);
+    let guard = KillOnDrop(run.id());
+    interrupt_group(&run);
+    std::thread::sleep(Duration::from_millis(300));
+    std::fs::write(&release, "").unwrap();
+    let done = run.wait_with_output().unwrap();
+    std::mem::forget(guard);
+    let err = read(&log);
+    assert!(!done.status.success(), "{err}");
+    assert!(
+        err.contains("lvm/seed-0: stopped by SIGINT at env step")
+            && err.contains("after writing a checkpoint")
+            && err.contains("stopped by SIGINT: 1 job(s) stopped")
+            && err.contains("--resume"),
+        "{err}"
+    );
+    assert!(out.join(JOB).join("checkpoint").is_dir() && !finished(&out));
+    run_ok(smoke_run("lvm", 1, 400, &scenario, &out, &[]).arg("--resume"));
+    assert_same_csvs(&whole, &out);
+
+    // A second SIGINT: out at once, with a signal's exit status, whatever the job was doing.
+    let out = tmp.path().join("twice");
+    let never = tmp.path().join("never");
+    let mut run = held_run(&scenario, &out, &never, &tmp.path().join("twice.log"));
+    let guard = KillOnDrop(run.id());
+    interrupt_group(&run);
+    std::thread::sleep(Duration::from_millis(300));
+    interrupt_group(&run);
+    let deadline = std::time::Instant::now() + Duration::from_secs(60);
+    let status = loop {
+        if let Some(status) = run.try_wait().unwrap() {
+            break status;
+        }
+        assert!(
+            std::time::Instant::now() < deadline,
+            "a second SIGINT did not end a held run"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    std::mem::forget(guard);
+    assert_eq!(status.code(), Some(130), "{status}");
+}

@@ -300,6 +300,183 @@ fn a_deleted_checkpoint_is_refused_by_resume_and_restart_reruns_the_job() {
     assert_eq!(csvs(&run, "lvm/seed-0"), before, "the rerun differs");
 }
 
+/// Issue 32: what marks a job done survives the loss of its checkpoint and its marker: such a
+/// job is refused by `--resume` and `run-job` (never rerun over its results) and shown done.
+#[test]
+fn a_finished_job_without_its_checkpoint_stays_finished() {
+    let f = fixture();
+    let tmp = tempfile::tempdir().unwrap();
+    let run = copy_run(&tmp.path().join("done"));
+    let before = csvs(&run, "lvm/seed-0");
+    assert!(run.join("lvm/seed-0/job.done").is_file());
+    std::fs::remove_dir_all(run.join("lvm/seed-0/checkpoint")).unwrap();
+    std::fs::remove_file(run.join("lvm/seed-0/checkpoint.made")).unwrap();
+    fails_with(
+        &mut smoke_run(
+            "lvm",
+            2,
+            200,
+            &f.scenario,
+            &run,
+            &["--jobs", "1", "--resume"],
+        ),
+        &["lvm/seed-0", "finished", "--restart lvm/seed-0"],
+    );
+    fails_with(
+        bench().arg("run-job").arg(&run).args(["--index", "0"]),
+        &["lvm/seed-0", "finished", "--restart lvm/seed-0"],
+    );
+    assert_eq!(csvs(&run, "lvm/seed-0"), before, "its results were touched");
+    let status = stdout(&run_ok(bench().arg("status").arg(&run)));
+    assert!(status.contains("2 done"), "{status}");
+}
+
+/// Issue 32: a report is honest about what it averages: a finished seed whose evaluation at
+/// the planned last step is gone makes the report interim, with the seed named; a one-seed
+/// std is undefined ("–", empty in summary.csv), never 0; a non-finite threshold is refused.
+#[test]
+fn a_report_marks_a_missing_final_evaluation_interim_and_a_one_seed_std_undefined() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = copy_run(&tmp.path().join("honest"));
+    for t in ["nan", "inf", "-inf"] {
+        fails_with(
+            bench()
+                .arg("report")
+                .arg(&run)
+                .arg(format!("--threshold={t}")),
+            &["--threshold", "finite"],
+        );
+    }
+    // The final evaluation's line deleted, as the torn-line advice says.
+    let eval0 = run.join("lvm/seed-0/eval.csv");
+    let text = read(&eval0);
+    let kept: Vec<&str> = text.lines().collect();
+    assert!(kept.last().unwrap().starts_with("200,"), "{text}");
+    std::fs::write(&eval0, kept[..kept.len() - 1].join("\n") + "\n").unwrap();
+    let out = run_ok(bench().arg("report").arg(&run));
+    assert!(
+        stderr(&out).contains("lvm/seed-0 (its eval.csv lacks the final evaluation"),
+        "{}",
+        stderr(&out)
+    );
+    let md = read(&run.join("summary.md"));
+    assert!(md.contains("| lvm (interim) |"), "{md}");
+
+    // One seed: its std is undefined.
+    let one = copy_run(&tmp.path().join("one"));
+    std::fs::remove_dir_all(one.join("lvm/seed-1")).unwrap();
+    run_ok(bench().arg("report").arg(&one));
+    let md = read(&one.join("summary.md"));
+    let row = md.lines().find(|l| l.starts_with("| lvm")).unwrap();
+    assert!(row.contains(" ± – ") && !row.contains("± 0.0"), "{row}");
+    let csv = read(&one.join("summary.csv"));
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let std_at = header.iter().position(|h| *h == "std").unwrap();
+    let final_return = csv
+        .lines()
+        .find(|l| l.contains(",lvm,final_return,"))
+        .unwrap_or_else(|| panic!("{csv}"));
+    assert_eq!(
+        final_return.split(',').nth(std_at),
+        Some(""),
+        "{final_return}"
+    );
+}
+
+/// Issue 32: sizes and Slurm options that would silently do something else are refused.
+#[test]
+fn zero_sim_sizes_and_slurm_options_the_run_cannot_use_are_refused() {
+    for args in [
+        &["sim", "--steps", "5", "--frame-count", "0"][..],
+        &["sim", "--steps", "0"],
+        &["sim", "--episodes", "0"],
+    ] {
+        fails_with(bench().args(args), &["0: must be at least 1"]);
+    }
+    let text = stdout(&run_ok(bench().args(["sim", "--steps", "3"])));
+    assert!(
+        text.contains("no episode finished within 3 steps"),
+        "{text}"
+    );
+    assert!(!text.contains("NaN"), "{text}");
+    let f = fixture();
+    let tmp = tempfile::tempdir().unwrap();
+    for (opt, needle) in [
+        ("array=0-1", "task 1 is not a job of this run"),
+        ("time=abc", "not a Slurm time"),
+        ("cpus-per-task=64", "each job of this run uses"),
+    ] {
+        let out = tmp.path().join(opt.replace('=', "-"));
+        fails_with(
+            smoke_run("lvm", 1, 200, &f.scenario, &out, &["--emit", "slurm"])
+                .args(["--slurm-opt", opt]),
+            &[opt, needle],
+        );
+        assert!(!out.exists(), "{opt} left {}", out.display());
+    }
+    let out = tmp.path().join("fine");
+    run_ok(
+        smoke_run("lvm", 1, 200, &f.scenario, &out, &["--emit", "slurm"]).args([
+            "--slurm-opt",
+            "array=0-0%1",
+            "--slurm-opt",
+            "time=1-00:00:00",
+        ]),
+    );
+}
+
+/// Issue 32: `--dry-run --resume` reads run.toml: it refuses a plan the real resume would
+/// refuse (naming the original command) and lists only the jobs a resume would run.
+#[test]
+fn dry_run_resume_checks_the_plan_and_leaves_out_finished_jobs() {
+    let f = fixture();
+    let tmp = tempfile::tempdir().unwrap();
+    let run = copy_run(&tmp.path().join("dry"));
+    std::fs::remove_dir_all(run.join("lvm/seed-1")).unwrap();
+    let said = stdout(&run_ok(&mut smoke_run(
+        "lvm",
+        2,
+        200,
+        &f.scenario,
+        &run,
+        &["--jobs", "1", "--dry-run", "--resume"],
+    )));
+    assert!(
+        said.contains("1 of 2 jobs are finished and left out") && said.contains("1 jobs into"),
+        "{said}"
+    );
+    assert!(
+        said.contains("lvm/seed-1") && !said.contains("-> lvm/seed-0"),
+        "{said}"
+    );
+    fails_with(
+        &mut smoke_run(
+            "lvm",
+            2,
+            300,
+            &f.scenario,
+            &run,
+            &["--jobs", "1", "--dry-run", "--resume"],
+        ),
+        &["differs", "harness schedule", "it was `"],
+    );
+    fails_with(
+        &mut smoke_run(
+            "lvm",
+            2,
+            200,
+            &f.scenario,
+            &tmp.path().join("none"),
+            &["--dry-run", "--resume"],
+        ),
+        &["nothing to resume"],
+    );
+    assert!(
+        !run.join("lvm/seed-1").exists(),
+        "a dry run wrote a job folder"
+    );
+}
+
 #[test]
 fn the_torn_line_advice_works_on_a_finished_run() {
     let f = fixture();
@@ -455,7 +632,7 @@ fn a_run_that_fails_before_any_checkpoint_can_be_rerun_corrected() {
         &["--jobs", "1"],
     ));
     assert!(
-        stderr(&rerun).contains("replacing it"),
+        stderr(&rerun).contains(&format!("replacing the run in {}", out.display())),
         "{}",
         stderr(&rerun)
     );

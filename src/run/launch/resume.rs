@@ -19,12 +19,28 @@ pub enum Standing {
 
 const CSVS: [&str; 3] = ["curve.csv", "eval.csv", "train.csv"];
 
-/// The standing of `job` in the run folder `out`.
-pub fn standing(out: &Path, job: &Job) -> Standing {
+/// The standing of `job` in the run folder `out` of a plan of `steps` env steps per job.
+pub fn standing(out: &Path, job: &Job, steps: u64) -> Standing {
     let dir = out.join(&job.dir);
     let restart = format!("`--restart {}` reruns it from scratch", job.dir);
     let ckpt = match state::find(&dir) {
         Ok(Some(c)) => c,
+        // An unreadable eval.csv shows nothing finished; a rerun rewrites it.
+        Ok(None)
+            if state::marked_done(&dir)
+                || final_evaluation_written(&dir, steps).unwrap_or(false) =>
+        {
+            return Standing::Refused(format!(
+                "{}: the job finished ({}) but its checkpoint is gone, so its results cannot \
+                 be checked against it, and restarting it would overwrite them; {restart}",
+                job.dir,
+                if state::marked_done(&dir) {
+                    format!("{} exists", state::DONE_FILE)
+                } else {
+                    "eval.csv holds its final evaluation".to_string()
+                }
+            ))
+        }
         Ok(None) if state::made_progress(&dir) => {
             return Standing::Refused(format!(
                 "{}: its checkpoint is gone ({} exists, so the job had written one), and \
@@ -105,6 +121,16 @@ pub fn restart(out: &Path, plan: &Plan, names: &[String]) -> Result<()> {
     }
     for name in names {
         let dir = out.join(name.trim().trim_end_matches('/'));
+        if let Some(who) = super::lock::holder(&dir)? {
+            bail!(
+                "--restart {}: the job is running ({who}); a running job is never deleted: \
+                 wait for it to end, or stop it, then run this again",
+                name.trim()
+            );
+        }
+    }
+    for name in names {
+        let dir = out.join(name.trim().trim_end_matches('/'));
         if dir.exists() {
             std::fs::remove_dir_all(&dir)
                 .with_context(|| format!("--restart: removing {}", dir.display()))?;
@@ -122,21 +148,15 @@ pub fn no_progress(out: &Path, plan: &Plan) -> bool {
         .all(|j| !state::made_progress(&out.join(&j.dir)))
 }
 
-/// Whether the job in `job_dir` has finished (its checkpoint says so).
-pub fn finished(job_dir: &Path) -> Result<bool> {
-    match state::find(job_dir)? {
-        Some(checkpoint) => checkpoint_says_finished(&checkpoint),
-        None => Ok(false),
-    }
-}
-
 fn checkpoint_says_finished(checkpoint: &Path) -> Result<bool> {
     Ok(state::read(checkpoint)?.counters.finished)
 }
 
 /// Whether the job in `job_dir` has finished, as far as its folder shows. Its checkpoint says
 /// so where it has one. A committed run has none (checkpoints are never committed), so a
-/// folder without any is judged by its evaluations: see [`final_evaluation_written`].
+/// folder without any is judged by its evaluations: see [`final_evaluation_written`] (its
+/// done marker alone does not show it finished as a report reads it, but is enough for
+/// [`standing`] to refuse rerunning it over its results).
 pub fn finished_as_shown(job_dir: &Path, steps: u64) -> Result<bool> {
     // One `find`: it verifies the checkpoint's CRCs, which reads every file of it.
     match state::find(job_dir)? {
