@@ -5,6 +5,7 @@
 // - Loading libtorch_cuda: rustc links with --as-needed, so a tch binary does not keep
 //   libtorch_cuda.so as a dependency, and libtorch sees no CUDA device until it is loaded.
 #include <ATen/autocast_mode.h>
+#include <ATen/detail/CUDAHooksInterface.h>
 #include <dlfcn.h>
 #include <cstring>
 
@@ -25,6 +26,12 @@ void agents_autocast_bf16(int cuda, bool enabled) {
 
 bool agents_autocast_enabled(int cuda) {
   return at::autocast::is_autocast_enabled(device_type(cuda));
+}
+
+// Whether the CUDA GPU has bf16 arithmetic (compute capability 8.0 or later, which cuDNN's bf16
+// convolutions need): the hooks libtorch_cuda registers answer it, so load that first.
+bool agents_cuda_bf16_supported() {
+  return at::detail::getCUDAHooks().supportsBFloat16ConvolutionWithCuDNNv8();
 }
 
 // Loads libtorch_cuda.so (found through the binary's rpath, next to libtorch_cpu.so). Returns

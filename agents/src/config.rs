@@ -12,6 +12,7 @@ use crate::checkpoint::SavedConfig;
 use crate::device::DeviceChoice;
 use crate::error::{AgentError, Result};
 use crate::pixels::PixelScaling;
+use crate::precision::{Precision, Resolution};
 use crate::shared::Shared;
 pub use crate::shared::TrainConfig;
 use serde::{Deserialize, Serialize};
@@ -44,10 +45,15 @@ pub struct AgentConfig {
     /// configurations, written before the choice existed, mean `fixed`.
     #[serde(default)]
     pub pixels: PixelScaling,
-    /// `fp32`, or `bf16` mixed precision for the updates on the CPU (`precision.rs`); older
-    /// configurations mean `fp32`.
-    #[serde(default)]
-    pub precision: crate::precision::Precision,
+    /// `auto` (bf16 where the hardware has it), `fp32`, or `bf16` mixed precision for the
+    /// updates (`precision.rs`); configurations written before `auto` existed mean `fp32`.
+    #[serde(default = "Precision::before_auto")]
+    pub precision: Precision,
+    /// What `precision` resolved to where the run was planned, and why: the jobs use it, so
+    /// that a run resumed or evaluated on another machine keeps its precision. Absent until
+    /// resolved, and in configurations written before `auto` existed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub precision_resolved: Option<Resolution>,
     pub train: TrainConfig,
 }
 
@@ -63,7 +69,8 @@ impl AgentConfig {
             device: DeviceChoice::Cpu,
             threads: 0,
             pixels: PixelScaling::Fixed,
-            precision: Default::default(),
+            precision: Precision::Auto,
+            precision_resolved: None,
             train,
         };
         match preset {
@@ -84,9 +91,23 @@ impl AgentConfig {
             seed: self.seed,
             device: self.device,
             pixels: self.pixels,
-            precision: self.precision,
+            precision: self.effective_precision(),
             train: self.train.clone(),
         }
+    }
+
+    /// Records what `precision` resolves to on this machine (see `precision_resolved`).
+    pub fn resolve_precision(&mut self) -> Result<&Resolution> {
+        let resolution = crate::precision::resolve(self.precision, self.device)?;
+        Ok(self.precision_resolved.insert(resolution))
+    }
+
+    /// The precision the updates run at: the recorded resolution, else `precision` itself
+    /// (`auto` then resolves where the autocast guard is made).
+    pub fn effective_precision(&self) -> Precision {
+        self.precision_resolved
+            .as_ref()
+            .map_or(self.precision, |r| r.precision)
     }
 
     /// Fits a 2-core CPU: one libtorch thread per job, so that `bench run` trains two jobs
@@ -160,6 +181,14 @@ impl AgentConfig {
         }
         if self.train.batch == 0 || self.train.seq_len < 2 {
             return bad("train", "needs batch >= 1 and seq_len >= 2");
+        }
+        if let Some(r) = &self.precision_resolved {
+            if r.precision == Precision::Auto {
+                return bad(
+                    "precision_resolved.precision",
+                    "must be fp32 or bf16, never auto",
+                );
+            }
         }
         if self.threads < 0 {
             return bad("threads", "must be >= 0");

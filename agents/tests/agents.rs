@@ -87,10 +87,25 @@ fn road_episodes(n: usize, len: usize, seed: u64) -> Vec<Transition> {
     out
 }
 
+/// The smoke preset in fp32 unless `overrides` say otherwise: `auto` would make these tests
+/// bf16 on some machines and fp32 on others.
 fn smoke(algo: Algo, overrides: &[&str]) -> AgentConfig {
+    let mut sets = vec!["precision=fp32"];
+    sets.extend_from_slice(overrides);
     AgentConfig::preset(algo, Preset::Smoke)
-        .with_overrides(overrides)
+        .with_overrides(&sets)
         .unwrap()
+}
+
+/// Held by every test that trains in bf16. libtorch keeps autocast's cache of bf16 weight
+/// copies for the whole process, not per thread, and a guard's drop clears it for every
+/// thread: two bf16 agents training side by side in one process do not repeat their bits
+/// (one agent per process, as `bench` runs them, does).
+static BF16: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn bf16_alone() -> std::sync::MutexGuard<'static, ()> {
+    BF16.lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
 }
 
 fn wm_agent(cfg: &AgentConfig) -> WorldModelAgent {
@@ -406,16 +421,43 @@ fn same_seed_same_first_20_updates_bit_for_bit() {
 #[test]
 fn bf16_same_seed_same_first_10_updates_bit_for_bit() {
     setup();
+    let _alone = bf16_alone();
     for algo in Algo::ALL {
         let bf16 = || first_losses_with(algo, &["seed=7", "precision=bf16"], 10);
         let a = bf16();
         assert_eq!(a, bf16(), "{algo}: same seed in bf16, different losses");
         assert_ne!(
-            first_losses(algo, 7, 2),
+            first_losses_with(algo, &["seed=7", "precision=fp32"], 2),
             a[..2].to_vec(),
             "{algo}: bf16 gives fp32's losses"
         );
     }
+}
+
+/// SLAC's latent model and SAC train under bf16 autocast as LVM's and Dreamer's updates do:
+/// every loss stays finite and the latent model's falls.
+#[test]
+fn slac_trains_under_bf16() {
+    setup();
+    let _alone = bf16_alone();
+    let cfg = smoke(Algo::Slac, &["precision=bf16", "slac.model_lr=0.001"]);
+    let mut a = agents::build(&cfg, &ObsSpec::default(), &ActionSpec::default()).unwrap();
+    for t in road_episodes(3, 20, 1) {
+        a.observe(&t).unwrap();
+    }
+    let first = a.train(5).unwrap();
+    a.train(60).unwrap();
+    let last = a.train(5).unwrap();
+    for m in [&first, &last] {
+        for (name, v) in agents::Metrics::COLUMNS.iter().zip(m.values()) {
+            assert!(v.is_none_or(f64::is_finite), "{name} = {v:?} under bf16");
+        }
+    }
+    let (before, after) = (first.loss_model.unwrap(), last.loss_model.unwrap());
+    assert!(
+        after < before * 0.8,
+        "SLAC's model loss under bf16 {before} -> {after}: not falling"
+    );
 }
 
 #[test]

@@ -5,6 +5,7 @@
 //! settings (`settings`) into a plan (`resolve`).
 
 pub mod args;
+pub mod precision;
 pub mod resolve;
 pub mod settings;
 pub mod variant;

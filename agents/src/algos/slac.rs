@@ -445,8 +445,10 @@ impl SlacLearner {
     fn sac_step(&mut self, ctx: &mut Ctx) -> Result<([f64; 2], f64, f64)> {
         let batch = ctx.episode_batch(self.slac.sac_batch, self.slac.seq_len)?;
         let l = self.slac.seq_len as i64;
-        // Latents and features are inputs to SAC: no gradient into the model.
+        // Latents and features are inputs to SAC: no gradient into the model. Its weights
+        // are those the model step has just stepped, so this phase has a guard of its own.
         let (z, feats) = tch::no_grad(|| {
+            let _precision = ctx.autocast();
             let feats = self.seq_features(&batch.images);
             let (lat, _) = self.model.posterior(&feats, &batch.actions, ctx.rng);
             (Tensor::cat(&[&lat.z1, &lat.z2], -1), feats)

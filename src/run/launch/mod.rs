@@ -189,6 +189,11 @@ fn prepare_resume(
         );
     }
     let saved = RunFile::read(out)?;
+    let (plan, precision_notes) = super::plan::precision::keep_recorded(plan, &saved.plan)?;
+    for note in &precision_notes {
+        log::warn!("{note}");
+    }
+    let plan = &plan;
     if saved.plan != *plan {
         let what = [
             ("preset", saved.plan.preset != plan.preset),

@@ -149,7 +149,7 @@ pub fn resolve_plan(args: &RunArgs) -> Result<Plan> {
     for cfg in agents_cfg.values_mut() {
         cfg.threads = threads_per_job;
     }
-    Ok(Plan {
+    let plan = Plan {
         preset,
         harness,
         threads_per_job,
@@ -157,5 +157,9 @@ pub fn resolve_plan(args: &RunArgs) -> Result<Plan> {
         scenarios,
         variants,
         jobs,
-    })
+    };
+    for line in super::precision::summary(&plan) {
+        log::info!("{line}");
+    }
+    Ok(plan)
 }

@@ -97,6 +97,10 @@ impl Settings<'_> {
                 anyhow::anyhow!("--variant {} ({}): {why}", v.name, v.algo)
             })?;
         }
+        for (label, cfg) in &mut out {
+            cfg.resolve_precision()
+                .map_err(|e| anyhow::anyhow!("{label}: precision: {e}"))?;
+        }
         Ok(out)
     }
 }
