@@ -79,3 +79,86 @@ pub fn keep_recorded(plan: &Plan, saved: &Plan) -> Result<(Plan, Vec<String>)> {
     }
     Ok((kept, warnings))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use agents::config::{Algo, Preset};
+    use agents::precision::Resolution;
+
+    fn plan_with(asked: Precision, resolved: Option<(Precision, &str)>) -> Plan {
+        let mut cfg = AgentConfig::preset(Algo::Slac, Preset::Smoke);
+        cfg.precision = asked;
+        cfg.precision_resolved = resolved.map(|(precision, why)| Resolution {
+            precision,
+            why: why.into(),
+        });
+        Plan {
+            preset: Preset::Smoke,
+            harness: super::super::HarnessConfig::preset(Preset::Smoke),
+            threads_per_job: 1,
+            agents: [("slac".to_string(), cfg)].into_iter().collect(),
+            scenarios: Default::default(),
+            variants: Vec::new(),
+            jobs: Vec::new(),
+        }
+    }
+
+    const AMX: Option<(Precision, &str)> = Some((Precision::Bf16, "the CPU has AMX-BF16"));
+    const NONE: Option<(Precision, &str)> = Some((Precision::Fp32, "the CPU has neither"));
+
+    #[test]
+    fn a_resume_keeps_the_recorded_resolution_and_says_when_this_machine_would_differ() {
+        let saved = plan_with(Precision::Auto, AMX);
+        let here = plan_with(Precision::Auto, NONE);
+        let (kept, warnings) = keep_recorded(&here, &saved).unwrap();
+        assert_eq!(kept, saved, "the resumed plan is not the recorded one");
+        assert_eq!(kept.agents["slac"].effective_precision(), Precision::Bf16);
+        assert_eq!(warnings.len(), 1, "{warnings:?}");
+        assert!(
+            warnings[0].contains("fp32") && warnings[0].contains("keeps bf16"),
+            "{}",
+            warnings[0]
+        );
+        // The same machine: nothing to say.
+        let (_, warnings) = keep_recorded(&saved, &saved).unwrap();
+        assert!(warnings.is_empty(), "{warnings:?}");
+    }
+
+    #[test]
+    fn a_resume_that_asks_another_precision_is_refused() {
+        let saved = plan_with(Precision::Auto, AMX);
+        let forced = plan_with(Precision::Fp32, Some((Precision::Fp32, "set")));
+        let err = keep_recorded(&forced, &saved).unwrap_err().to_string();
+        assert!(err.contains("`fp32`") && err.contains("`auto`"), "{err}");
+    }
+
+    #[test]
+    fn a_run_from_before_auto_resumes_at_its_own_precision() {
+        let before_auto = plan_with(Precision::Fp32, None);
+        let here = plan_with(Precision::Auto, AMX);
+        let (kept, warnings) = keep_recorded(&here, &before_auto).unwrap();
+        assert_eq!(kept, before_auto);
+        assert_eq!(kept.agents["slac"].effective_precision(), Precision::Fp32);
+        assert_eq!(warnings.len(), 1, "{warnings:?}");
+    }
+
+    #[test]
+    fn the_summary_is_one_line_with_what_was_asked_what_it_became_and_why() {
+        assert_eq!(
+            summary(&plan_with(Precision::Auto, AMX)),
+            ["precision auto -> bf16: the CPU has AMX-BF16"]
+        );
+        let mut two = plan_with(Precision::Auto, AMX);
+        let mut fp32 = two.agents["slac"].clone();
+        fp32.precision = Precision::Fp32;
+        fp32.precision_resolved = Some(Resolution {
+            precision: Precision::Fp32,
+            why: "set".into(),
+        });
+        two.agents.insert("slac-fp32".into(), fp32);
+        let lines = summary(&two);
+        assert_eq!(lines.len(), 2, "{lines:?}");
+        assert!(lines[1].ends_with("(slac-fp32)"), "{lines:?}");
+    }
+}
