@@ -36,9 +36,11 @@ fn recorded(dir: &Path, label: &str) -> (String, String) {
 
 fn emit(out: &Path, sets: &[&str]) -> String {
     let mut cmd = bench();
-    cmd.args(["run", "--algo", "lvm,slac", "--preset", "smoke", "--seeds", "1"])
-        .args(["--emit", "slurm", "--out"])
-        .arg(out);
+    cmd.args([
+        "run", "--algo", "lvm,slac", "--preset", "smoke", "--seeds", "1",
+    ])
+    .args(["--emit", "slurm", "--out"])
+    .arg(out);
     for s in sets {
         cmd.args(["--set", s]);
     }
@@ -51,7 +53,11 @@ fn auto_is_the_default_said_once_and_recorded_with_its_resolution_and_fp32_force
     let auto = tmp.path().join("auto");
     let log = emit(&auto, &[]);
     let line = format!("precision auto -> {}: ", auto_here());
-    assert_eq!(log.matches(&line).count(), 1, "no one `{line}` line:\n{log}");
+    assert_eq!(
+        log.matches(&line).count(),
+        1,
+        "no one `{line}` line:\n{log}"
+    );
     for label in ["lvm", "slac"] {
         assert_eq!(
             recorded(&auto, label),
@@ -95,7 +101,11 @@ fn a_resume_elsewhere_keeps_the_recorded_precision() {
     args(&mut emit);
     run_ok(emit.args(["--emit", "slurm"]));
     // As if planned on a machine of the other kind.
-    let other = if auto_here() == "bf16" { "fp32" } else { "bf16" };
+    let other = if auto_here() == "bf16" {
+        "fp32"
+    } else {
+        "bf16"
+    };
     let path = out.join("run.toml");
     let text = read(&path).replace(
         &format!("precision = \"{}\"\nwhy", auto_here()),
@@ -118,5 +128,9 @@ fn a_resume_elsewhere_keeps_the_recorded_precision() {
         Some(other),
         "the job did not train at the recorded precision"
     );
-    assert_eq!(recorded(&out, "slac").1, other, "the resume rewrote run.toml");
+    assert_eq!(
+        recorded(&out, "slac").1,
+        other,
+        "the resume rewrote run.toml"
+    );
 }

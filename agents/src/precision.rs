@@ -172,7 +172,9 @@ mod ffi {
 /// Autocast on for its lifetime (for `bf16`; nothing for `fp32`). Dropping it turns autocast
 /// off and clears libtorch's cache of bf16 weight copies, which an optimiser step makes stale:
 /// hold one around each forward-backward-step phase, never across two optimiser steps of the
-/// same weights.
+/// same weights. That cache is libtorch's, one per process, not per thread: a guard dropped in
+/// one thread clears it for all, so bf16 agents that train side by side in one process's
+/// threads do not repeat their bits (one agent per process, as `bench` runs jobs, does).
 pub struct AutocastGuard {
     /// The device type whose autocast this guard turned on (`true` for CUDA).
     active: Option<bool>,
