@@ -206,6 +206,11 @@ fn start_over_hint(out: &Path) -> String {
 /// `--resume`'s refusal of a plan other than the one in `out`'s run.toml, naming what differs.
 fn check_same_plan(out: &Path, plan: &Plan) -> Result<()> {
     let saved = RunFile::read(out)?;
+    let (plan, precision_notes) = super::plan::precision::keep_recorded(plan, &saved.plan)?;
+    for note in &precision_notes {
+        log::warn!("{note}");
+    }
+    let plan = &plan;
     if saved.plan != *plan {
         let what = [
             ("preset", saved.plan.preset != plan.preset),
