@@ -141,9 +141,16 @@ pub fn run(args: PerfTrainArgs) -> anyhow::Result<()> {
         label,
         slac,
     } = networks(&args)?;
-    let precision: Precision = toml::Value::String(args.precision.clone())
+    let asked: Precision = toml::Value::String(args.precision.clone())
         .try_into()
-        .map_err(|_| anyhow::anyhow!("--precision: `{}` is not fp32 or bf16", args.precision))?;
+        .map_err(|_| {
+            anyhow::anyhow!(
+                "--precision: `{}` is not auto, fp32 or bf16",
+                args.precision
+            )
+        })?;
+    // The peak and the autocast follow what `auto` resolves to here, as a job's would.
+    let precision = agents::precision::resolve(asked, args.device)?.precision;
     let setup = PerfSetup {
         model,
         imagination,
