@@ -43,6 +43,18 @@ fn fixture() -> &'static Fixture {
     })
 }
 
+/// `--resume` of a copy of the fixture's run, as the fixture made it.
+fn resume_copy(run: &Path) -> Command {
+    smoke_run(
+        "lvm",
+        2,
+        200,
+        &fixture().scenario,
+        run,
+        &["--jobs", "1", "--resume"],
+    )
+}
+
 fn copy_run(to: &Path) -> PathBuf {
     let status = Command::new("cp")
         .arg("-a")
@@ -250,14 +262,7 @@ fn a_deleted_checkpoint_is_refused_by_resume_and_restart_reruns_the_job() {
     let before = csvs(&run, "lvm/seed-0");
     std::fs::remove_dir_all(run.join("lvm/seed-0/checkpoint")).unwrap();
     fails_with(
-        &mut smoke_run(
-            "lvm",
-            2,
-            200,
-            &f.scenario,
-            &run,
-            &["--jobs", "1", "--resume"],
-        ),
+        &mut resume_copy(&run),
         &["lvm/seed-0", "checkpoint is gone", "--restart lvm/seed-0"],
     );
     assert_eq!(
@@ -304,7 +309,6 @@ fn a_deleted_checkpoint_is_refused_by_resume_and_restart_reruns_the_job() {
 /// job is refused by `--resume` and `run-job` (never rerun over its results) and shown done.
 #[test]
 fn a_finished_job_without_its_checkpoint_stays_finished() {
-    let f = fixture();
     let tmp = tempfile::tempdir().unwrap();
     let run = copy_run(&tmp.path().join("done"));
     let before = csvs(&run, "lvm/seed-0");
@@ -312,14 +316,7 @@ fn a_finished_job_without_its_checkpoint_stays_finished() {
     std::fs::remove_dir_all(run.join("lvm/seed-0/checkpoint")).unwrap();
     std::fs::remove_file(run.join("lvm/seed-0/checkpoint.made")).unwrap();
     fails_with(
-        &mut smoke_run(
-            "lvm",
-            2,
-            200,
-            &f.scenario,
-            &run,
-            &["--jobs", "1", "--resume"],
-        ),
+        &mut resume_copy(&run),
         &["lvm/seed-0", "finished", "--restart lvm/seed-0"],
     );
     fails_with(
@@ -499,14 +496,7 @@ fn the_torn_line_advice_works_on_a_finished_run() {
         "{advice}"
     );
     fails_with(
-        &mut smoke_run(
-            "lvm",
-            2,
-            200,
-            &f.scenario,
-            &run,
-            &["--jobs", "1", "--resume"],
-        ),
+        &mut resume_copy(&run),
         &["lvm/seed-0", "eval.csv", "--restart lvm/seed-0"],
     );
     assert!(
@@ -527,7 +517,6 @@ fn the_torn_line_advice_works_on_a_finished_run() {
 
 #[test]
 fn one_damaged_checkpoint_does_not_stop_resume_or_eval_of_the_healthy_jobs() {
-    let f = fixture();
     let tmp = tempfile::tempdir().unwrap();
     let run = copy_run(&tmp.path().join("damaged"));
     let ckpt = run.join("lvm/seed-0/checkpoint/agent/actor.safetensors");
@@ -549,14 +538,7 @@ fn one_damaged_checkpoint_does_not_stop_resume_or_eval_of_the_healthy_jobs() {
     // naming the damaged one.
     std::fs::remove_dir_all(run.join("lvm/seed-1")).unwrap();
     fails_with(
-        &mut smoke_run(
-            "lvm",
-            2,
-            200,
-            &f.scenario,
-            &run,
-            &["--jobs", "1", "--resume"],
-        ),
+        &mut resume_copy(&run),
         &["lvm/seed-0", "corrupted", "1 of 2 jobs were not resumed"],
     );
     assert!(finished(&run, "lvm/seed-1"), "the healthy job did not run");
