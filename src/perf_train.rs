@@ -183,7 +183,11 @@ pub fn run(args: PerfTrainArgs) -> anyhow::Result<()> {
         println!("{}", json(&args, &label, &r, &peak, &machine));
     } else {
         print_table(&args, &label, &r, &peak);
-        println!("machine: {}", machine.describe_cpu());
+        println!(
+            "machine: {}; allocator {}",
+            machine.describe_cpu(),
+            crate::process::allocator()
+        );
     }
     Ok(())
 }

@@ -40,3 +40,29 @@ pub fn retain_freed_memory() {
         libc::mallopt(libc::M_TRIM_THRESHOLD, libc::c_int::MAX);
     }
 }
+
+#[cfg(bench_tcmalloc)]
+#[allow(unsafe_code)]
+extern "C" {
+    fn tc_malloc(size: usize) -> *mut libc::c_void;
+}
+
+/// Which `malloc` this process runs on: tcmalloc when `build.rs` linked it and the loader
+/// resolves `malloc` to it (its `malloc` is `tc_malloc` itself), else the C library's. Asked
+/// of the loader, so it reports what runs, not what was meant to.
+#[allow(unsafe_code)]
+pub fn allocator() -> &'static str {
+    #[cfg(bench_tcmalloc)]
+    {
+        // SAFETY: dlsym with RTLD_DEFAULT only looks a name up; the pointers are compared,
+        // never called. The name is a NUL-terminated literal.
+        let malloc = unsafe { libc::dlsym(libc::RTLD_DEFAULT, c"malloc".as_ptr()) };
+        if malloc as usize == tc_malloc as *const () as usize {
+            "tcmalloc (gperftools)"
+        } else {
+            "the C library's (tcmalloc is linked but the loader resolves malloc elsewhere)"
+        }
+    }
+    #[cfg(not(bench_tcmalloc))]
+    "the C library's (tcmalloc not found at build time: scripts/setup installs it)"
+}

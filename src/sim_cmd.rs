@@ -210,6 +210,7 @@ fn write_filmstrip(path: &Path, frames: &[Vec<u8>]) -> Result<()> {
 pub fn doctor() -> Result<()> {
     let machine = crate::machine::Machine::probe(0, "cpu", false);
     println!("cpu: {}", machine.describe_cpu());
+    println!("allocator: {}", crate::process::allocator());
     println!(
         "render adapter asked for: {} (--render-adapter or BENCH_RENDER_ADAPTER; the default, \
          software, is Mesa lavapipe: the same pixels on every machine)",
