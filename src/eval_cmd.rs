@@ -65,7 +65,8 @@ pub fn run(args: EvalArgs, adapter: Option<sim::render::AdapterChoice>) -> Resul
         };
         let st = state::read(&ckpt)?;
         let ctx = JobContext::new(&args.run, plan, index)?;
-        let (mut env, map) = ctx.env()?;
+        let (_, map) = ctx.env()?;
+        let mut envs = crate::run::job::eval::eval_envs(&ctx.scenario, args.episodes)?;
         let mut agent = ctx.agent()?;
         if let Err(e) = agent.load(&state::agent_dir(&ckpt)) {
             let why = format!("{}: loading {}: {e}", job.dir, ckpt.display());
@@ -74,13 +75,12 @@ pub fn run(args: EvalArgs, adapter: Option<sim::render::AdapterChoice>) -> Resul
             continue;
         }
         let result = evaluate(
-            &mut env,
+            &mut envs,
             &ctx.scenario,
             agent.as_mut(),
             &map,
             plan.harness.action_repeat,
             plan.harness.obs,
-            args.episodes,
             0,
             &mut TimeSplit::default(),
             st.counters.env_step,

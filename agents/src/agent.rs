@@ -12,6 +12,12 @@ pub trait Agent {
     /// it when `obs.is_first`. Explore adds the configured noise; Eval does not.
     fn act(&mut self, obs: &Observation, mode: Mode) -> Result<Action>;
 
+    /// [`Agent::act`] for several episodes side by side (an evaluation's), one recurrent
+    /// state per observation, in one pass through the networks. The observations start their
+    /// episodes together (all `is_first`) or continue them together; a batch of one is `act`.
+    /// Replaces the recurrent state `act` keeps: training acting starts a new episode after.
+    fn act_batch(&mut self, obs: &[Observation], mode: Mode) -> Result<Vec<Action>>;
+
     /// Starts an evaluation: the evaluation episodes that follow draw from a generator of
     /// their own, seeded from the agent's seed and `point` (the env step the evaluation is
     /// made at), never from the acting one. So evaluating does not change training, and

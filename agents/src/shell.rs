@@ -146,12 +146,21 @@ pub struct Init<'a> {
 
 /// One observation as the networks take it.
 pub struct ActInput<'a> {
-    /// [1, C, H, W], scaled; [1, 0] when the spec has no image.
+    /// [N, C, H, W], scaled; [N, 0] when the spec has no image. N = 1 while training; an
+    /// evaluation's episodes side by side (see [`Agent::act_batch`]).
     pub image: &'a Tensor,
-    /// [1, D], symlog ([`crate::state_codec::state_input`]); D = 0 without a state.
+    /// [N, D], symlog ([`crate::state_codec::state_input`]); D = 0 without a state.
     pub state: &'a Tensor,
+    /// Whether every row starts an episode here (rows start together, or not at all).
     pub is_first: bool,
     pub mode: Mode,
+}
+
+impl ActInput<'_> {
+    /// N: the observations side by side.
+    pub fn rows(&self) -> i64 {
+        self.image.size()[0]
+    }
 }
 
 /// A recorded stretch of steps for `reconstruct`.
@@ -183,8 +192,10 @@ pub trait Learner: Sized {
     /// Optimisers by checkpoint file stem (`NAME.adam.safetensors`).
     fn optimisers(&mut self) -> Vec<(&'static str, &mut Adam)>;
 
-    /// The normalised action [1, A] for one observation; the learner keeps its own filter
-    /// state and resets it when `obs.is_first`.
+    /// The normalised actions [N, A] for N observations side by side, one filter state per
+    /// row; the learner keeps them and resets them all when `obs.is_first`. Each row's
+    /// action depends on its own observations only; the draws of `rng` are taken for all
+    /// rows at once.
     fn act(&mut self, obs: ActInput, rng: &mut TorchRng) -> Result<Tensor>;
 
     /// Forgets the acting filter state (after a checkpoint is loaded).
@@ -310,25 +321,43 @@ impl<L: Learner> AgentShell<L> {
 
 impl<L: Learner> Agent for AgentShell<L> {
     fn act(&mut self, obs: &Observation, mode: Mode) -> Result<Action> {
-        obs.check(&self.inputs.obs)?;
+        let mut actions = self.act_batch(std::slice::from_ref(obs), mode)?;
+        Ok(actions.remove(0))
+    }
+
+    fn act_batch(&mut self, obs: &[Observation], mode: Mode) -> Result<Vec<Action>> {
+        let Some(first) = obs.first() else {
+            return Ok(Vec::new());
+        };
+        for o in obs {
+            o.check(&self.inputs.obs)?;
+        }
+        if obs.iter().any(|o| o.is_first != first.is_first) {
+            return Err(AgentError::Spec(
+                "a batch of observations starts its episodes together or not at all".into(),
+            ));
+        }
         let _guard = tch::no_grad_guard();
         let spec = &self.inputs.obs;
+        let rows = [obs.len() as i64];
         let image = if spec.image.is_empty() {
-            Tensor::zeros([1, 0], (tch::Kind::Float, self.inputs.device))
+            Tensor::zeros([rows[0], 0], (tch::Kind::Float, self.inputs.device))
         } else {
+            let bytes: Vec<u8> = obs.iter().flat_map(|o| o.image.iter().copied()).collect();
             camera_input(
-                &obs.image,
-                &[1],
+                &bytes,
+                &rows,
                 spec.image,
                 self.inputs.pixels,
                 self.inputs.device,
             )
         };
-        let state = state_input(&obs.state, &[1], spec.state_dim, self.inputs.device);
+        let states: Vec<f32> = obs.iter().flat_map(|o| o.state.iter().copied()).collect();
+        let state = state_input(&states, &rows, spec.state_dim, self.inputs.device);
         let input = ActInput {
             image: &image,
             state: &state,
-            is_first: obs.is_first,
+            is_first: first.is_first,
             mode,
         };
         let rng = match mode {
@@ -337,7 +366,11 @@ impl<L: Learner> Agent for AgentShell<L> {
         };
         let action = self.learner.act(input, rng)?;
         let values: Vec<f32> = action.view([-1]).to_device(Device::Cpu).try_into()?;
-        Ok(self.inputs.action.denormalise(&values))
+        let dim = values.len() / obs.len();
+        Ok(values
+            .chunks(dim)
+            .map(|row| self.inputs.action.denormalise(row))
+            .collect())
     }
 
     fn begin_evaluation(&mut self, point: u64) {

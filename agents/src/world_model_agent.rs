@@ -131,8 +131,11 @@ impl Learner for WorldModelLearner {
         let (prev, prev_action) = match self.act_state.take() {
             Some(s) if !obs.is_first => s,
             _ => (
-                LatentState::zeros(&self.wm.cfg, 1, device),
-                Tensor::zeros([1, self.learner.actor.action_dim()], (Kind::Float, device)),
+                LatentState::zeros(&self.wm.cfg, obs.rows(), device),
+                Tensor::zeros(
+                    [obs.rows(), self.learner.actor.action_dim()],
+                    (Kind::Float, device),
+                ),
             ),
         };
         let state = self.wm.observe_step(&prev, &prev_action, &embed, rng);

@@ -892,3 +892,55 @@ fn without_the_stop_gradient_the_actors_input_carries_gradient_too() {
         assert!(differs, "{algo}: the flag changed nothing");
     }
 }
+
+/// An evaluation's episodes act side by side (`act_batch`): each row's actions follow from
+/// that row's own observations (changing another row's frames changes nothing in it), and a
+/// row matches, to float rounding, the same episode acted on alone where the agent draws
+/// nothing in evaluation (SLAC's mean action; the deterministic LVM actor aside from its
+/// posterior sample, whose draws the batch takes for all rows at once).
+#[test]
+fn act_batch_keeps_each_episode_to_its_own_observations() {
+    setup();
+    let frame = |t: usize, offset: f32| Observation {
+        image: road_frame(offset, 0.05, 1.0, t),
+        state: vec![],
+        is_first: t == 0,
+    };
+    for algo in Algo::ALL {
+        let cfg = smoke(algo, &[]);
+        let build = || agents::build(&cfg, &ObsSpec::default(), &ActionSpec::default()).unwrap();
+        let run = |offsets: &[f32]| {
+            let mut a = build();
+            a.begin_evaluation(5);
+            (0..6)
+                .map(|t| {
+                    let obs: Vec<_> = offsets.iter().map(|&o| frame(t, o)).collect();
+                    a.act_batch(&obs, Mode::Eval).unwrap()
+                })
+                .collect::<Vec<_>>()
+        };
+        let (base, other) = (run(&[0.1, -0.2, 0.3]), run(&[0.1, 0.6, -0.5]));
+        for (t, (b, o)) in base.iter().zip(&other).enumerate() {
+            assert_eq!(b.len(), 3, "{algo}: one action per observation");
+            assert_eq!(
+                b[0], o[0],
+                "{algo}: step {t}: row 0 moved with rows 1 and 2"
+            );
+            assert_ne!(b[1], o[1], "{algo}: step {t}: row 1 ignores its own frames");
+        }
+        if algo == Algo::Slac {
+            let mut alone = build();
+            alone.begin_evaluation(5);
+            for (t, b) in base.iter().enumerate() {
+                let a = alone.act(&frame(t, -0.2), Mode::Eval).unwrap();
+                for (x, y) in a.0.iter().zip(&b[1].0) {
+                    assert!(
+                        (x - y).abs() < 1e-4,
+                        "slac: step {t}: alone {a:?}, in a batch {:?}",
+                        b[1]
+                    );
+                }
+            }
+        }
+    }
+}

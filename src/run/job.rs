@@ -71,6 +71,8 @@ struct Runner {
     /// The job's scenario: its train and eval seed splits choose every episode's seed.
     scenario: sim::Scenario,
     env: DrivingEnv,
+    /// One env per evaluation episode, made at the first evaluation.
+    eval_envs: Option<sim::VecEnv>,
     agent: Box<dyn agents::Agent>,
     map: ActionMap,
     logs: Logs,
@@ -155,6 +157,7 @@ pub fn run(run_dir: &Path, plan: &Plan, index: usize) -> Result<()> {
         train: cfg.train,
         job,
         env,
+        eval_envs: None,
         agent,
         map,
         logs,
@@ -464,14 +467,17 @@ impl Runner {
     fn evaluate(&mut self, record: bool) -> Result<EvalResult> {
         self.report("eval", true);
         let frames = if record { recon::FRAMES } else { 0 };
+        let envs = match &mut self.eval_envs {
+            Some(envs) => envs,
+            none => none.insert(eval::eval_envs(&self.scenario, self.harness.eval_episodes)?),
+        };
         let result = evaluate(
-            &mut self.env,
+            envs,
             &self.scenario,
             self.agent.as_mut(),
             &self.map,
             self.harness.action_repeat,
             self.harness.obs,
-            self.harness.eval_episodes,
             frames,
             &mut self.st.time,
             self.st.counters.env_step,

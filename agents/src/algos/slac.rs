@@ -347,7 +347,8 @@ pub struct SlacLearner {
     alpha_opt: Adam,
     target_entropy: f64,
     action_dim: i64,
-    /// Acting history: the last seq_len − 1 features [F] and the actions between them.
+    /// Acting history: the last seq_len − 1 features [N, F] and the actions [N, A] between
+    /// them, one row per episode acted on side by side.
     history: VecDeque<(Tensor, Tensor)>,
 }
 
@@ -705,8 +706,8 @@ impl Learner for SlacLearner {
 
     fn act(&mut self, obs: ActInput, rng: &mut TorchRng) -> Result<Tensor> {
         let image = obs.image;
-        let feat = self.model.features(image).squeeze_dim(0);
-        let a = self.action_dim;
+        let feat = self.model.features(image);
+        let (n, a) = (obs.rows(), self.action_dim);
         let device = image.device();
         let window = self.slac.seq_len - 1;
         if obs.is_first {
@@ -714,35 +715,35 @@ impl Learner for SlacLearner {
             self.history.clear();
             for _ in 0..window {
                 self.history
-                    .push_back((feat.zeros_like(), Tensor::zeros([a], (Kind::Float, device))));
+                    .push_back((feat.zeros_like(), Tensor::zeros([n, a], (Kind::Float, device))));
             }
         }
         // Entries are (feature of observation i, action taken at i); the action of the newest
         // entry is filled in below once chosen.
         self.history
-            .push_back((feat, Tensor::zeros([a], (Kind::Float, device))));
+            .push_back((feat, Tensor::zeros([n, a], (Kind::Float, device))));
         while self.history.len() > window {
             self.history.pop_front();
         }
-        let feats: Vec<Tensor> = self
+        // As in training: the features of the window, then the actions taken at every
+        // observation of it but the last, side by side per row.
+        let parts: Vec<Tensor> = self
             .history
             .iter()
             .map(|(f, _)| f.shallow_clone())
+            .chain(
+                self.history
+                    .iter()
+                    .take(window - 1)
+                    .map(|(_, a)| a.shallow_clone()),
+            )
             .collect();
-        // As in training: the actions taken at every observation of the window but the last.
-        let acts: Vec<Tensor> = self
-            .history
-            .iter()
-            .take(window - 1)
-            .map(|(_, a)| a.shallow_clone())
-            .collect();
-        let input = Tensor::cat(&[Tensor::cat(&feats, 0), Tensor::cat(&acts, 0)], 0).unsqueeze(0);
+        let input = Tensor::cat(&parts, 1);
         let (sample, _, mean) = self.actor.sample(&input, rng);
         let action = match obs.mode {
             Mode::Explore => sample,
             Mode::Eval => mean,
-        }
-        .squeeze_dim(0);
+        };
         // Remember the chosen action as the one leading to the next observation.
         if let Some(last) = self.history.back_mut() {
             last.1 = action.shallow_clone();

@@ -109,8 +109,8 @@ impl Learner for ToyLearner {
         vec![("toy", &mut self.opt)]
     }
 
-    fn act(&mut self, _obs: ActInput, _rng: &mut TorchRng) -> Result<Tensor> {
-        Ok(self.action.tanh())
+    fn act(&mut self, obs: ActInput, _rng: &mut TorchRng) -> Result<Tensor> {
+        Ok(self.action.tanh().expand([obs.rows(), -1], false))
     }
 
     fn reset_acting(&mut self) {}

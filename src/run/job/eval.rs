@@ -2,14 +2,17 @@
 //! fixed seeds disjoint from the training seeds ([`crate::run::plan::scenario_eval_seed`]), noise
 //! off (`Mode::Eval`), the same action repeat as training; reported as the mean and the population standard
 //! deviation (ddof 0) over episodes of the return and of the mean absolute lateral error.
+//! The episodes run side by side, one env each of a [`VecEnv`], the agent acting for all of
+//! them in one pass ([`agents::Agent::act_batch`]): each episode sees what it would alone (its
+//! seed, its frames), and the batch renders and infers at once.
 
 use crate::records::EvalRow;
 use crate::run::actions::ActionMap;
-use crate::run::episode::{observation, step_repeated, EpisodeStats};
+use crate::run::episode::{observation, EpisodeStats};
 use crate::run::plan::{scenario_eval_seed, ObsMode};
 use crate::run::state::TimeSplit;
-use anyhow::{Context, Result};
-use sim::env::Env;
+use anyhow::{ensure, Context, Result};
+use sim::VecEnv;
 use std::time::Instant;
 
 /// Frames and the actions that led to them (normalised, Dreamer convention) of one episode.
@@ -75,59 +78,82 @@ pub fn mean_std(x: &[f64]) -> (f64, f64) {
     (mean, var.sqrt())
 }
 
-/// Evaluates `agent` at env step `point` (which seeds its evaluation generator).
+/// The envs of an evaluation of `episodes` episodes on `scenario`: one per episode.
+pub fn eval_envs(scenario: &sim::Scenario, episodes: u32) -> Result<VecEnv> {
+    VecEnv::new(scenario, episodes.max(1) as usize).context("creating the evaluation envs")
+}
+
+/// Evaluates `agent` at env step `point` (which seeds its evaluation generator): one episode
+/// per env of `envs`, episode `i` on evaluation seed `i`.
 #[allow(clippy::too_many_arguments)]
 pub fn evaluate(
-    env: &mut impl Env,
+    envs: &mut VecEnv,
     scenario: &sim::Scenario,
     agent: &mut dyn agents::Agent,
     map: &ActionMap,
     repeat: u32,
     obs_mode: ObsMode,
-    episodes: u32,
     record_frames: usize,
     time: &mut TimeSplit,
     point: u64,
 ) -> Result<EvalResult> {
     agent.begin_evaluation(point);
+    let n = envs.len();
+    let first_seed = scenario_eval_seed(scenario, 0);
+    // The batch seeds env i with first_seed + i: the evaluation seeds while they last, which
+    // `bench run` and `bench eval` check before an evaluation starts.
+    ensure!(
+        scenario_eval_seed(scenario, n as u64 - 1) == first_seed + n as u64 - 1,
+        "{n} evaluation episodes but the scenario has fewer evaluation seeds"
+    );
+    let t0 = Instant::now();
+    let started = envs.reset(first_seed).context("env reset")?;
+    time.env_s += t0.elapsed().as_secs_f64();
     let mut result = EvalResult {
-        episodes: Vec::new(),
+        episodes: vec![EpisodeStats::default(); n],
         recording: Recording::default(),
     };
-    for i in 0..episodes {
+    if record_frames > 0 {
+        result
+            .recording
+            .images
+            .extend_from_slice(&started[0].0.image);
+        result.recording.actions.extend([0.0, 0.0]);
+        result.recording.frames = 1;
+    }
+    let mut obs: Vec<agents::Observation> = started
+        .into_iter()
+        .map(|(o, _)| observation(o, obs_mode))
+        .collect();
+    let mut running = vec![true; n];
+    while running.contains(&true) {
         let t0 = Instant::now();
-        let (obs, _) = env
-            .reset(scenario_eval_seed(scenario, i as u64))
-            .context("env reset")?;
+        let actions = agent
+            .act_batch(&obs, agents::Mode::Eval)
+            .context("agent act")?;
+        time.act_s += t0.elapsed().as_secs_f64();
+        let physical: Vec<sim::Action> = actions.iter().map(|a| map.to_physical(a)).collect();
+        let t0 = Instant::now();
+        let decisions = envs.step_repeated(&physical, repeat)?;
         time.env_s += t0.elapsed().as_secs_f64();
-        let record = i == 0 && record_frames > 0;
-        if record {
-            result.recording.images.extend_from_slice(&obs.image);
-            result.recording.actions.extend([0.0, 0.0]);
-            result.recording.frames = 1;
-        }
-        let mut obs = observation(obs, obs_mode);
-        let mut stats = EpisodeStats::default();
-        loop {
-            let t0 = Instant::now();
-            let action = agent.act(&obs, agents::Mode::Eval).context("agent act")?;
-            time.act_s += t0.elapsed().as_secs_f64();
-            let r = step_repeated(env, &map.to_physical(&action), repeat, time)?;
-            stats.add(&r);
-            if record && result.recording.frames < record_frames {
-                result.recording.images.extend_from_slice(&r.obs.image);
-                result
-                    .recording
-                    .actions
-                    .extend(action.0.iter().map(|a| a.clamp(-1.0, 1.0)));
-                result.recording.frames += 1;
+        for (i, d) in decisions.into_iter().enumerate() {
+            if running[i] {
+                result.episodes[i].add(&d);
+                running[i] = !(d.terminated || d.truncated);
+                let recording = &mut result.recording;
+                if i == 0 && recording.frames > 0 && recording.frames < record_frames {
+                    recording.images.extend_from_slice(&d.obs.image);
+                    recording
+                        .actions
+                        .extend(actions[0].0.iter().map(|a| a.clamp(-1.0, 1.0)));
+                    recording.frames += 1;
+                }
             }
-            if r.terminated || r.truncated {
-                break;
-            }
-            obs = observation(r.obs, obs_mode);
+            // An ended episode's env starts another that nobody reads; the batch keeps
+            // acting for it, so that the rows stay together (one `is_first` for all).
+            obs[i] = observation(d.obs, obs_mode);
+            obs[i].is_first = false;
         }
-        result.episodes.push(stats);
     }
     Ok(result)
 }
