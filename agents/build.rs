@@ -1,9 +1,9 @@
-//! Compiles the C++ shims (csrc/: CPU autocast, the bf16 ELU kernel) against the headers of the
+//! Compiles the C++ shims (csrc/: CPU autocast, the bf16 ELU kernel, the fused Adam step) against the headers of the
 //! libtorch that tch links (`LIBTORCH`, which .cargo/config.toml points at the venv's torch).
 use std::path::PathBuf;
 
 fn main() {
-    const SOURCES: [&str; 2] = ["csrc/autocast.cpp", "csrc/elu_bf16.cpp"];
+    const SOURCES: [&str; 3] = ["csrc/autocast.cpp", "csrc/elu_bf16.cpp", "csrc/adam.cpp"];
     for source in SOURCES {
         println!("cargo:rerun-if-changed={source}");
     }
