@@ -47,7 +47,8 @@ pub struct AlgoStats {
     pub mean_final_speed: f64,
     /// (seed, its final evaluation).
     pub finals: Vec<(u64, EvalRow)>,
-    /// Each seed's late std of its evaluation return, and the throughput means over seeds.
+    /// Each seed's late std of its evaluation return (the steadiness section's: over the
+    /// last quarter), and the throughput means over seeds.
     pub late_std: Vec<f64>,
     pub env_steps_per_s: f64,
     pub updates_per_s: f64,
@@ -87,7 +88,7 @@ pub struct ScenarioInput<'a> {
 /// Statistics of every scenario (all of the plan's, in name order, so a scenario whose jobs
 /// have no evaluations yet still shows its references). `threshold`: the return for "steps
 /// to threshold" (default: 90 % of the lane-follow controller's mean return); `steps`: the
-/// jobs' length, whose last third the late std covers.
+/// jobs' length, whose last quarter the late std covers.
 pub fn analyse(
     groups: &Groups,
     scenarios: Vec<ScenarioInput>,
@@ -157,7 +158,11 @@ fn algo_stats(g: &Group, threshold: f64, steps: u64, seed: u64) -> AlgoStats {
             .iter()
             .filter_map(|(s, c)| c.last().map(|p| (*s, p.clone())))
             .collect(),
-        late_std: g.late_return_std(steps),
+        late_std: g
+            .curves
+            .iter()
+            .map(|(seed, c)| super::steadiness::SeedMeasures::of(*seed, c, steps).late_std)
+            .collect(),
         env_steps_per_s: per(|t| t.env_steps as f64 / t.wall_s),
         updates_per_s: per(|t| t.updates as f64 / t.wall_s),
         wall_h: per(|t| t.wall_s / 3600.0),

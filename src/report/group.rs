@@ -50,22 +50,6 @@ impl Group {
             .collect()
     }
 
-    /// Each seed's standard deviation (ddof 1) of its evaluation return over the evaluations
-    /// at or after two thirds of `steps`: how steady the learned policy is late in training.
-    pub fn late_return_std(&self, steps: u64) -> Vec<f64> {
-        self.curves
-            .iter()
-            .map(|(_, c)| {
-                let late: Vec<f64> = c
-                    .iter()
-                    .filter(|p| 3 * p.env_step >= 2 * steps)
-                    .map(|p| p.return_mean)
-                    .collect();
-                stats::std(&late)
-            })
-            .collect()
-    }
-
     /// The fewest completed episodes in any seed's final evaluation, and the episodes
     /// evaluated (`None` if an `eval.csv` predates the column).
     pub fn worst_final_completed(&self) -> Option<(u64, u64)> {
@@ -205,23 +189,6 @@ pub(crate) mod tests {
         let seeds: Vec<u64> = ring_lvm.curves.iter().map(|(s, _)| *s).collect();
         assert_eq!(seeds, [1, 0], "plan order is kept");
         assert_eq!(ring_lvm.finals(|p| p.return_mean), [2.0, 4.0]);
-    }
-
-    #[test]
-    fn late_std_uses_only_the_last_third_of_training() {
-        // steps = 300: evaluations at 200 and later count. Seed 0: 10, 14 -> std √8;
-        // the early 1000 is ignored. Seed 1: one late point -> undefined.
-        let g = group_of(vec![
-            vec![
-                point(100, 1000.0, None),
-                point(200, 10.0, None),
-                point(300, 14.0, None),
-            ],
-            vec![point(100, -50.0, None), point(300, 7.0, None)],
-        ]);
-        let late = g.late_return_std(300);
-        assert!((late[0] - 8f64.sqrt()).abs() < 1e-12, "{late:?}");
-        assert!(late[1].is_nan(), "{late:?}");
     }
 
     #[test]

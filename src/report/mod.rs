@@ -17,6 +17,7 @@ mod plot;
 mod reference;
 mod sources;
 pub mod stats;
+mod steadiness;
 mod summary;
 
 use crate::run::plan::Plan;
@@ -70,6 +71,8 @@ pub fn run(args: ReportArgs) -> Result<()> {
         args.threshold,
         plan.harness.steps,
     );
+    let steadiness = steadiness::analyse(&groups, plan.harness.steps);
+    let steadiness_md = steadiness::write::markdown(&steadiness, plan.harness.steps, &interim);
     let machines = machines::JobMachineKeys::of_sources(&sources);
     let adapter_warning = machines.adapter_warning();
     if let Some(warning) = &adapter_warning {
@@ -98,12 +101,17 @@ pub fn run(args: ReportArgs) -> Result<()> {
             .iter()
             .map(|s| (s.dir.display().to_string(), s.labels()))
             .collect::<Vec<_>>(),
+        steadiness: &steadiness_md,
     };
     crate::io::write_text_atomically(&dir.join("summary.csv"), &summary::csv(&stats)?)?;
+    crate::io::write_text_atomically(
+        &dir.join("steadiness.csv"),
+        &steadiness::write::csv(&steadiness)?,
+    )?;
     crate::io::write_text_atomically(&dir.join("summary.md"), &summary::markdown(&stats, &cx))?;
     write_curves(dir, &plot::panels(&stats))?;
     println!(
-        "wrote {}/summary.csv, summary.md, curves.png, curves.svg",
+        "wrote {}/summary.csv, steadiness.csv, summary.md, curves.png, curves.svg",
         dir.display()
     );
     Ok(())

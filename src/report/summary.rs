@@ -28,6 +28,8 @@ pub struct Context<'a> {
     pub variants: &'a [crate::run::plan::variant::Variant],
     /// Each `--with` run and the labels taken from it (none in most reports).
     pub borrowed: &'a [(String, Vec<String>)],
+    /// The steadiness section, written by `steadiness::write`.
+    pub steadiness: &'a str,
 }
 
 pub fn csv(scenarios: &[ScenarioStats]) -> anyhow::Result<String> {
@@ -158,7 +160,8 @@ fn write_markdown(md: &mut String, scenarios: &[ScenarioStats], cx: &Context) ->
     for sc in scenarios {
         write_scenario(md, sc, cx)?;
     }
-    write_steadiness(md, scenarios, cx.steps)?;
+    md.push_str(cx.steadiness);
+    write_throughput(md, scenarios, cx.steps)?;
     write_table_ii(md, scenarios)?;
     writeln!(
         md,
@@ -453,16 +456,16 @@ fn write_per_seed_finals(
     Ok(())
 }
 
-fn write_steadiness(md: &mut String, scenarios: &[ScenarioStats], steps: u64) -> std::fmt::Result {
-    writeln!(md, "## Steadiness and throughput\n")?;
+fn write_throughput(md: &mut String, scenarios: &[ScenarioStats], steps: u64) -> std::fmt::Result {
+    writeln!(md, "## Late std per seed, and throughput\n")?;
     writeln!(
         md,
         "*Late std*: each seed's standard deviation of its evaluation return over the \
-         evaluations at or after {} env steps (the last third), then the mean over seeds; \
-         lower is steadier. *Throughput*: each seed's env steps and updates divided by its \
-         wall time (evaluations and checkpoints included; the machine's cores shared by \
-         `--jobs` workers), then the mean over seeds.\n",
-        2 * steps / 3
+         evaluations at or after {} env steps (the last quarter, as in the steadiness section), \
+         then the mean over seeds; lower is steadier. *Throughput*: each seed's env steps and \
+         updates divided by its wall time (evaluations and checkpoints included; the \
+         machine's cores shared by `--jobs` workers), then the mean over seeds.\n",
+        super::steadiness::Window::late_from(steps)
     )?;
     writeln!(
         md,
@@ -607,6 +610,7 @@ mod tests {
             machines: &NO_MACHINES,
             variants: &[],
             borrowed: &[],
+            steadiness: "",
         }
     }
 
