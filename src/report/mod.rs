@@ -1,12 +1,14 @@
 //! `bench report DIR`: per algorithm (and scenario), across seeds, the final evaluation's
 //! return and lateral error (mean, std, IQM, 95 % stratified bootstrap CIs), steps to reach
-//! a return threshold, the reference policies, and the paper's Table II beside ours;
-//! `summary.csv`, `summary.md`, `curves.png`, `curves.svg`.
+//! a return threshold, the reference policies, the paper's Table II beside ours, and its
+//! steadiness claim measured several ways ([`steadiness`]); `summary.csv`, `steadiness.csv`,
+//! `summary.md`, `curves.png`, `curves.svg`, `curves_per_seed.png`.
 //!
 //! In stages, each testable alone: [`sources`] (the run, and any `--with` runs it borrows
 //! algorithms and variants from) → [`load`] (the jobs' CSVs) → [`group`] (per scenario and
 //! algorithm) → [`analysis`] (the statistics) → [`summary`] (`summary.csv`, `summary.md`)
-//! → [`plot`] (the curves).
+//! → [`plot`] (the curves) and [`plot_seeds`] (each seed's curve beside the mean);
+//! [`steadiness`] from the groups to its section of `summary.md` and `steadiness.csv`.
 
 mod analysis;
 mod group;
@@ -14,6 +16,7 @@ mod interim;
 mod load;
 mod machines;
 mod plot;
+mod plot_seeds;
 mod reference;
 mod sources;
 pub mod stats;
@@ -110,8 +113,12 @@ pub fn run(args: ReportArgs) -> Result<()> {
     )?;
     crate::io::write_text_atomically(&dir.join("summary.md"), &summary::markdown(&stats, &cx))?;
     write_curves(dir, &plot::panels(&stats))?;
+    write_png(dir, "curves_per_seed.png", |p| {
+        plot_seeds::write_png(p, &plot_seeds::panels(&groups, &stats))
+    })?;
     println!(
-        "wrote {}/summary.csv, steadiness.csv, summary.md, curves.png, curves.svg",
+        "wrote {}/summary.csv, steadiness.csv, summary.md, curves.png, curves.svg, \
+         curves_per_seed.png",
         dir.display()
     );
     Ok(())
@@ -133,12 +140,17 @@ fn scenario_inputs(plan: &Plan) -> Result<Vec<analysis::ScenarioInput<'_>>> {
         .collect()
 }
 
-fn write_curves(dir: &Path, panels: &[plot::Panel]) -> Result<()> {
+/// A PNG written beside its final name, then renamed over it.
+fn write_png(dir: &Path, name: &str, draw: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
     // The bitmap backend picks the format from the extension, so the temporary file keeps it.
-    let png = dir.join("curves.png");
-    let partial = dir.join(".curves.partial.png");
-    plot::write_png(&partial, panels)?;
-    std::fs::rename(&partial, &png).with_context(|| format!("renaming into {}", png.display()))?;
+    let png = dir.join(name);
+    let partial = dir.join(format!(".{}", name.replace(".png", ".partial.png")));
+    draw(&partial)?;
+    std::fs::rename(&partial, &png).with_context(|| format!("renaming into {}", png.display()))
+}
+
+fn write_curves(dir: &Path, panels: &[plot::Panel]) -> Result<()> {
+    write_png(dir, "curves.png", |p| plot::write_png(p, panels))?;
     let svg = dir.join("curves.svg");
     crate::io::write_atomically(&svg, |tmp| plot::write_svg(tmp, panels))
 }

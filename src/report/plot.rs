@@ -27,14 +27,14 @@ pub struct Panel {
     pub references: Vec<(String, f64)>,
 }
 
-const FONT: &str = "sans-serif";
+pub(super) const FONT: &str = "sans-serif";
 const SIZE: (u32, u32) = (1400, 600);
 /// Height of the legend strip under the panels.
 const LEGEND_H: u32 = 44;
 /// Tick labels per axis at most (plotters' default, set explicitly because the label
 /// decimals are chosen from the same ticks).
-const TICKS: usize = 11;
-const COLOURS: [RGBColor; 6] = [
+pub(super) const TICKS: usize = 11;
+pub(super) const COLOURS: [RGBColor; 6] = [
     RGBColor(31, 119, 180),
     RGBColor(255, 127, 14),
     RGBColor(44, 160, 44),
@@ -43,7 +43,7 @@ const COLOURS: [RGBColor; 6] = [
     RGBColor(140, 86, 75),
 ];
 
-fn register_font() {
+pub(super) fn register_font() {
     static ONCE: std::sync::Once = std::sync::Once::new();
     ONCE.call_once(|| {
         // The embedded DejaVu Sans is a valid TrueType font.
@@ -150,7 +150,7 @@ impl Legend {
 
 /// Decimals a tick label needs: the fewest that write every tick of the axis exactly (up
 /// to float noise), the same for all of them.
-fn decimals(lo: f64, hi: f64) -> usize {
+pub(super) fn decimals(lo: f64, hi: f64) -> usize {
     let ticks = RangedCoordf64::from(lo..hi).key_points(TICKS);
     (0..=6)
         .find(|&d| {
@@ -163,7 +163,7 @@ fn decimals(lo: f64, hi: f64) -> usize {
 }
 
 /// A tick label with `digits` decimals; never "-0".
-fn tick_label(x: f64, digits: usize) -> String {
+pub(super) fn tick_label(x: f64, digits: usize) -> String {
     let text = format!("{x:.digits$}");
     if text
         .trim_start_matches('-')
