@@ -114,11 +114,6 @@ fn write_section(
     interim: &Interim,
 ) -> std::fmt::Result {
     writeln!(md, "## Steadiness\n")?;
-    let most = scenarios
-        .iter()
-        .flat_map(|sc| sc.labels.iter().map(|l| l.seeds.len()))
-        .max()
-        .unwrap_or(0);
     writeln!(
         md,
         "The paper's claim measured several ways, each per seed from its `eval.csv`, then \
@@ -145,10 +140,10 @@ fn write_section(
         "\nEvery two of them, seed by seed on the seeds both have (the same seed trains on the \
          same episode seeds): on how many seeds the first is the steadier – on how many the \
          second is, the seeds where they are level, and the two-sided exact sign test's p on \
-         the seeds not level. With n such seeds no p can be below 2/2^n ({} for {most}). \
+         the seeds not level. With n such seeds no p can be below 2/2^n ({}). \
          `steadiness.csv` adds the mean difference and a paired permutation test's p (every \
          sign flip of the differences up to {} seeds).\n",
-        p_text(paired::sign_test_p(most as u64, 0)),
+        p_floors(scenarios),
         paired::EXACT_UP_TO,
     )?;
     write_comparisons(md, scenarios)?;
@@ -159,6 +154,22 @@ fn write_section(
         }
     }
     writeln!(md)
+}
+
+/// The smallest sign-test p of each number of shared seeds the comparisons have.
+fn p_floors(scenarios: &[ScenarioSteadiness]) -> String {
+    let mut counts: Vec<usize> = scenarios
+        .iter()
+        .flat_map(|sc| sc.comparisons.iter().map(|c| c.seeds))
+        .filter(|n| *n > 0)
+        .collect();
+    counts.sort_unstable();
+    counts.dedup();
+    let floors: Vec<String> = counts
+        .iter()
+        .map(|n| format!("{} for {n}", p_text(paired::sign_test_p(*n as u64, 0))))
+        .collect();
+    floors.join(", ")
 }
 
 fn write_measures(
@@ -488,7 +499,10 @@ mod tests {
             md.contains("`a` is the steadiest, 50.0 percentage points higher than the next"),
             "{md}"
         );
-        assert!(md.contains("no p can be below 2/2^n (0.250 for 3)"), "{md}");
+        assert!(
+            md.contains("no p can be below 2/2^n (0.250 for 3)."),
+            "{md}"
+        );
     }
 
     #[test]
