@@ -61,8 +61,6 @@ pub struct SeedMeasures {
     pub late_mean: f64,
     /// Drops over the whole run, its second half and its last quarter.
     pub drops: [u64; 3],
-    /// Consecutive evaluation pairs the drops are counted over (the whole run's).
-    pub evaluation_pairs: u64,
     /// (completed, evaluated) episodes of the late evaluations; `None` if an `eval.csv`
     /// predates the `completed` column or no evaluation is late.
     pub late_completed: Option<(u64, u64)>,
@@ -104,7 +102,6 @@ impl SeedMeasures {
             late_mean: stats::mean(&returns),
             drops: [Window::All, Window::SecondHalf, Window::LastQuarter]
                 .map(|w| drops(curve, steps, w)),
-            evaluation_pairs: curve.len().saturating_sub(1) as u64,
             late_completed,
         }
     }
