@@ -60,8 +60,8 @@ mod tests {
         assert_eq!(Algo::ALL.last(), Some(&Algo::Toy));
         assert_eq!("toy".parse::<Algo>().unwrap(), Algo::Toy);
         assert_eq!(Algo::Toy.to_string(), "toy");
-        let e = "dreamerv3".parse::<Algo>().unwrap_err().to_string();
-        assert!(e.ends_with("lvm, dreamer, slac, toy"), "{e}");
+        let e = "dreamerv4".parse::<Algo>().unwrap_err().to_string();
+        assert!(e.ends_with("lvm, dreamer, slac, dreamerv3, toy"), "{e}");
 
         let cfg = AgentConfig::preset(Algo::Toy, Preset::Smoke);
         let text = cfg.to_toml().unwrap();

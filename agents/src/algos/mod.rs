@@ -77,6 +77,7 @@ registry! {
     Lvm: "lvm" => lvm::Lvm,
     Dreamer: "dreamer" => dreamer::Dreamer,
     Slac: "slac" => slac::Slac,
+    DreamerV3: "dreamerv3" => dreamerv3::DreamerV3,
     #[cfg(test)]
     Toy: "toy" => toy::Toy,
 }

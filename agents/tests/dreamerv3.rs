@@ -1,0 +1,143 @@
+//! DreamerV3 (`algos/dreamerv3.rs`) through the agent interface: it learns a state vector and
+//! the reward, acts from its latent, and a checkpoint gives back the same actions and the same
+//! next update. Its components (symlog, two-hot, free bits, unimix, return normalisation,
+//! replay returns) are tested in the module itself.
+
+use agents::config::{AgentConfig, Algo, Preset};
+use agents::spec::{Action, ActionSpec, Mode, ObsSpec, Observation, Transition};
+use agents::Agent;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+const DIM: usize = 4;
+
+/// Toy lane keeping in state form: [offset m, heading rad, speed m/s, steer rad]; steering
+/// turns the heading, the heading moves the offset; the reward penalises the offset.
+fn state_episodes(n: usize, len: usize, seed: u64) -> Vec<Transition> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut out = Vec::new();
+    for _ in 0..n {
+        let mut s = [
+            rng.random_range(-0.5..0.5f32),
+            rng.random_range(-0.1..0.1f32),
+            rng.random_range(8.0..12.0f32),
+            0.0,
+        ];
+        let obs = |s: [f32; DIM], first| Observation {
+            image: vec![],
+            state: s.to_vec(),
+            is_first: first,
+        };
+        out.push(Transition::first(obs(s, true), 2));
+        for t in 1..len {
+            let a = [
+                rng.random_range(-1.0..1.0f32),
+                rng.random_range(-1.0..1.0f32),
+            ];
+            s[3] = 0.4 * a[1];
+            s[1] = (s[1] + 0.1 * s[3]).clamp(-0.5, 0.5);
+            s[0] += 0.05 * s[2] * s[1];
+            s[2] = (s[2] + 0.1 * a[0]).clamp(0.0, 15.0);
+            let terminated = s[0].abs() > 1.5;
+            out.push(Transition {
+                obs: obs(s, false),
+                action: Action(a.to_vec()),
+                reward: 1.0 - s[0] * s[0],
+                terminated,
+                truncated: !terminated && t + 1 == len,
+            });
+            if terminated {
+                break;
+            }
+        }
+    }
+    out
+}
+
+fn agent(overrides: &[&str]) -> Box<dyn Agent> {
+    let mut sets = vec!["precision=fp32"];
+    sets.extend_from_slice(overrides);
+    let cfg = AgentConfig::preset(Algo::DreamerV3, Preset::Smoke)
+        .with_overrides(&sets)
+        .unwrap();
+    let mut a = agents::build(&cfg, &ObsSpec::state_only(DIM), &ActionSpec::default()).unwrap();
+    for t in state_episodes(6, 30, 3) {
+        a.observe(&t).unwrap();
+    }
+    a
+}
+
+fn first_obs() -> Observation {
+    Observation {
+        image: vec![],
+        state: vec![0.1, 0.0, 10.0, 0.0],
+        is_first: true,
+    }
+}
+
+/// Stated factors: within 150 model updates the state reconstruction loss falls below 30 %
+/// of its start, and the two-hot reward loss (from ln 31 ≈ 3.4 nats, uniform over the bins)
+/// below half of it.
+#[test]
+fn dreamerv3_learns_a_state_vector_and_the_reward_and_acts_from_it() {
+    tch::set_num_threads(1);
+    let mut a = agent(&["dreamerv3.model_lr=0.001"]);
+    let first = a.train_model(2).unwrap();
+    a.train_model(150).unwrap();
+    let last = a.train_model(5).unwrap();
+    let (r0, r1) = (first.loss_recon.unwrap(), last.loss_recon.unwrap());
+    assert!(
+        r1 < 0.3 * r0,
+        "state reconstruction loss {r0:.4} -> {r1:.4}"
+    );
+    let (w0, w1) = (first.loss_reward.unwrap(), last.loss_reward.unwrap());
+    assert!(w1 < 0.5 * w0, "reward loss {w0:.4} -> {w1:.4}");
+    // A full update (model, actor, critic) and acting work from states alone.
+    let m = a.train(2).unwrap();
+    for v in [m.loss_actor, m.loss_critic1, m.value_mean, m.entropy] {
+        assert!(v.is_some_and(f64::is_finite), "{m:?}");
+    }
+    let act = a.act(&first_obs(), Mode::Eval).unwrap();
+    assert_eq!(act.0.len(), 2);
+    assert!(act.0.iter().all(|x| x.is_finite() && x.abs() <= 1.0));
+}
+
+fn actions(a: &mut dyn Agent, mode: Mode) -> Vec<Vec<u32>> {
+    state_episodes(1, 6, 42)
+        .into_iter()
+        .enumerate()
+        .map(|(t, tr)| {
+            let obs = Observation {
+                is_first: t == 0,
+                ..tr.obs
+            };
+            let act = a.act(&obs, mode).unwrap();
+            act.0.iter().map(|x| x.to_bits()).collect()
+        })
+        .collect()
+}
+
+#[test]
+fn a_checkpoint_gives_back_the_same_actions_and_the_same_next_update() {
+    tch::set_num_threads(1);
+    let mut a = agent(&[]);
+    a.train(3).unwrap();
+    let dir = std::env::temp_dir().join(format!("dreamerv3-ckpt-{}", std::process::id()));
+    a.save(&dir).unwrap();
+    let mut b = agent(&[]);
+    b.load(&dir).unwrap();
+    for mode in [Mode::Eval, Mode::Explore] {
+        assert_eq!(
+            actions(a.as_mut(), mode),
+            actions(b.as_mut(), mode),
+            "{mode:?}"
+        );
+    }
+    let (ma, mb) = (a.train(1).unwrap(), b.train(1).unwrap());
+    assert_eq!(ma, mb, "the next update differs after load");
+    // The return normaliser and the slow critic are part of the checkpoint.
+    for file in ["actor", "critics", "slow_critic", "world_model"] {
+        assert!(dir.join(format!("{file}.safetensors")).exists(), "{file}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
