@@ -141,3 +141,112 @@ fn a_checkpoint_gives_back_the_same_actions_and_the_same_next_update() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// A task no correct agent can fail: the state is a position x, the second action component
+/// moves it (x += 0.3·a), and the reward is 1 − x². Episodes of 15 steps from x ∈ ±1.
+struct Centre {
+    x: f32,
+}
+
+impl Centre {
+    fn obs(&self, first: bool) -> Observation {
+        Observation {
+            image: vec![],
+            state: vec![self.x],
+            is_first: first,
+        }
+    }
+
+    fn step(&mut self, a: &[f32]) -> f32 {
+        self.x = (self.x + 0.3 * a[1].clamp(-1.0, 1.0)).clamp(-3.0, 3.0);
+        1.0 - self.x * self.x
+    }
+}
+
+const CENTRE_LEN: usize = 15;
+
+/// Mean return of `episodes` episodes from evenly spread starts, actions from `policy`.
+fn centre_return(episodes: usize, mut policy: impl FnMut(&Observation) -> Vec<f32>) -> f32 {
+    let mut total = 0.0;
+    for e in 0..episodes {
+        let mut env = Centre {
+            x: -1.0 + 2.0 * e as f32 / (episodes - 1) as f32,
+        };
+        let mut obs = env.obs(true);
+        for _ in 1..CENTRE_LEN {
+            let a = policy(&obs);
+            total += env.step(&a);
+            obs = env.obs(false);
+        }
+    }
+    total / episodes as f32
+}
+
+/// Records one episode from `x0` with actions from `policy`.
+fn centre_episode(
+    agent: &mut dyn Agent,
+    x0: f32,
+    mut policy: impl FnMut(&mut dyn Agent, &Observation) -> Vec<f32>,
+) {
+    let mut env = Centre { x: x0 };
+    let mut obs = env.obs(true);
+    agent.observe(&Transition::first(obs.clone(), 2)).unwrap();
+    for t in 1..CENTRE_LEN {
+        let a = policy(agent, &obs);
+        let reward = env.step(&a);
+        obs = env.obs(false);
+        let transition = Transition {
+            obs: obs.clone(),
+            action: Action(a),
+            reward,
+            terminated: false,
+            truncated: t + 1 == CENTRE_LEN,
+        };
+        agent.observe(&transition).unwrap();
+    }
+}
+
+/// Stated margin: trained online (20 random episodes and 200 model updates, then 8 rounds of
+/// 3 exploring episodes and 40 updates), the agent's evaluation return is at least 3 above the random policy's on the
+/// same starts (the best policy's is about 8 above). The learning rates are raised so that
+/// this takes seconds, and free bits are off, as in LVM's and Dreamer's smoke preset: a
+/// one-number state carries less than 1 nat.
+#[test]
+fn dreamerv3_beats_the_random_policy_on_a_task_it_cannot_fail() {
+    tch::set_num_threads(1);
+    let cfg = AgentConfig::preset(Algo::DreamerV3, Preset::Smoke)
+        .with_overrides(&[
+            "precision=fp32",
+            "dreamerv3.model_lr=0.001",
+            "dreamerv3.free_nats=0",
+            "dreamerv3.actor_lr=0.0003",
+            "dreamerv3.critic_lr=0.001",
+        ])
+        .unwrap();
+    let mut agent = agents::build(&cfg, &ObsSpec::state_only(1), &ActionSpec::default()).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let mut random =
+        move |_: &mut dyn Agent, _: &Observation| vec![rng.random_range(-1.0..1.0f32); 2];
+    let start = |e: usize| -1.0 + 2.0 * (e % 9) as f32 / 8.0;
+    for e in 0..20 {
+        centre_episode(agent.as_mut(), start(e), &mut random);
+    }
+    agent.train_model(200).unwrap();
+    for round in 0..8 {
+        for e in 0..3 {
+            centre_episode(agent.as_mut(), start(3 * round + e), |a, obs| {
+                a.act(obs, Mode::Explore).unwrap().0
+            });
+        }
+        agent.train(40).unwrap();
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let baseline = centre_return(9, |_| vec![rng.random_range(-1.0..1.0f32); 2]);
+    agent.begin_evaluation(0);
+    let learned = centre_return(9, |obs| agent.act(obs, Mode::Eval).unwrap().0);
+    eprintln!("evaluation return {learned:.2} vs random policy {baseline:.2}");
+    assert!(
+        learned > baseline + 3.0,
+        "return {learned:.2} vs the random policy's {baseline:.2}"
+    );
+}
