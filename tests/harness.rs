@@ -35,7 +35,10 @@ fn three_algorithms_two_seeds_write_every_file_and_column_then_eval_and_report()
     }
     let plan = run_toml["plan"].as_table().unwrap();
     assert_eq!(plan["threads_per_job"].as_integer(), Some(1));
-    assert_eq!(plan["jobs"].as_array().unwrap().len(), 6);
+    assert_eq!(
+        plan["jobs"].as_array().unwrap().len(),
+        2 * agents::Algo::ALL.len()
+    );
     let sc = plan["scenarios"]["ring-short"].as_table().unwrap();
     assert!(sc["text"].as_str().unwrap().contains("max_steps = 60"));
     for algo in &agents::Algo::ALL.map(|a| a.to_string()) {
@@ -89,7 +92,7 @@ fn three_algorithms_two_seeds_write_every_file_and_column_then_eval_and_report()
             assert!(last[2].parse::<f64>().unwrap().is_finite(), "loss_model");
             // Columns an algorithm lacks stay empty: Dreamer has one critic, SLAC no value.
             match algo.as_str() {
-                "dreamer" => assert_eq!(last[8], "", "dreamer has no second critic"),
+                "dreamer" | "dreamerv3" => assert_eq!(last[8], "", "{algo} has no second critic"),
                 "slac" => assert_eq!(last[9], "", "slac reports no value_mean"),
                 _ => assert!(last[8].parse::<f64>().is_ok(), "lvm has two critics"),
             }

@@ -250,3 +250,24 @@ fn dreamerv3_beats_the_random_policy_on_a_task_it_cannot_fail() {
         "return {learned:.2} vs the random policy's {baseline:.2}"
     );
 }
+
+/// A NaN in any of DreamerV3's losses is an error naming its component, and training goes on
+/// once the hook is spent.
+#[test]
+fn an_injected_nan_names_its_component() {
+    tch::set_num_threads(1);
+    let mut a = agent(&[]);
+    a.train(1).unwrap();
+    for component in ["world_model", "actor", "critic1"] {
+        a.inject_nan(0, component).unwrap();
+        match a.train(1) {
+            Err(agents::AgentError::NonFinite { component: c, .. }) => assert_eq!(c, component),
+            other => panic!("{component}: {other:?}"),
+        }
+        a.train(1).expect("clean again");
+    }
+    assert!(
+        a.inject_nan(0, "critic2").is_err(),
+        "DreamerV3 has one critic"
+    );
+}
