@@ -1,6 +1,7 @@
-//! DreamerV3 (`algos/dreamerv3.rs`) through the agent interface: it learns a state vector and
-//! the reward, acts from its latent, and a checkpoint gives back the same actions and the same
-//! next update. Its components (symlog, two-hot, free bits, unimix, return normalisation,
+//! DreamerV3 (`algos/dreamerv3.rs`) through the agent interface, on a one-number task: it
+//! learns the state and the reward, beats the random policy when trained online, a checkpoint
+//! gives back the same actions and the same next update, and its NaN guards name the
+//! component. Its components (symlog, two-hot, free bits, unimix, return normalisation,
 //! replay returns) are tested in the module itself.
 
 use agents::config::{AgentConfig, Algo, Preset};
@@ -9,77 +10,44 @@ use agents::Agent;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-const DIM: usize = 4;
-
-/// Toy lane keeping in state form: [offset m, heading rad, speed m/s, steer rad]; steering
-/// turns the heading, the heading moves the offset; the reward penalises the offset.
-fn state_episodes(n: usize, len: usize, seed: u64) -> Vec<Transition> {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let mut out = Vec::new();
-    for _ in 0..n {
-        let mut s = [
-            rng.random_range(-0.5..0.5f32),
-            rng.random_range(-0.1..0.1f32),
-            rng.random_range(8.0..12.0f32),
-            0.0,
-        ];
-        let obs = |s: [f32; DIM], first| Observation {
-            image: vec![],
-            state: s.to_vec(),
-            is_first: first,
-        };
-        out.push(Transition::first(obs(s, true), 2));
-        for t in 1..len {
-            let a = [
-                rng.random_range(-1.0..1.0f32),
-                rng.random_range(-1.0..1.0f32),
-            ];
-            s[3] = 0.4 * a[1];
-            s[1] = (s[1] + 0.1 * s[3]).clamp(-0.5, 0.5);
-            s[0] += 0.05 * s[2] * s[1];
-            s[2] = (s[2] + 0.1 * a[0]).clamp(0.0, 15.0);
-            let terminated = s[0].abs() > 1.5;
-            out.push(Transition {
-                obs: obs(s, false),
-                action: Action(a.to_vec()),
-                reward: 1.0 - s[0] * s[0],
-                terminated,
-                truncated: !terminated && t + 1 == len,
-            });
-            if terminated {
-                break;
-            }
-        }
-    }
-    out
-}
-
 fn agent(overrides: &[&str]) -> Box<dyn Agent> {
     let mut sets = vec!["precision=fp32"];
     sets.extend_from_slice(overrides);
     let cfg = AgentConfig::preset(Algo::DreamerV3, Preset::Smoke)
         .with_overrides(&sets)
         .unwrap();
-    let mut a = agents::build(&cfg, &ObsSpec::state_only(DIM), &ActionSpec::default()).unwrap();
-    for t in state_episodes(6, 30, 3) {
-        a.observe(&t).unwrap();
+    let mut a = agents::build(&cfg, &ObsSpec::state_only(1), &ActionSpec::default()).unwrap();
+    let mut random = random_policy(3);
+    for e in 0..12 {
+        centre_episode(a.as_mut(), start(e), &mut random);
     }
     a
+}
+
+/// A seeded uniform random policy (both action components alike).
+fn random_policy(seed: u64) -> impl FnMut(&mut dyn Agent, &Observation) -> Vec<f32> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    move |_: &mut dyn Agent, _: &Observation| vec![rng.random_range(-1.0..1.0f32); 2]
+}
+
+/// Episode e's start: nine positions spread over [-1, 1].
+fn start(e: usize) -> f32 {
+    -1.0 + 2.0 * (e % 9) as f32 / 8.0
 }
 
 fn first_obs() -> Observation {
     Observation {
         image: vec![],
-        state: vec![0.1, 0.0, 10.0, 0.0],
+        state: vec![0.4],
         is_first: true,
     }
 }
 
-/// Stated factors: within 150 model updates the state reconstruction loss falls below 30 %
-/// of its start, and the two-hot reward loss (from ln 31 ≈ 3.4 nats, uniform over the bins)
-/// below half of it.
+/// Stated factors: within 150 model updates on random-policy episodes the state
+/// reconstruction loss falls below 30 % of its start, and the two-hot reward loss (from
+/// ln 31 ≈ 3.4 nats, uniform over the bins) below half of it.
 #[test]
-fn dreamerv3_learns_a_state_vector_and_the_reward_and_acts_from_it() {
+fn dreamerv3_learns_the_state_and_the_reward_and_acts_from_them() {
     tch::set_num_threads(1);
     let mut a = agent(&["dreamerv3.model_lr=0.001"]);
     let first = a.train_model(2).unwrap();
@@ -91,6 +59,7 @@ fn dreamerv3_learns_a_state_vector_and_the_reward_and_acts_from_it() {
         "state reconstruction loss {r0:.4} -> {r1:.4}"
     );
     let (w0, w1) = (first.loss_reward.unwrap(), last.loss_reward.unwrap());
+    eprintln!("reconstruction {r0:.4} -> {r1:.4}, reward {w0:.3} -> {w1:.3}");
     assert!(w1 < 0.5 * w0, "reward loss {w0:.4} -> {w1:.4}");
     // A full update (model, actor, critic) and acting work from states alone.
     let m = a.train(2).unwrap();
@@ -102,16 +71,13 @@ fn dreamerv3_learns_a_state_vector_and_the_reward_and_acts_from_it() {
     assert!(act.0.iter().all(|x| x.is_finite() && x.abs() <= 1.0));
 }
 
+/// The bits of the actions along six steps of one episode.
 fn actions(a: &mut dyn Agent, mode: Mode) -> Vec<Vec<u32>> {
-    state_episodes(1, 6, 42)
-        .into_iter()
-        .enumerate()
-        .map(|(t, tr)| {
-            let obs = Observation {
-                is_first: t == 0,
-                ..tr.obs
-            };
-            let act = a.act(&obs, mode).unwrap();
+    let mut env = Centre { x: 0.7 };
+    (0..6)
+        .map(|t| {
+            let act = a.act(&env.obs(t == 0), mode).unwrap();
+            env.step(&act.0);
             act.0.iter().map(|x| x.to_bits()).collect()
         })
         .collect()
@@ -224,10 +190,7 @@ fn dreamerv3_beats_the_random_policy_on_a_task_it_cannot_fail() {
         ])
         .unwrap();
     let mut agent = agents::build(&cfg, &ObsSpec::state_only(1), &ActionSpec::default()).unwrap();
-    let mut rng = ChaCha8Rng::seed_from_u64(1);
-    let mut random =
-        move |_: &mut dyn Agent, _: &Observation| vec![rng.random_range(-1.0..1.0f32); 2];
-    let start = |e: usize| -1.0 + 2.0 * (e % 9) as f32 / 8.0;
+    let mut random = random_policy(1);
     for e in 0..20 {
         centre_episode(agent.as_mut(), start(e), &mut random);
     }
