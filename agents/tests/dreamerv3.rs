@@ -172,22 +172,19 @@ fn centre_episode(
     }
 }
 
-/// Stated margin: trained online (20 random episodes and 200 model updates, then 8 rounds of
-/// 3 exploring episodes and 40 updates), the agent's evaluation return is at least 3 above the random policy's on the
-/// same starts (the best policy's is about 8 above). The learning rates are raised so that
-/// this takes seconds, and free bits are off, as in LVM's and Dreamer's smoke preset: a
-/// one-number state carries less than 1 nat.
-#[test]
-fn dreamerv3_beats_the_random_policy_on_a_task_it_cannot_fail() {
-    tch::set_num_threads(1);
+/// Trains the smoke preset online on the centring task: 20 random episodes and 200 model
+/// updates, then `rounds` rounds of 3 exploring episodes and 40 updates. Returns the
+/// evaluation return after each round.
+fn centre_training(overrides: &[&str], rounds: usize) -> Vec<f32> {
+    let mut sets = vec![
+        "precision=fp32",
+        "dreamerv3.model_lr=0.001",
+        "dreamerv3.free_nats=0",
+        "dreamerv3.critic_lr=0.001",
+    ];
+    sets.extend_from_slice(overrides);
     let cfg = AgentConfig::preset(Algo::DreamerV3, Preset::Smoke)
-        .with_overrides(&[
-            "precision=fp32",
-            "dreamerv3.model_lr=0.001",
-            "dreamerv3.free_nats=0",
-            "dreamerv3.actor_lr=0.0003",
-            "dreamerv3.critic_lr=0.001",
-        ])
+        .with_overrides(&sets)
         .unwrap();
     let mut agent = agents::build(&cfg, &ObsSpec::state_only(1), &ActionSpec::default()).unwrap();
     let mut random = random_policy(1);
@@ -195,22 +192,54 @@ fn dreamerv3_beats_the_random_policy_on_a_task_it_cannot_fail() {
         centre_episode(agent.as_mut(), start(e), &mut random);
     }
     agent.train_model(200).unwrap();
-    for round in 0..8 {
-        for e in 0..3 {
-            centre_episode(agent.as_mut(), start(3 * round + e), |a, obs| {
-                a.act(obs, Mode::Explore).unwrap().0
-            });
-        }
-        agent.train(40).unwrap();
-    }
+    (0..rounds)
+        .map(|round| {
+            for e in 0..3 {
+                centre_episode(agent.as_mut(), start(3 * round + e), |a, obs| {
+                    a.act(obs, Mode::Explore).unwrap().0
+                });
+            }
+            agent.train(40).unwrap();
+            agent.begin_evaluation(round as u64);
+            centre_return(9, |obs| agent.act(obs, Mode::Eval).unwrap().0)
+        })
+        .collect()
+}
+
+/// Stated margin: the median over three seeds of the evaluation return after training is at
+/// least 3 above the random policy's mean (about 3; the best policy's is about 13). The learning
+/// rates are raised so that this takes seconds; free bits are off, as in LVM's and Dreamer's
+/// smoke preset (a one-number state carries less than 1 nat); the pre-tanh penalty is the `cpu`
+/// preset's (without it the actor's mean saturates on some seeds and drives into a wall).
+#[test]
+fn dreamerv3_beats_the_random_policy_on_a_task_it_cannot_fail() {
+    tch::set_num_threads(1);
+    let mut finals: Vec<f32> = (0..3)
+        .map(|seed| {
+            let seed = format!("seed={seed}");
+            let sets = [
+                seed.as_str(),
+                "dreamerv3.actor_lr=0.0003",
+                "dreamerv3.preact_penalty=0.1",
+            ];
+            let returns = centre_training(&sets, 8);
+            eprintln!("{seed}: evaluation returns by round {returns:.1?}");
+            returns[returns.len() - 1]
+        })
+        .collect();
+    finals.sort_by(f32::total_cmp);
     let mut rng = ChaCha8Rng::seed_from_u64(1);
-    let baseline = centre_return(9, |_| vec![rng.random_range(-1.0..1.0f32); 2]);
-    agent.begin_evaluation(0);
-    let learned = centre_return(9, |obs| agent.act(obs, Mode::Eval).unwrap().0);
-    eprintln!("evaluation return {learned:.2} vs random policy {baseline:.2}");
+    let random: f32 = (0..10)
+        .map(|_| centre_return(9, |_| vec![rng.random_range(-1.0..1.0f32); 2]))
+        .sum::<f32>()
+        / 10.0;
+    eprintln!(
+        "median {:.2} vs the random policy's mean {random:.2}",
+        finals[1]
+    );
     assert!(
-        learned > baseline + 3.0,
-        "return {learned:.2} vs the random policy's {baseline:.2}"
+        finals[1] > random + 3.0,
+        "final returns {finals:.2?} vs the random policy's {random:.2}"
     );
 }
 

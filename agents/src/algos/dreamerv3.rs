@@ -478,13 +478,6 @@ pub struct V3State {
 }
 
 impl V3State {
-    fn zeros(c: &V3Config, n: i64, device: Device) -> V3State {
-        V3State {
-            deter: Tensor::zeros([n, c.deter], (Kind::Float, device)),
-            stoch: Tensor::zeros([n, c.stoch * c.classes], (Kind::Float, device)),
-        }
-    }
-
     pub fn feat(&self) -> Tensor {
         Tensor::cat(&[&self.deter, &self.stoch], -1)
     }
@@ -496,10 +489,12 @@ impl V3State {
         }
     }
 
-    fn masked(&self, keep: &Tensor) -> V3State {
+    /// This state where `keep` [N, 1] is 1, `other` where it is 0.
+    fn or_where_not(&self, keep: &Tensor, other: &V3State) -> V3State {
+        let mix = |a: &Tensor, b: &Tensor| a * keep + b * (1.0 - keep);
         V3State {
-            deter: &self.deter * keep,
-            stoch: &self.stoch * keep,
+            deter: mix(&self.deter, &other.deter),
+            stoch: mix(&self.stoch, &other.stoch),
         }
     }
 }
@@ -525,6 +520,8 @@ pub struct V3WorldModel {
     reward: NormMlp,
     cont: NormMlp,
     pub twohot: TwoHot,
+    /// The learned initial state's pre-tanh h [deter].
+    initial: Tensor,
 }
 
 /// What a world-model loss produces besides the scalar.
@@ -571,6 +568,7 @@ impl V3WorldModel {
             reward: NormMlp::new(&(&p / "reward"), feat, c, c.bins, true),
             cont: NormMlp::new(&(&p / "cont"), feat, c, 1, false),
             twohot: TwoHot::new(c.bins, device),
+            initial: p.zeros("initial", &[c.deter]),
             cfg: c.clone(),
             codec,
             vs,
@@ -639,6 +637,15 @@ impl V3WorldModel {
         Self::state(deter, &sample_straight_through(&post, rng))
     }
 
+    /// The state every episode starts from, `n` times: h = tanh(learned), z the prior's mode
+    /// given h (DreamerV3's `initial: learned`).
+    fn initial(&self, n: i64) -> V3State {
+        let deter = self.initial.tanh().unsqueeze(0).expand([n, self.cfg.deter], false);
+        let prior = self.probs(&self.img_logits.forward(&self.img_out.forward(&deter.detach())));
+        let mode = prior.argmax(-1, false).one_hot(self.cfg.classes).to_kind(Kind::Float);
+        Self::state(deter, &mode)
+    }
+
     /// Predicted rewards [N] of states [N, feat].
     pub fn reward(&self, feat: &Tensor) -> Tensor {
         self.twohot.decode(&self.reward.forward(feat))
@@ -654,13 +661,14 @@ impl V3WorldModel {
     fn observe(&self, embed: &Tensor, batch: &WmBatch, rng: &mut TorchRng) -> (V3State, Tensor, Tensor) {
         let size = embed.size();
         let (b, t) = (size[0], size[1]);
-        let mut state = V3State::zeros(&self.cfg, b, embed.device());
+        let initial = self.initial(b);
+        let mut state = self.initial(b);
         let (mut deters, mut stochs, mut dyns, mut reps) = (vec![], vec![], vec![], vec![]);
         for i in 0..t {
             if i > 0 {
-                // A new episode inside the sequence starts from the zero state, as at t = 0.
+                // A new episode inside the sequence starts from the initial state, as at t = 0.
                 let keep = batch.is_first.select(1, i).neg().g_add_scalar(1.0).unsqueeze(-1);
-                state = state.masked(&keep);
+                state = state.or_where_not(&keep, &initial);
             }
             let (deter, prior) = self.prior_step(&state, &batch.actions.select(1, i));
             let post = self.posterior(&deter, &embed.select(1, i));
@@ -1038,7 +1046,7 @@ impl Learner for DreamerV3Learner {
         let (prev, prev_action) = match self.act_state.take() {
             Some(s) if !obs.is_first => s,
             _ => (
-                V3State::zeros(&self.cfg, 1, device),
+                self.wm.initial(1),
                 Tensor::zeros([1, self.actor.action_dim], (Kind::Float, device)),
             ),
         };
@@ -1073,10 +1081,9 @@ impl Learner for DreamerV3Learner {
 
     fn reconstruct(&self, steps: &Steps) -> Option<(Tensor, Tensor)> {
         let (frames, actions, context) = (&steps.frames, &steps.actions, steps.context);
-        let device = frames.device();
         let embed = self.wm.embed(frames);
-        let mut filtered = V3State::zeros(&self.cfg, 1, device);
-        let mut dreamed = V3State::zeros(&self.cfg, 1, device);
+        let mut filtered = self.wm.initial(1);
+        let mut dreamed = self.wm.initial(1);
         let (mut post_feats, mut open_feats) = (Vec::new(), Vec::new());
         for i in 0..frames.size()[0] {
             let action = actions.get(i).unsqueeze(0);
