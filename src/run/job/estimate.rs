@@ -5,8 +5,9 @@
 //!
 //! seconds = env steps × env cost + agent decisions × act cost + pretraining updates × model
 //! update cost + training updates × update cost + evaluation episodes (at most `max_steps`
-//! each: an upper bound) × (env + act cost). Checkpoints and CSV rows are left out: they cost
-//! under 1 % of a job (`time split` in the job's log).
+//! each: an upper bound) × (env + act cost, per episode of the batch that evaluates them side
+//! by side). Checkpoints and CSV rows are left out: they cost under 1 % of a job (`time
+//! split` in the job's log).
 
 use crate::run::plan::{Job, Plan};
 use agents::{Agent, Mode};
@@ -26,6 +27,11 @@ pub struct Costs {
     pub model_update_s: f64,
     /// One full update (model and behaviour).
     pub update_s: f64,
+    /// One env step of one episode in an evaluation's batch (a `VecEnv` of
+    /// `run.eval_episodes`, all cameras drawn at once).
+    pub eval_env_step_s: f64,
+    /// One decision of one episode in an evaluation's batch (`act_batch`).
+    pub eval_act_s: f64,
 }
 
 /// What a job's schedule amounts to, from its plan alone.
@@ -70,8 +76,8 @@ impl Work {
             + self.decisions as f64 * c.act_s
             + self.pretrain_updates as f64 * c.model_update_s
             + self.updates as f64 * c.update_s
-            + self.eval_steps as f64 * c.env_step_s
-            + eval_decisions as f64 * c.act_s
+            + self.eval_steps as f64 * c.eval_env_step_s
+            + eval_decisions as f64 * c.eval_act_s
     }
 }
 
@@ -106,6 +112,8 @@ pub fn calibrate(plan: &Plan) -> Result<Calibration> {
     sim::render::set_adapter_choice(plan.harness.render_adapter)?;
     let mut env = sim::DrivingEnv::new(&sc).context("creating the env")?;
     let (env_step_s, frame) = time_env(&mut env, &sc)?;
+    let eval_n = plan.harness.eval_episodes.max(1) as usize;
+    let eval_env_step_s = time_eval_envs(&sc, eval_n, plan.harness.action_repeat)?;
     let mut cal = Calibration::default();
     for (name, cfg) in &plan.agents {
         let mut cfg = cfg.clone();
@@ -124,15 +132,26 @@ pub fn calibrate(plan: &Plan) -> Result<Calibration> {
             let obs = observation(&frame, std::mem::take(&mut first));
             agent.act(&obs, Mode::Explore).map(|_| ())
         })?;
+        let batch: Vec<_> = (0..eval_n).map(|_| observation(&frame, false)).collect();
+        agent.begin_evaluation(0);
+        let mut first = true;
+        let eval_act_s = time_each(Duration::from_millis(300), 20, || {
+            let mut obs = batch.clone();
+            let is_first = std::mem::take(&mut first);
+            obs.iter_mut().for_each(|o| o.is_first = is_first);
+            agent.act_batch(&obs, Mode::Eval).map(|_| ())
+        })? / eval_n as f64;
         let budget = Duration::from_secs(1);
         let model_update_s = time_each(budget, 3, || agent.train_model(1).map(|_| ()))?;
         let update_s = time_each(budget, 3, || agent.train(1).map(|_| ()))?;
         cal.method.push(format!(
             "{name}: {:.3} s per update, {:.3} s per pretraining update, {:.1} ms per \
-             decision (batch {} × {}, {} libtorch thread(s))",
+             decision ({:.2} ms per episode evaluating {eval_n} side by side) (batch {} × {}, \
+             {} libtorch thread(s))",
             update_s,
             model_update_s,
             act_s * 1e3,
+            eval_act_s * 1e3,
             cfg.train.batch,
             cfg.train.seq_len,
             plan.threads_per_job
@@ -144,15 +163,19 @@ pub fn calibrate(plan: &Plan) -> Result<Calibration> {
                 act_s,
                 model_update_s,
                 update_s,
+                eval_env_step_s,
+                eval_act_s,
             },
         );
     }
     cal.method.insert(
         0,
         format!(
-            "env: {:.2} ms per step on `{}` with the camera",
+            "env: {:.2} ms per step on `{}` with the camera ({:.2} ms per episode's step \
+             evaluating {eval_n} side by side)",
             env_step_s * 1e3,
-            first.scenario
+            first.scenario,
+            eval_env_step_s * 1e3
         ),
     );
     Ok(cal)
@@ -182,6 +205,27 @@ fn time_env(env: &mut sim::DrivingEnv, sc: &sim::Scenario) -> Result<(f64, Vec<u
         n += 1;
     }
     Ok((t0.elapsed().as_secs_f64() / n as f64, frame))
+}
+
+/// Mean seconds of one env's step in an evaluation batch of `n` envs (decisions of `repeat`
+/// steps, episodes restarted by the batch's auto-reset).
+fn time_eval_envs(sc: &sim::Scenario, n: usize, repeat: u32) -> Result<f64> {
+    let mut envs = sim::VecEnv::new(sc, n).context("creating the evaluation envs")?;
+    envs.reset(0)?;
+    let actions = vec![
+        sim::Action {
+            accel: 0.5,
+            steer: 0.0
+        };
+        n
+    ];
+    let (mut decisions, t0) = (0u32, Instant::now());
+    while decisions < 200 && (decisions < 10 || t0.elapsed() < Duration::from_millis(500)) {
+        envs.step_repeated(&actions, repeat)?;
+        decisions += 1;
+    }
+    let steps = decisions as f64 * repeat.max(1) as f64 * n as f64;
+    Ok(t0.elapsed().as_secs_f64() / steps)
 }
 
 /// `steps` transitions in episodes of 100 (or one sequence length), all showing `frame`.
@@ -266,6 +310,8 @@ impl Costs {
             act_s: 0.0,
             model_update_s: per_update,
             update_s: per_update,
+            eval_env_step_s: other,
+            eval_act_s: 0.0,
         })
     }
 }
