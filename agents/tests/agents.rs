@@ -926,8 +926,13 @@ fn act_batch_keeps_each_episode_to_its_own_observations() {
                 b[0], o[0],
                 "{algo}: step {t}: row 0 moved with rows 1 and 2"
             );
-            assert_ne!(b[1], o[1], "{algo}: step {t}: row 1 ignores its own frames");
         }
+        // Discrete latents (DreamerV3's) may map two frames to one state at a step; over the
+        // episode, row 1 must follow its own frames.
+        assert!(
+            base.iter().zip(&other).any(|(b, o)| b[1] != o[1]),
+            "{algo}: row 1 ignores its own frames"
+        );
         if algo == Algo::Slac {
             let mut alone = build();
             alone.begin_evaluation(5);

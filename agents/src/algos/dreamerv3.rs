@@ -1046,8 +1046,8 @@ impl Learner for DreamerV3Learner {
         let (prev, prev_action) = match self.act_state.take() {
             Some(s) if !obs.is_first => s,
             _ => (
-                self.wm.initial(1),
-                Tensor::zeros([1, self.actor.action_dim], (Kind::Float, device)),
+                self.wm.initial(obs.rows()),
+                Tensor::zeros([obs.rows(), self.actor.action_dim], (Kind::Float, device)),
             ),
         };
         let state = self.wm.observe_step(&prev, &prev_action, &embed, rng);
