@@ -25,6 +25,7 @@ pub mod eval;
 pub mod progress;
 pub mod recon;
 pub mod stop;
+pub mod tensorboard;
 
 use super::actions::{ActionMap, GaussianPolicy};
 use super::episode::{observation, step_repeated, EpisodeStats};
@@ -40,18 +41,32 @@ use sim::env::Env;
 use sim::DrivingEnv;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
+use tensorboard::JobBoard;
 
 struct Logs {
     curve: CsvLog<CurveRow>,
     eval: CsvLog<EvalRow>,
     train: CsvLog<TrainRow>,
+    /// The same rows as TensorBoard events (`run.tensorboard`).
+    board: Option<JobBoard>,
+}
+
+/// A row into its CSV, then onto the board.
+fn append<R: tensorboard::Plotted>(
+    csv: &mut CsvLog<R>,
+    board: &mut Option<JobBoard>,
+    row: &R,
+) -> Result<()> {
+    csv.append(row)?;
+    board.as_mut().map_or(Ok(()), |b| b.row(row))
 }
 
 impl Logs {
     fn sync(&self) -> Result<()> {
         self.curve.sync()?;
         self.eval.sync()?;
-        self.train.sync()
+        self.train.sync()?;
+        self.board.as_ref().map_or(Ok(()), JobBoard::sync)
     }
 
     fn lengths(&self) -> state::CsvLengths {
@@ -111,7 +126,9 @@ pub fn run(run_dir: &Path, plan: &Plan, index: usize) -> Result<()> {
         ..
     } = ctx;
 
-    let mut st = match state::find(&dir)? {
+    let checkpoint = state::find(&dir)?;
+    let resumed = checkpoint.is_some();
+    let mut st = match checkpoint {
         Some(ckpt) => {
             agent
                 .load(&state::agent_dir(&ckpt))
@@ -147,6 +164,11 @@ pub fn run(run_dir: &Path, plan: &Plan, index: usize) -> Result<()> {
         curve: CsvLog::open(&dir.join("curve.csv"), st.csv.curve)?,
         eval: CsvLog::open(&dir.join("eval.csv"), st.csv.eval)?,
         train: CsvLog::open(&dir.join("train.csv"), st.csv.train)?,
+        board: plan
+            .harness
+            .tensorboard
+            .then(|| JobBoard::open(run_dir, &job.dir, resumed.then_some(st.counters.env_step)))
+            .transpose()?,
     };
     let mut runner = Runner {
         dir,
@@ -274,15 +296,20 @@ impl Runner {
             self.report(phase, false);
             if r.terminated || r.truncated {
                 let c = &mut self.st.counters;
-                self.logs.curve.append(&CurveRow {
-                    env_step: c.env_step,
-                    wall_time_s: self.wall_at_start + self.started.elapsed().as_secs_f64(),
-                    episode: c.episode,
-                    episode_return: stats.episode_return,
-                    length: stats.length,
-                    mean_abs_lateral_error_m: stats.mean_abs_lateral_m(),
-                    terminated: stats.terminated,
-                })?;
+                let logs = &mut self.logs;
+                append(
+                    &mut logs.curve,
+                    &mut logs.board,
+                    &CurveRow {
+                        env_step: c.env_step,
+                        wall_time_s: self.wall_at_start + self.started.elapsed().as_secs_f64(),
+                        episode: c.episode,
+                        episode_return: stats.episode_return,
+                        length: stats.length,
+                        mean_abs_lateral_error_m: stats.mean_abs_lateral_m(),
+                        terminated: stats.terminated,
+                    },
+                )?;
                 c.episode += 1;
                 self.last_return = Some(stats.episode_return);
                 return Ok(());
@@ -413,7 +440,7 @@ impl Runner {
         }
         let row = TrainRow::new(c.updates, c.env_step, c.pending.means());
         c.pending = Default::default();
-        self.logs.train.append(&row)
+        append(&mut self.logs.train, &mut self.logs.board, &row)
     }
 
     fn at_episode_boundary(&mut self) -> Result<()> {
@@ -461,9 +488,12 @@ impl Runner {
         self.write_train_row()
     }
 
-    fn evaluate(&mut self, record: bool) -> Result<EvalResult> {
+    /// An evaluation, and the reconstruction figure of its first episode when `record` (for
+    /// `recon.png`) or TensorBoard asks for it.
+    fn evaluate(&mut self, record: bool) -> Result<(EvalResult, Option<image::RgbImage>)> {
         self.report("eval", true);
-        let frames = if record { recon::FRAMES } else { 0 };
+        let figure = record || self.logs.board.is_some();
+        let frames = if figure { recon::FRAMES } else { 0 };
         let result = evaluate(
             &mut self.env,
             &self.scenario,
@@ -478,7 +508,12 @@ impl Runner {
         )
         .context("evaluation")?;
         let row = result.record(self.st.counters.env_step);
-        self.logs.eval.append(&row)?;
+        let logs = &mut self.logs;
+        append(&mut logs.eval, &mut logs.board, &row)?;
+        let figure = recon::figure(&result.recording, self.agent.as_mut())?;
+        if let (Some(board), Some(img)) = (&mut self.logs.board, &figure) {
+            board.image("eval/reconstruction", row.env_step, img)?;
+        }
         log::info!(
             "{}: eval at env step {}: return {} lateral error {} m, {}/{} episodes completed",
             self.job.dir,
@@ -488,7 +523,7 @@ impl Runner {
             row.completed.unwrap_or_default(),
             row.episodes
         );
-        Ok(result)
+        Ok((result, figure))
     }
 
     fn checkpoint(&mut self) -> Result<()> {
@@ -511,12 +546,9 @@ impl Runner {
 
     fn finish(&mut self) -> Result<()> {
         self.write_train_row()?;
-        let result = self.evaluate(true)?;
-        recon::write(
-            &self.dir.join("recon.png"),
-            &result.recording,
-            self.agent.as_mut(),
-        )?;
+        if let (_, Some(figure)) = self.evaluate(true)? {
+            recon::save(&self.dir.join("recon.png"), &figure)?;
+        }
         self.st.counters.finished = true;
         self.checkpoint()?;
         state::mark_done(&self.dir, self.st.counters.env_step)?;

@@ -45,6 +45,10 @@ pub struct HarnessConfig {
     /// What the agent observes (see [`ObsMode`]): `run.obs = "state"` trains without pixels.
     #[serde(default)]
     pub obs: ObsMode,
+    /// TensorBoard event files of every job as it trains, in the run's `tb/` tree
+    /// (docs/tensorboard.md); `false` writes none. Absent in runs made before it: on.
+    #[serde(default = "on")]
+    pub tensorboard: bool,
     /// Test hook: a NaN in the loss of `inject_nan_into` at the N-th update (from 1,
     /// pretraining counted), to exercise `on_nonfinite`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -53,6 +57,10 @@ pub struct HarnessConfig {
     /// actor, critic1, critic2.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub inject_nan_into: Option<String>,
+}
+
+fn on() -> bool {
+    true
 }
 
 /// What the harness does when an update meets a NaN or ±inf (the agents detect it at the
@@ -95,6 +103,7 @@ impl HarnessConfig {
         on_nonfinite: OnNonFinite::Stop,
         render_adapter: sim::render::AdapterChoice::Software,
         obs: ObsMode::Image,
+        tensorboard: true,
         inject_nan_at_update: None,
         inject_nan_into: None,
     };

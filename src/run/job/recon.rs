@@ -34,9 +34,10 @@ fn register_font() {
     });
 }
 
-pub fn write(path: &Path, rec: &Recording, agent: &mut dyn agents::Agent) -> Result<()> {
+/// The figure of `rec` (none when nothing was recorded), for `recon.png` and TensorBoard.
+pub fn figure(rec: &Recording, agent: &mut dyn agents::Agent) -> Result<Option<image::RgbImage>> {
     if rec.frames == 0 {
-        return Ok(());
+        return Ok(None);
     }
     let recon = agent
         .reconstruct(&rec.images, &rec.actions, CONTEXT)
@@ -46,14 +47,14 @@ pub fn write(path: &Path, rec: &Recording, agent: &mut dyn agents::Agent) -> Res
         rows.push((r.posterior.as_slice(), "reconstructed"));
         rows.push((r.open_loop.as_slice(), "open-loop|prediction"));
     } else {
-        log::info!(
-            "{}: the agent has no reconstruction; only real frames",
-            path.display()
-        );
+        log::debug!("the agent has no reconstruction; the figure shows real frames only");
     }
     let stride = (rec.frames / COLUMNS).max(1);
     let picks: Vec<usize> = (0..rec.frames).step_by(stride).take(COLUMNS).collect();
-    let img = compose(&rows, &picks, recon.is_some())?;
+    compose(&rows, &picks, recon.is_some()).map(Some)
+}
+
+pub fn save(path: &Path, img: &image::RgbImage) -> Result<()> {
     crate::io::write_atomically(path, |tmp| {
         img.save_with_format(tmp, image::ImageFormat::Png)
             .with_context(|| format!("writing {}", tmp.display()))
