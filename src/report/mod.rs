@@ -18,6 +18,7 @@ mod reference;
 mod sources;
 pub mod stats;
 mod summary;
+mod tensorboard;
 
 use crate::run::plan::Plan;
 use anyhow::{bail, Context, Result};
@@ -102,6 +103,7 @@ pub fn run(args: ReportArgs) -> Result<()> {
     crate::io::write_text_atomically(&dir.join("summary.csv"), &summary::csv(&stats)?)?;
     crate::io::write_text_atomically(&dir.join("summary.md"), &summary::markdown(&stats, &cx))?;
     write_curves(dir, &plot::panels(&stats))?;
+    tensorboard::write(dir, plan, &stats)?;
     println!(
         "wrote {}/summary.csv, summary.md, curves.png, curves.svg",
         dir.display()
