@@ -22,6 +22,7 @@ mod sources;
 pub mod stats;
 mod steadiness;
 mod summary;
+mod tensorboard;
 
 use crate::run::plan::Plan;
 use anyhow::{bail, Context, Result};
@@ -116,6 +117,7 @@ pub fn run(args: ReportArgs) -> Result<()> {
     write_png(dir, "curves_per_seed.png", |p| {
         plot_seeds::write_png(p, &plot_seeds::panels(&groups, &stats))
     })?;
+    tensorboard::write(dir, plan, &stats)?;
     println!(
         "wrote {}/summary.csv, steadiness.csv, summary.md, curves.png, curves.svg, \
          curves_per_seed.png",
