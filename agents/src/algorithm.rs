@@ -35,7 +35,14 @@ pub trait Algorithm: Debug + Send + Sync {
         train.batch
     }
 
-    /// Checks the sections' ranges, and how they fit the schedule; errors name the field.
+    /// The documented range of every numeric setting of the sections, by section
+    /// (`("model", RANGES)`, keys within it such as `lr` or `actor.units`): the config checks
+    /// them in one place (`crate::ranges::check`) and `bench config show` prints them. A
+    /// numeric setting without one fails `config`'s tests.
+    fn ranges(&self) -> Vec<crate::ranges::Section>;
+
+    /// Checks what the ranges cannot: how settings fit each other and the schedule; errors
+    /// name the field.
     fn validate(&self, train: &TrainConfig) -> Result<()>;
 
     /// The agent these sections describe; `record` is the whole config, as its checkpoints

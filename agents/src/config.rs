@@ -13,6 +13,7 @@ use crate::device::DeviceChoice;
 use crate::error::{AgentError, Result};
 use crate::pixels::PixelScaling;
 use crate::precision::{Precision, Resolution};
+use crate::ranges::{at_least, within, Section, Setting};
 use crate::shared::Shared;
 pub use crate::shared::TrainConfig;
 use serde::{Deserialize, Serialize};
@@ -173,15 +174,22 @@ impl AgentConfig {
         Ok(cfg)
     }
 
-    /// Checks ranges; errors name the field.
+    /// Every numeric setting's range, by section: the shared ones, then the algorithm's.
+    pub fn ranges(&self) -> Vec<Section> {
+        let mut all = vec![("", SHARED_RANGES), ("train", TRAIN_RANGES)];
+        all.extend(self.algorithm.sections().ranges());
+        all
+    }
+
+    /// Checks every setting's range ([`AgentConfig::ranges`], in one place: `crate::ranges`),
+    /// then what relates settings to each other; errors name the field.
     pub fn validate(&self) -> Result<()> {
         let bad = |field: &str, why: &str| Err(AgentError::Config(format!("`{field}` {why}")));
-        if let Some(key) = crate::overrides::first_non_finite(&self.schema()?) {
+        let tree = self.schema()?;
+        if let Some(key) = crate::overrides::first_non_finite(&tree) {
             return bad(&key, "must be a finite number");
         }
-        if self.train.batch == 0 || self.train.seq_len < 2 {
-            return bad("train", "needs batch >= 1 and seq_len >= 2");
-        }
+        crate::ranges::check(&tree, &self.ranges(), "")?;
         if let Some(r) = &self.precision_resolved {
             if r.precision == Precision::Auto {
                 return bad(
@@ -189,9 +197,6 @@ impl AgentConfig {
                     "must be fp32 or bf16, never auto",
                 );
             }
-        }
-        if self.threads < 0 {
-            return bad("threads", "must be >= 0");
         }
         // The replay must hold at least one batch of distinct steps, or sampling can never
         // fill a batch (and fails mid-run, far from the setting that caused it).
@@ -209,6 +214,24 @@ impl AgentConfig {
         self.algorithm.sections().validate(&self.train)
     }
 }
+
+/// The ranges of the settings every algorithm shares (the top level of the config).
+const SHARED_RANGES: &[Setting] = &[
+    at_least("seed", 0.0).meaning("each job's own: --seeds N gives seeds 0 to N-1"),
+    within("threads", 0.0, 1024.0)
+        .meaning("libtorch threads per job; 0: the cores divided among the jobs run at once"),
+];
+
+/// The replay and update schedule's ranges (`train.*`).
+const TRAIN_RANGES: &[Setting] = &[
+    at_least("batch", 1.0),
+    at_least("seq_len", 2.0),
+    at_least("replay_capacity", 1.0).meaning("and at least batch × seq_len"),
+    at_least("prefill_steps", 0.0),
+    at_least("pretrain_updates", 0.0),
+    at_least("train_every", 1.0).meaning("env steps between training rounds"),
+    at_least("updates_per_train", 1.0).meaning("0 would train nothing"),
+];
 
 impl SavedConfig for AgentConfig {
     fn to_toml(&self) -> Result<String> {
@@ -404,6 +427,106 @@ mod tests {
         }
     }
 
+    /// Every numeric setting of every algorithm (a new one included: `Algo::ALL`) has a
+    /// declared range, and no declared range names a setting that is gone.
+    #[test]
+    fn every_numeric_setting_of_every_algorithm_has_a_range() {
+        for algo in Algo::ALL {
+            for preset in [Preset::Paper, Preset::Cpu, Preset::Smoke] {
+                let cfg = AgentConfig::preset(algo, preset);
+                let tree = cfg.schema().unwrap();
+                let ranges = cfg.ranges();
+                let undeclared = crate::ranges::undeclared(&tree, &ranges);
+                assert!(undeclared.is_empty(), "{algo}: no range for {undeclared:?}");
+                let stale = crate::ranges::stale(&tree, &ranges);
+                assert!(stale.is_empty(), "{algo}: ranges of no setting {stale:?}");
+            }
+        }
+    }
+
+    /// The settings issue 32 found unchecked, each refused with its key and range.
+    #[test]
+    fn out_of_range_agent_settings_are_refused_naming_the_key() {
+        let cases = [
+            (
+                Algo::Lvm,
+                "lvm.actor_lr=-1",
+                "`lvm.actor_lr` must be > 0, got -1",
+            ),
+            (
+                Algo::Lvm,
+                "lvm.critic_lr=-0.1",
+                "`lvm.critic_lr` must be > 0",
+            ),
+            (
+                Algo::Dreamer,
+                "model.grad_clip=-1",
+                "`model.grad_clip` must be > 0",
+            ),
+            (
+                Algo::Lvm,
+                "model.kl_scale=-1",
+                "`model.kl_scale` must be >= 0",
+            ),
+            (
+                Algo::Dreamer,
+                "model.cont_scale=-2",
+                "`model.cont_scale` must be >= 0",
+            ),
+            (
+                Algo::Lvm,
+                "model.adam_eps=0",
+                "`model.adam_eps` must be > 0, got 0",
+            ),
+            (
+                Algo::Dreamer,
+                "dreamer.adam_eps=-1",
+                "`dreamer.adam_eps` must be > 0",
+            ),
+            (
+                Algo::Lvm,
+                "lvm.actor.units=0",
+                "`lvm.actor.units` must be >= 1",
+            ),
+            (
+                Algo::Lvm,
+                "train.train_every=0",
+                "`train.train_every` must be >= 1",
+            ),
+            (
+                Algo::Slac,
+                "train.updates_per_train=0",
+                "`train.updates_per_train` must be >= 1",
+            ),
+            (
+                Algo::Slac,
+                "slac.alpha_lr=-1",
+                "`slac.alpha_lr` must be > 0",
+            ),
+            (
+                Algo::Slac,
+                "slac.tau=2",
+                "`slac.tau` must be in [0, 1], got 2",
+            ),
+            (Algo::Lvm, "threads=5000", "`threads` must be in [0, 1024]"),
+            (Algo::Lvm, "threads=-1", "`threads` must be in [0, 1024]"),
+        ];
+        for (algo, set, want) in cases {
+            let e = AgentConfig::preset(algo, Preset::Smoke)
+                .with_overrides(&[set])
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(want), "{algo} {set}: {e}");
+        }
+        // The same ranges hold for a config read from a file (run.toml, a checkpoint's).
+        let text = AgentConfig::preset(Algo::Lvm, Preset::Smoke)
+            .to_toml()
+            .unwrap()
+            .replace("actor_lr = 0.0001", "actor_lr = -1.0");
+        let e = AgentConfig::from_toml(&text).unwrap_err().to_string();
+        assert!(e.contains("`lvm.actor_lr` must be > 0"), "{e}");
+    }
+
     #[test]
     fn overrides_set_known_keys_and_reject_unknown_keys_and_wrong_types() {
         let base = AgentConfig::preset(Algo::Lvm, Preset::Smoke);
@@ -431,6 +554,15 @@ mod tests {
             ("lvm.n_critics=3", "n_critics"),
             ("model.lr=nan", "`model.lr` must be a finite number"),
             ("model.lr=inf", "`model.lr` must be a finite number"),
+            (
+                "model.lr=NaN",
+                "`model.lr` must be a finite number, got `NaN`",
+            ),
+            (
+                "model.lr=1e400",
+                "`model.lr` must be a finite number, got `1e400`",
+            ),
+            ("model.lr=-Infinity", "`model.lr` must be a finite number"),
             (
                 "train.replay_capacity=1",
                 "`train.replay_capacity` must be >=",

@@ -25,6 +25,7 @@ pub mod part_clock;
 pub mod perf;
 pub mod pixels;
 pub mod precision;
+pub mod ranges;
 pub mod replay;
 pub mod returns;
 pub mod rng;

@@ -75,6 +75,18 @@ pub fn set(tree: &mut toml::Value, schema: &toml::Value, key: &str, raw: &str) -
     }
     let new = match (expected, parse_value(raw)) {
         (toml::Value::Float(_), toml::Value::Integer(i)) => toml::Value::Float(i as f64),
+        // Spellings TOML refuses but a user means as a number (`NaN`, `Infinity`, `1e400`,
+        // which overflows): named as what they are, not as a string given for a float.
+        (toml::Value::Float(_), toml::Value::String(_))
+            if raw.parse::<f64>().is_ok_and(|f| !f.is_finite()) =>
+        {
+            let why = if raw.to_ascii_lowercase().contains('e') && !raw.contains("inf") {
+                " (beyond the largest float)"
+            } else {
+                ""
+            };
+            return err(format!("`{key}` must be a finite number, got `{raw}`{why}"));
+        }
         (_, toml::Value::Float(f)) if !f.is_finite() => {
             return err(format!("`{key}` must be a finite number, got `{raw}`"))
         }

@@ -7,9 +7,10 @@
 use crate::agent::{Agent, Metrics};
 use crate::algorithm::Algorithm;
 use crate::checkpoint::SavedConfig;
-use crate::error::{AgentError, Result};
+use crate::error::Result;
 use crate::imagination::{ImagMetrics, ImaginationConfig, ImaginationLearner};
 use crate::optim::Adam;
+use crate::ranges::{above, at_least, within, Section, Setting};
 use crate::rng::TorchRng;
 use crate::rssm::{LatentState, RssmConfig, WmBatch, WmOutput, WorldModel};
 use crate::shared::{Shared, TrainConfig};
@@ -311,10 +312,13 @@ where
         imag.critic_layers = 2;
     }
 
+    fn ranges(&self) -> Vec<Section> {
+        vec![("model", MODEL_RANGES), (T::SECTION, IMAGINATION_RANGES)]
+    }
+
+    /// Every setting of the two sections stands alone: its range says it all.
     fn validate(&self, _train: &TrainConfig) -> Result<()> {
-        let (model, imag) = self.parts();
-        validate_model(model)?;
-        validate_imagination(T::SECTION, imag)
+        Ok(())
     }
 
     fn build(
@@ -345,36 +349,44 @@ impl WorldModelConfig {
     }
 }
 
-fn validate_model(m: &RssmConfig) -> Result<()> {
-    let bad = |why: &str| Err(AgentError::Config(format!("`model` {why}")));
-    if m.deter < 1 || m.stoch < 1 || m.hidden < 1 || m.depth < 1 || m.dense_units < 1 {
-        return bad("sizes must be >= 1");
-    }
-    if m.image_std <= 0.0 || m.min_std < 0.0 || m.free_nats < 0.0 || m.lr <= 0.0 {
-        return bad("image_std and lr must be > 0, min_std and free_nats >= 0");
-    }
-    Ok(())
-}
+/// The world model's ranges (`model.*`), for LVM and Dreamer alike.
+pub const MODEL_RANGES: &[Setting] = &[
+    at_least("deter", 1.0),
+    at_least("stoch", 1.0),
+    at_least("hidden", 1.0),
+    at_least("depth", 1.0),
+    at_least("dense_units", 1.0),
+    at_least("reward_layers", 1.0),
+    at_least("cont_layers", 1.0),
+    at_least("cont_scale", 0.0),
+    at_least("min_std", 0.0),
+    above("image_std", 0.0),
+    at_least("free_nats", 0.0),
+    at_least("kl_scale", 0.0),
+    above("lr", 0.0),
+    above("adam_eps", 0.0),
+    above("grad_clip", 0.0),
+];
 
-fn validate_imagination(name: &str, c: &ImaginationConfig) -> Result<()> {
-    let bad = |f: &str, why: &str| Err(AgentError::Config(format!("`{name}.{f}` {why}")));
-    if c.traj_num < 1 {
-        return bad("traj_num", "must be >= 1");
-    }
-    if c.horizon < 1 {
-        return bad("horizon", "must be >= 1");
-    }
-    if !(1..=2).contains(&c.n_critics) {
-        return bad("n_critics", "must be 1 or 2");
-    }
-    if !(0.0..=1.0).contains(&c.gamma) || !(0.0..=1.0).contains(&c.lambda) {
-        return bad("gamma/lambda", "must lie in [0, 1]");
-    }
-    if c.max_rollouts < 1 {
-        return bad("max_rollouts", "must be >= 1");
-    }
-    if c.expl_noise < 0.0 {
-        return bad("expl_noise", "must be >= 0");
-    }
-    Ok(())
-}
+/// The imagination learner's ranges (`lvm.*`, `dreamer.*`).
+pub const IMAGINATION_RANGES: &[Setting] = &[
+    at_least("traj_num", 1.0),
+    at_least("horizon", 1.0),
+    within("gamma", 0.0, 1.0),
+    within("lambda", 0.0, 1.0),
+    within("n_critics", 1.0, 2.0),
+    at_least("critic_units", 1.0),
+    at_least("critic_layers", 1.0),
+    above("actor_lr", 0.0),
+    above("critic_lr", 0.0),
+    above("adam_eps", 0.0),
+    above("grad_clip", 0.0),
+    at_least("expl_noise", 0.0),
+    at_least("max_rollouts", 1.0),
+    at_least("actor.units", 1.0),
+    at_least("actor.layers", 1.0),
+    above("actor.init_std", 0.0),
+    above("actor.mean_scale", 0.0),
+    at_least("actor.min_std", 0.0),
+    at_least("actor.preact_penalty", 0.0),
+];

@@ -16,6 +16,7 @@ use crate::nets::{Activation, ConvDecoder, ConvEncoder, Mlp};
 use crate::optim::Adam;
 use crate::roofline::PartFlops;
 use crate::part_clock;
+use crate::ranges::{above, at_least, within, Section, Setting};
 use crate::rng::TorchRng;
 use crate::shared::{Shared, TrainConfig};
 use crate::shell::{ActInput, AgentShell, Ctx, Init, Learner, Steps};
@@ -84,19 +85,28 @@ impl SlacConfig {
         }
     }
 
-    pub fn validate(&self) -> Result<()> {
-        let bad = |f: &str, why: &str| Err(AgentError::Config(format!("`slac.{f}` {why}")));
-        if self.seq_len < 3 {
-            return bad("seq_len", "must be >= 3 (a history and one transition)");
-        }
-        if !(0.0..=1.0).contains(&self.tau) || !(0.0..=1.0).contains(&self.gamma) {
-            return bad("tau/gamma", "must lie in [0, 1]");
-        }
-        if self.z1 < 1 || self.z2 < 1 || self.depth < 1 || self.init_alpha <= 0.0 {
-            return bad("z1/z2/depth/init_alpha", "must be positive");
-        }
-        Ok(())
-    }
+    /// The documented range of every setting (`slac.*`), checked by the config.
+    pub const RANGES: &'static [Setting] = &[
+        at_least("z1", 1.0),
+        at_least("z2", 1.0),
+        at_least("depth", 1.0),
+        at_least("hidden", 1.0),
+        at_least("feature_dim", 1.0),
+        above("decoder_std", 0.0),
+        at_least("min_std", 0.0),
+        at_least("seq_len", 3.0).meaning("a history and one transition"),
+        at_least("model_batch", 1.0),
+        at_least("sac_batch", 1.0),
+        at_least("sac_units", 1.0),
+        at_least("sac_layers", 1.0),
+        above("model_lr", 0.0),
+        above("actor_lr", 0.0),
+        above("critic_lr", 0.0),
+        above("alpha_lr", 0.0),
+        within("gamma", 0.0, 1.0),
+        within("tau", 0.0, 1.0),
+        above("init_alpha", 0.0),
+    ];
 }
 
 /// SLAC's sections of the config: its latent model and SAC, in one table (`slac`).
@@ -169,9 +179,12 @@ impl Algorithm for Slac {
         train.batch.max(self.slac.sac_batch)
     }
 
+    fn ranges(&self) -> Vec<Section> {
+        vec![("slac", SlacConfig::RANGES)]
+    }
+
     fn validate(&self, train: &TrainConfig) -> Result<()> {
         let slac = &self.slac;
-        slac.validate()?;
         if slac.seq_len != train.seq_len || slac.model_batch != train.batch {
             return Err(AgentError::Config(
                 "`slac.seq_len/model_batch` must equal train.seq_len/batch".into(),

@@ -6,7 +6,7 @@
 use crate::agent::{Agent, Metrics};
 use crate::algorithm::Algorithm;
 use crate::checkpoint::SavedConfig;
-use crate::error::{AgentError, Result};
+use crate::error::Result;
 use crate::optim::Adam;
 use crate::rng::TorchRng;
 use crate::shared::{Shared, TrainConfig};
@@ -51,10 +51,12 @@ impl Algorithm for Toy {
 
     fn shrink_smoke(&mut self, _train: &mut TrainConfig) {}
 
+    fn ranges(&self) -> Vec<crate::ranges::Section> {
+        const RANGES: &[crate::ranges::Setting] = &[crate::ranges::above("lr", 0.0)];
+        vec![("toy", RANGES)]
+    }
+
     fn validate(&self, _train: &TrainConfig) -> Result<()> {
-        if self.toy.lr <= 0.0 {
-            return Err(AgentError::Config("`toy.lr` must be > 0".into()));
-        }
         Ok(())
     }
 
