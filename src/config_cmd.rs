@@ -1,6 +1,7 @@
 //! `bench config show`: prints the resolved configuration of one or more algorithms (preset,
 //! then `--set` overrides) and the harness's `run.*` settings, as TOML, exactly as `bench run`
-//! would resolve them.
+//! would resolve them. Each numeric setting carries its documented range as a comment
+//! (`lr = 0.001  # > 0`): the ranges `bench run`, `run-job`, `eval` and `config show` check.
 
 use crate::run::plan::settings::Settings;
 use crate::run::plan::variant;
@@ -82,5 +83,55 @@ fn show(harness: &HarnessConfig, configs: &[(String, AgentConfig)]) -> anyhow::R
             .map(|(label, c)| (label.clone(), c))
             .collect(),
     };
-    Ok(toml::to_string(&shown)?)
+    Ok(with_ranges(&toml::to_string(&shown)?, configs))
+}
+
+/// `text` (the TOML `show` prints) with each numeric setting's range appended as a comment,
+/// found by the table it is under: `[run]`, or `[agents.LABEL...]` and that config's ranges.
+fn with_ranges(text: &str, configs: &[(String, AgentConfig)]) -> String {
+    let run_ranges = [("", HarnessConfig::RANGES)];
+    let mut sections: Vec<agents::ranges::Section> = Vec::new();
+    let mut prefix = String::new();
+    let mut out = String::new();
+    for line in text.lines() {
+        out.push_str(line);
+        if let Some(header) = line.strip_prefix('[').and_then(|l| l.strip_suffix(']')) {
+            (sections, prefix) = table_ranges(header, configs, &run_ranges);
+        } else if let Some((key, _)) = line.split_once(" = ") {
+            let dotted = format!("{prefix}{}", key.trim());
+            if let Some(s) = agents::ranges::range_of(&sections, &dotted) {
+                out.push_str(&format!("  # {}", s.describe()));
+            }
+        }
+        out.push('\n');
+    }
+    out
+}
+
+/// The ranges that hold under the table `header`, and the key prefix within them.
+fn table_ranges(
+    header: &str,
+    configs: &[(String, AgentConfig)],
+    run_ranges: &[agents::ranges::Section],
+) -> (Vec<agents::ranges::Section>, String) {
+    if header == "run" {
+        return (run_ranges.to_vec(), String::new());
+    }
+    let Some(rest) = header.strip_prefix("agents.") else {
+        return (Vec::new(), String::new());
+    };
+    // A label TOML had to quote (`"a.b"`) is matched whole; others end at the first dot.
+    let found = configs.iter().find_map(|(label, cfg)| {
+        let quoted = format!("\"{label}\"");
+        [label.as_str(), quoted.as_str()]
+            .iter()
+            .find_map(|l| rest.strip_prefix(l))
+            .filter(|tail| tail.is_empty() || tail.starts_with('.'))
+            .map(|tail| (cfg, tail.trim_start_matches('.').to_string()))
+    });
+    match found {
+        Some((cfg, tail)) if tail.is_empty() => (cfg.ranges(), String::new()),
+        Some((cfg, tail)) => (cfg.ranges(), format!("{tail}.")),
+        None => (Vec::new(), String::new()),
+    }
 }

@@ -8,7 +8,7 @@ use crate::records::{self, EndedBy, EpisodeRow};
 use crate::run::episode::EpisodeStats;
 use crate::run::job::context::JobContext;
 use crate::run::job::eval::evaluate;
-use crate::run::plan::{eval_seeds_short, RunFile};
+use crate::run::plan::eval_seeds_short;
 use crate::run::state::{self, TimeSplit};
 use anyhow::{bail, Context, Result};
 use std::path::PathBuf;
@@ -27,7 +27,7 @@ pub fn run(args: EvalArgs, adapter: Option<sim::render::AdapterChoice>) -> Resul
     if args.episodes == 0 {
         bail!("--episodes must be >= 1");
     }
-    let file = RunFile::read(&args.run)?;
+    let file = crate::run::launch::run_dir::read_checked(&args.run)?;
     let plan = &file.plan;
     // The run's own adapter, so that the policies see the pixels they were trained on.
     sim::render::set_adapter_choice(adapter.unwrap_or(plan.harness.render_adapter))?;

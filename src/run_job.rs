@@ -26,7 +26,7 @@ pub fn run(args: RunJobArgs) -> Result<()> {
     if std::env::var_os("LP_NUM_THREADS").is_none() {
         std::env::set_var("LP_NUM_THREADS", "1");
     }
-    let file = run_dir::read(&args.dir)?;
+    let file = run_dir::read_checked(&args.dir)?;
     let jobs = &file.plan.jobs;
     let Some(job) = jobs.get(args.index) else {
         bail!(

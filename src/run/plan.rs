@@ -6,11 +6,13 @@
 
 pub mod args;
 pub mod precision;
+pub mod recorded;
 pub mod resolve;
 pub mod settings;
 pub mod variant;
 
 use agents::config::{AgentConfig, Algo, Preset};
+use agents::ranges::{at_least, Setting};
 use anyhow::{bail, Context, Result};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -135,23 +137,21 @@ impl HarnessConfig {
         }
     }
 
+    /// The documented range of every numeric `run.*` setting (checked by [`Self::validate`],
+    /// printed by `bench config show`).
+    pub const RANGES: &'static [Setting] = &[
+        at_least("steps", 1.0).meaning("env steps per job"),
+        at_least("action_repeat", 1.0),
+        at_least("eval_every", 1.0),
+        at_least("eval_episodes", 1.0).meaning("at most the scenario's evaluation seeds"),
+        at_least("checkpoint_every", 1.0),
+        at_least("log_every", 1.0),
+        at_least("inject_nan_at_update", 1.0).meaning("counts updates from 1"),
+    ];
+
     pub fn validate(&self) -> Result<()> {
-        let positive = [
-            ("run.steps", self.steps),
-            ("run.action_repeat", self.action_repeat as u64),
-            ("run.eval_every", self.eval_every),
-            ("run.eval_episodes", self.eval_episodes as u64),
-            ("run.checkpoint_every", self.checkpoint_every),
-            ("run.log_every", self.log_every),
-        ];
-        for (name, v) in positive {
-            if v == 0 {
-                bail!("`{name}` must be >= 1");
-            }
-        }
-        if self.inject_nan_at_update == Some(0) {
-            bail!("`run.inject_nan_at_update` counts updates from 1");
-        }
+        let tree = agents::overrides::to_tree(self)?;
+        agents::ranges::check(&tree, &[("", Self::RANGES)], "run.")?;
         if self.inject_nan_into.is_some() && self.inject_nan_at_update.is_none() {
             bail!("`run.inject_nan_into` needs `run.inject_nan_at_update`");
         }
@@ -261,6 +261,10 @@ pub struct RunFile {
     /// runs made before it was recorded.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub machine: Option<crate::machine::Machine>,
+    /// SHA-256 of `plan` as written (`recorded::plan_digest`): the commands that go on from
+    /// the file refuse a plan edited since (`recorded::check`). Absent in runs made before it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub plan_sha256: Option<String>,
     pub plan: Plan,
 }
 
@@ -274,8 +278,13 @@ impl RunFile {
         toml::from_str(&text).with_context(|| format!("parsing {}", path.display()))
     }
 
+    /// Writes the file with the digest of its plan.
     pub fn write(&self, run_dir: &Path) -> Result<()> {
-        let text = toml::to_string(self).context("serialising run.toml")?;
+        let sealed = RunFile {
+            plan_sha256: Some(recorded::plan_digest(&self.plan)?),
+            ..self.clone()
+        };
+        let text = toml::to_string(&sealed).context("serialising run.toml")?;
         crate::io::write_text_atomically(&run_dir.join(RUN_FILE), &text)
     }
 }
@@ -404,6 +413,30 @@ pub fn split_overrides(overrides: &[String]) -> (Vec<String>, Vec<String>) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Every numeric `run.*` setting has a range, the test hooks included.
+    #[test]
+    fn every_numeric_harness_setting_has_a_range() {
+        let all = HarnessConfig {
+            inject_nan_at_update: Some(1),
+            inject_nan_into: Some("actor".into()),
+            ..HarnessConfig::preset(Preset::Smoke)
+        };
+        let tree = agents::overrides::to_tree(&all).unwrap();
+        let ranges = [("", HarnessConfig::RANGES)];
+        assert!(agents::ranges::undeclared(&tree, &ranges).is_empty());
+        assert!(agents::ranges::stale(&tree, &ranges).is_empty());
+        let e = all
+            .with_overrides(&["run.eval_every=0".into()])
+            .unwrap()
+            .validate()
+            .unwrap_err();
+        assert!(
+            e.to_string()
+                .contains("`run.eval_every` must be >= 1, got 0"),
+            "{e}"
+        );
+    }
 
     #[test]
     fn training_episode_streams_differ_between_jobs() {

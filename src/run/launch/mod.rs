@@ -205,7 +205,7 @@ fn start_over_hint(out: &Path) -> String {
 
 /// `--resume`'s refusal of a plan other than the one in `out`'s run.toml, naming what differs.
 fn check_same_plan(out: &Path, plan: &Plan) -> Result<()> {
-    let saved = RunFile::read(out)?;
+    let saved = super::plan::recorded::read_checked(out).context("--resume")?;
     let (plan, precision_notes) = super::plan::precision::keep_recorded(plan, &saved.plan)?;
     for note in &precision_notes {
         log::warn!("{note}");

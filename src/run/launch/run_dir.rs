@@ -12,6 +12,7 @@ pub fn create(out: &Path, plan: &Plan, machine: Option<Machine>) -> Result<()> {
     let written = RunFile {
         provenance: provenance(),
         machine,
+        plan_sha256: None,
         plan: plan.clone(),
     }
     .write(out);
@@ -54,6 +55,14 @@ fn provenance() -> Provenance {
         libtorch_version: libtorch,
         cores: crate::machine::cores(),
     }
+}
+
+/// The run file of `dir` for a command that runs its jobs (`bench run-job`): read as
+/// [`read`] reads it, and its plan checked as `--resume` checks it
+/// ([`crate::run::plan::recorded::check`]).
+pub fn read_checked(dir: &Path) -> Result<RunFile> {
+    read(dir)?;
+    crate::run::plan::recorded::read_checked(dir)
 }
 
 /// The run file of `dir`, with errors that say what `dir` is instead.
