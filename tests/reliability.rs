@@ -256,14 +256,26 @@ fn corrupt_checkpoints_run_files_results_and_csvs_give_clear_errors_or_documente
     );
     fails_with(&mut eval(&run), &["run.toml", "unknown field `lvm`"]);
     tried += 1;
-    // ... or edited inside the algorithm's config: the checkpoint's own config disagrees.
+    // ... or edited inside the algorithm's config: its plan digest no longer matches, and
+    // without the digest (a run.toml written before it), the checkpoint's own config disagrees.
     let run = tmp.path().join("edited-config");
     copy_run(&whole, &run);
     let toml_path = run.join("run.toml");
     let text = read(&toml_path);
     let edited = text.replacen("lambda = 0.95", "lambda = 0.5", 1);
     assert_ne!(edited, text, "run.toml has no lambda to edit");
-    std::fs::write(&toml_path, edited).unwrap();
+    std::fs::write(&toml_path, &edited).unwrap();
+    fails_with(
+        &mut eval(&run),
+        &["run.toml", "changed after `bench run` wrote it"],
+    );
+    let undigested: String = edited
+        .lines()
+        .filter(|l| !l.starts_with("plan_sha256"))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    assert_ne!(undigested, edited, "run.toml has no plan_sha256");
+    std::fs::write(&toml_path, undigested).unwrap();
     fails_with(&mut eval(&run), &["config.toml", "another config"]);
     tried += 1;
     // ... or torn: a parse error naming the file.

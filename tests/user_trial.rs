@@ -864,3 +864,128 @@ fn recon_png_labels_its_rows_and_marks_where_the_prediction_starts() {
         );
     }
 }
+
+// ---- issue 32, round 3: every setting validated, one plan check ----
+
+/// Issue 32: settings out of their documented range are refused by `bench run` and `bench
+/// config show` alike, naming the key, its range and the value; `NaN` and `1e400` are named
+/// as non-finite numbers; `config show` prints the ranges; `--set seed` (which each job's
+/// own seed overwrote) and a variant that repeats its algorithm's config are refused.
+#[test]
+fn out_of_range_settings_a_set_seed_and_a_no_op_variant_are_refused() {
+    let f = fixture();
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("never");
+    for (set, needle) in [
+        ("lvm.actor_lr=-1", "`lvm.actor_lr` must be > 0, got -1"),
+        ("lvm.critic_lr=-1", "`lvm.critic_lr` must be > 0"),
+        ("model.grad_clip=-1", "`model.grad_clip` must be > 0"),
+        ("model.kl_scale=-1", "`model.kl_scale` must be >= 0"),
+        ("model.cont_scale=-1", "`model.cont_scale` must be >= 0"),
+        ("model.adam_eps=-1", "`model.adam_eps` must be > 0"),
+        ("train.train_every=0", "`train.train_every` must be >= 1"),
+        (
+            "train.updates_per_train=0",
+            "`train.updates_per_train` must be >= 1",
+        ),
+        (
+            "model.lr=NaN",
+            "`model.lr` must be a finite number, got `NaN`",
+        ),
+        (
+            "model.lr=1e400",
+            "`model.lr` must be a finite number, got `1e400`",
+        ),
+        ("run.eval_every=0", "`run.eval_every` must be >= 1, got 0"),
+        ("seed=5", "each job's seed is its own"),
+    ] {
+        fails_with(
+            smoke_run("lvm", 1, 200, &f.scenario, &out, &["--dry-run"]).args(["--set", set]),
+            &[needle],
+        );
+        fails_with(
+            bench().args([
+                "config", "show", "--algo", "lvm", "--preset", "smoke", "--set", set,
+            ]),
+            &[needle],
+        );
+    }
+    let shown =
+        stdout(&run_ok(bench().args([
+            "config", "show", "--algo", "lvm,slac", "--preset", "smoke",
+        ])));
+    for line in [
+        "lr = 0.001  # > 0",
+        "tau = 0.005  # in [0, 1]",
+        "steps = 400  # >= 1",
+    ] {
+        assert!(shown.contains(line), "no `{line}` in:\n{shown}");
+    }
+    toml::from_str::<toml::Value>(&shown).expect("config show stays TOML");
+    // A variant with the preset's own value repeats lvm's jobs: refused; one of two keys
+    // that changes nothing is said.
+    fails_with(
+        smoke_run("lvm", 1, 200, &f.scenario, &out, &["--dry-run"])
+            .args(["--variant", "x=lvm:lvm.traj_num=4"]),
+        &["--variant x", "its config is lvm's"],
+    );
+    let err = stderr(&run_ok(
+        smoke_run("lvm", 1, 200, &f.scenario, &out, &["--dry-run"])
+            .args(["--variant", "x=lvm:lvm.traj_num=4,lvm.horizon=3"]),
+    ));
+    assert!(
+        err.contains("`lvm.traj_num=4` is lvm's value already"),
+        "{err}"
+    );
+    assert!(!out.exists());
+}
+
+/// Issue 32: `bench run-job`, `bench eval` and `bench run --resume` check a run.toml the same
+/// way: a scenario text changed under its old sha256, or another `eval_episodes`, is refused
+/// by all three, and nothing of the run is changed.
+#[test]
+fn run_job_eval_and_resume_refuse_the_same_hand_edited_plans() {
+    let tmp = tempfile::tempdir().unwrap();
+    for (name, from, to, needle) in [
+        (
+            "text",
+            "max_steps = 60",
+            "max_steps = 61",
+            "does not match its sha256",
+        ),
+        (
+            "episodes",
+            "eval_episodes = 2",
+            "eval_episodes = 3",
+            "changed after `bench run` wrote it",
+        ),
+        (
+            "seed",
+            "seed = 1",
+            "seed = 7",
+            "changed after `bench run` wrote it",
+        ),
+    ] {
+        let run = copy_run(&tmp.path().join(name));
+        std::fs::remove_dir_all(run.join("lvm/seed-1")).unwrap();
+        let toml_path = run.join("run.toml");
+        let text = read(&toml_path);
+        let edited = text.replacen(from, to, 1);
+        assert_ne!(edited, text, "{name}: run.toml has no `{from}`");
+        std::fs::write(&toml_path, &edited).unwrap();
+        let before = csvs(&run, "lvm/seed-0");
+        fails_with(&mut resume_copy(&run), &["run.toml", needle]);
+        fails_with(
+            bench().arg("run-job").arg(&run).args(["--index", "1"]),
+            &["run.toml", needle],
+        );
+        fails_with(
+            bench().args(["eval", "--episodes", "1", "--run"]).arg(&run),
+            &["run.toml", needle],
+        );
+        assert_eq!(csvs(&run, "lvm/seed-0"), before, "{name}");
+        assert!(!run.join("lvm/seed-1").exists(), "{name}: a job ran");
+        assert!(!run.join("lvm/seed-0/reeval.csv").exists(), "{name}");
+        assert_eq!(read(&toml_path), edited);
+    }
+}

@@ -103,13 +103,31 @@ fn load_scenarios(
 /// Threads per job are fixed by the config, never by --jobs, so that --jobs cannot change
 /// the numbers (libtorch's reductions depend on the thread count). A preset with
 /// `threads = 0` (paper) gets the cores shared among the jobs that can run at once.
+/// Both are said: `threads = 0` resolves to a number that depends on this machine and the
+/// job count (so, through libtorch's reductions, do the results), and a count above the
+/// cores is kept (the numbers then match a run of that many threads elsewhere, such as the
+/// Slurm nodes of `--emit slurm`) but time-slices each job's threads.
 fn threads_per_job(agents_cfg: &BTreeMap<String, AgentConfig>, jobs: usize) -> i32 {
     let preset_threads = agents_cfg.values().map(|c| c.threads).max().unwrap_or(0);
+    let cores = crate::machine::cores();
     if preset_threads > 0 {
+        if preset_threads as usize > cores {
+            log::warn!(
+                "threads = {preset_threads} per job on this machine's {cores} core(s): kept, \
+                 so that results match {preset_threads}-thread runs elsewhere, but each job's \
+                 threads share {cores} core(s) (slower than --set threads={cores} or fewer)"
+            );
+        }
         preset_threads
     } else {
-        let cores = crate::machine::cores();
-        (cores / jobs.clamp(1, cores)).max(1) as i32
+        let n = (cores / jobs.clamp(1, cores)).max(1);
+        log::info!(
+            "threads = 0: {n} libtorch thread(s) per job, this machine's {cores} core(s) \
+             divided among the {} job(s) that run at once; the results depend on the thread \
+             count, so set --set threads={n} to repeat them elsewhere",
+            jobs.clamp(1, cores)
+        );
+        n as i32
     }
 }
 

@@ -68,6 +68,7 @@ impl Settings<'_> {
         variants: &[Variant],
     ) -> Result<Vec<(String, AgentConfig)>> {
         let (_, agent_sets) = split_overrides(self.overrides);
+        refuse_seed(&agent_sets)?;
         let mut all: Vec<String> = self
             .device
             .map(|d| format!("device=\"{d}\""))
@@ -89,6 +90,7 @@ impl Settings<'_> {
             .map_err(|e| anyhow::anyhow!("--set: {e}"))?;
         let mut out: Vec<(String, AgentConfig)> = labels.into_iter().zip(shared).collect();
         for (v, (_, cfg)) in variants.iter().zip(out.iter_mut().skip(algos.len())) {
+            let base = cfg.clone();
             *cfg = cfg.clone().with_overrides(&v.overrides).map_err(|e| {
                 let why = match e {
                     agents::AgentError::Config(m) => m,
@@ -96,13 +98,58 @@ impl Settings<'_> {
                 };
                 anyhow::anyhow!("--variant {} ({}): {why}", v.name, v.algo)
             })?;
+            for o in v.overrides.iter().filter(|o| no_op(&base, o)) {
+                log::warn!(
+                    "--variant {}: `{o}` is {}'s value already (its preset's, after --set): it \
+                     changes nothing",
+                    v.name,
+                    v.algo
+                );
+            }
         }
+        refuse_duplicates(&out, algos.len())?;
         for (label, cfg) in &mut out {
             cfg.resolve_precision()
                 .map_err(|e| anyhow::anyhow!("{label}: precision: {e}"))?;
         }
         Ok(out)
     }
+}
+
+/// `--set seed=N` would be overwritten by each job's own seed (`Plan::agent_config`), and
+/// so would change nothing: refused with the flags that do choose seeds.
+fn refuse_seed(agent_sets: &[String]) -> Result<()> {
+    let seed = agent_sets
+        .iter()
+        .find(|o| o.split('=').next().is_some_and(|k| k.trim() == "seed"));
+    if let Some(o) = seed {
+        bail!(
+            "--set {o}: each job's seed is its own, 0 to N-1 for --seeds N (`run.toml` lists \
+             them), so a --set seed would change nothing; choose how many seeds with --seeds \
+             (seeds 0 to N-1)"
+        );
+    }
+    Ok(())
+}
+
+/// Whether the variant override `o` leaves `base` (its algorithm's config) as it is.
+fn no_op(base: &AgentConfig, o: &str) -> bool {
+    base.clone().with_overrides(&[o]).is_ok_and(|c| &c == base)
+}
+
+/// A variant whose config is an `--algo` entry's, or an earlier variant's, would train the
+/// same jobs twice under two names: refused, naming both.
+fn refuse_duplicates(out: &[(String, AgentConfig)], algos: usize) -> Result<()> {
+    for (i, (label, cfg)) in out.iter().enumerate().skip(algos) {
+        if let Some((twin, _)) = out[..i].iter().find(|(_, other)| other == cfg) {
+            bail!(
+                "--variant {label}: its config is {twin}'s, every setting the same (its \
+                 overrides are {twin}'s values already), so its jobs would repeat {twin}'s \
+                 under another name; give it a value that differs, or leave it out"
+            );
+        }
+    }
+    Ok(())
 }
 
 /// The config of one algorithm at a preset, by their names (`bench perf train`).
