@@ -2,7 +2,8 @@
 //! protocol (README, "Evaluation protocol") and writes `ALGO/seed-K/reeval.csv` (the `eval.csv` columns, one
 //! row: the checkpoint's env step) and `ALGO/seed-K/reeval-episodes.csv` (one row per
 //! episode: how it ended and under which light, to tell a policy that fails on some
-//! conditions from one that fails at random), printing a table.
+//! conditions from one that fails at random), printing a table. During a run (a job's lock
+//! or the run's held) it says that a job's latest checkpoint is not its final policy.
 
 use crate::records::{self, EndedBy, EpisodeRow};
 use crate::run::episode::EpisodeStats;
@@ -64,6 +65,16 @@ pub fn run(args: EvalArgs, adapter: Option<sim::render::AdapterChoice>) -> Resul
             }
         };
         let st = state::read(&ckpt)?;
+        if let Some(who) = live(&args.run, &dir)? {
+            log::warn!(
+                "{}: the run is live ({who}): this evaluates the job's latest checkpoint, at env \
+                 step {} of {}, not its final policy (reeval.csv's env_step says which); run \
+                 bench eval again once the run has ended",
+                job.dir,
+                st.counters.env_step,
+                plan.harness.steps
+            );
+        }
         let ctx = JobContext::new(&args.run, plan, index)?;
         let (mut env, map) = ctx.env()?;
         let mut agent = ctx.agent()?;
@@ -120,6 +131,16 @@ pub fn run(args: EvalArgs, adapter: Option<sim::render::AdapterChoice>) -> Resul
         );
     }
     Ok(())
+}
+
+/// Who is still writing the job in `job_dir`: its own lock's holder, or the `bench run`
+/// that holds the run's lock (between two of its jobs).
+fn live(run: &std::path::Path, job_dir: &std::path::Path) -> Result<Option<String>> {
+    use crate::run::launch::lock;
+    Ok(match lock::holder(job_dir)? {
+        Some(who) => Some(who),
+        None => lock::run_holder(run)?.map(|who| format!("bench run, {who}")),
+    })
 }
 
 /// `reeval-episodes.csv`: one row per evaluation episode, in evaluation-seed order.

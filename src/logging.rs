@@ -111,7 +111,7 @@ fn utc_now() -> String {
 }
 
 /// `YYYY-MM-DDTHH:MM:SSZ` of unix time `secs` (civil-from-days, H. Hinnant's algorithm).
-fn utc(secs: i64) -> String {
+pub(crate) fn utc(secs: i64) -> String {
     let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
     let z = days + 719_468;
     let era = z.div_euclid(146_097);

@@ -104,6 +104,14 @@ pub fn job_status(job_dir: &Path, total_steps: u64) -> Result<JobStatus> {
 
 pub fn run(args: StatusArgs) -> Result<()> {
     let file = run_dir::read(&args.dir)?;
+    // Shown all the same (status only reads), with why the other commands refuse the run.
+    let edited = crate::run::plan::recorded::read_checked(&args.dir).err();
+    if let Some(e) = &edited {
+        log::warn!(
+            "{e:#}\nbench run-job, --resume and eval refuse this run; its jobs below are \
+             judged against the plan as it reads now"
+        );
+    }
     let plan = &file.plan;
     let total = plan.harness.steps;
     println!(
@@ -127,6 +135,13 @@ pub fn run(args: StatusArgs) -> Result<()> {
             State::Running(who) => {
                 running += 1;
                 ("running", format!("{resumes}; {who}"))
+            }
+            State::Failed(_) if edited.is_some() && s.env_steps >= total => {
+                failed += 1;
+                (
+                    "edited",
+                    format!("{resumes}; trained past the plan's {total} steps: run.toml changed"),
+                )
             }
             State::Failed(line) => {
                 failed += 1;

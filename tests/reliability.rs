@@ -1165,3 +1165,59 @@ fn ctrl_c_checkpoints_says_so_and_resumes_to_the_same_csvs_and_twice_exits_at_on
     std::mem::forget(guard);
     assert_eq!(status.code(), Some(130), "{status}");
 }
+
+/// Issue 32: `bench eval` while a run is training says that it evaluates a live job's latest
+/// checkpoint (and which env step that is), not its final policy; once the run has ended it
+/// says nothing of the kind, and `reeval.csv` names the final step.
+#[test]
+fn bench_eval_during_a_run_says_it_evaluates_the_latest_checkpoint() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scenario = short_ring(tmp.path());
+    let out = tmp.path().join("live");
+    let release = tmp.path().join("release");
+    // Held at update 36, past the checkpoint at the first episode end after env step 200.
+    let mut first = smoke_run("lvm", 1, 400, &scenario, &out, &[])
+        .env(
+            "BENCH_FAULT",
+            format!("hold-at:update:36:{}", release.display()),
+        )
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let guard = KillOnDrop(first.id());
+    let start = std::time::Instant::now();
+    while !out.join(JOB).join("checkpoint.made").exists() {
+        assert!(first.try_wait().unwrap().is_none(), "the held run ended");
+        assert!(start.elapsed() < Duration::from_secs(120), "no checkpoint");
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let eval = || {
+        let mut c = bench();
+        c.args(["eval", "--episodes", "1", "--run"]).arg(&out);
+        c
+    };
+    let said = stderr(&run_ok(&mut eval()));
+    assert!(
+        said.contains("the run is live") && said.contains("latest checkpoint, at env step"),
+        "{said}"
+    );
+    let step_of = |csv: &str| -> u64 {
+        let mut rows = csv::Reader::from_reader(csv.as_bytes());
+        let headers = rows.headers().unwrap().clone();
+        let at = headers.iter().position(|h| h == "env_step").unwrap();
+        rows.records().next().unwrap().unwrap()[at].parse().unwrap()
+    };
+    let live_step = step_of(&read(&out.join(JOB).join("reeval.csv")));
+    assert!(live_step < 400, "{live_step}");
+    assert!(
+        said.contains(&format!("at env step {live_step} of 400")),
+        "{said}"
+    );
+    std::fs::write(&release, "").unwrap();
+    assert!(first.wait().unwrap().success());
+    std::mem::forget(guard);
+    let said = stderr(&run_ok(&mut eval()));
+    assert!(!said.contains("the run is live"), "{said}");
+    assert!(step_of(&read(&out.join(JOB).join("reeval.csv"))) >= 400);
+}

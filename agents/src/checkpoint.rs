@@ -30,6 +30,12 @@ pub trait SavedConfig: Send + Sync {
     /// Whether `text`, a saved `config.toml`, reads as this config (unreadable or invalid
     /// text is an error).
     fn same_as(&self, text: &str) -> Result<bool>;
+
+    /// The settings in which `text` differs from this config, as `key (saved X, now Y)`, for
+    /// the refusal to say which.
+    fn differences(&self, _text: &str) -> Vec<String> {
+        Vec::new()
+    }
 }
 
 pub fn save_config(dir: &Path, cfg: &dyn SavedConfig) -> Result<()> {
@@ -43,9 +49,15 @@ pub fn check_config(dir: &Path, cfg: &dyn SavedConfig) -> Result<()> {
     let path = dir.join("config.toml");
     let text = std::fs::read_to_string(&path).map_err(io_err(&path))?;
     if !cfg.same_as(&text)? {
+        let differs = cfg.differences(&text);
+        let which = if differs.is_empty() {
+            String::new()
+        } else {
+            format!(": {}", differs.join(", "))
+        };
         return Err(AgentError::Checkpoint {
             path,
-            reason: "written by an agent with another config".into(),
+            reason: format!("written by an agent with another config{which}"),
         });
     }
     Ok(())

@@ -241,6 +241,51 @@ impl SavedConfig for AgentConfig {
     fn same_as(&self, text: &str) -> Result<bool> {
         Ok(&AgentConfig::from_toml(text)? == self)
     }
+
+    fn differences(&self, text: &str) -> Vec<String> {
+        let (Ok(saved), Ok(now)) = (toml::from_str::<toml::Value>(text), self.schema()) else {
+            return Vec::new();
+        };
+        let (mut saved_leaves, mut now_leaves) = (Vec::new(), Vec::new());
+        leaves(&saved, &mut String::new(), &mut saved_leaves);
+        leaves(&now, &mut String::new(), &mut now_leaves);
+        let find = |all: &[(String, String)], k: &str| {
+            all.iter()
+                .find(|(key, _)| key == k)
+                .map_or("absent".to_string(), |(_, v)| v.clone())
+        };
+        let mut keys: Vec<&String> = saved_leaves
+            .iter()
+            .chain(&now_leaves)
+            .map(|(k, _)| k)
+            .collect();
+        keys.sort();
+        keys.dedup();
+        keys.into_iter()
+            .filter_map(|k| {
+                let (was, is) = (find(&saved_leaves, k), find(&now_leaves, k));
+                (was != is).then(|| format!("`{k}` (saved {was}, now {is})"))
+            })
+            .collect()
+    }
+}
+
+/// Every leaf of `tree` as (dotted key, value as TOML writes it).
+fn leaves(tree: &toml::Value, path: &mut String, out: &mut Vec<(String, String)>) {
+    match tree {
+        toml::Value::Table(t) => {
+            for (k, v) in t {
+                let len = path.len();
+                if !path.is_empty() {
+                    path.push('.');
+                }
+                path.push_str(k);
+                leaves(v, path, out);
+                path.truncate(len);
+            }
+        }
+        v => out.push((path.clone(), v.to_string())),
+    }
 }
 
 /// Applies `--set` overrides to the configs of several algorithms at once (one comparison):
@@ -442,6 +487,15 @@ mod tests {
                 assert!(stale.is_empty(), "{algo}: ranges of no setting {stale:?}");
             }
         }
+    }
+
+    /// A checkpoint's refusal names the settings that differ (a job's seed edited in run.toml).
+    #[test]
+    fn a_config_that_differs_names_the_keys() {
+        let saved = AgentConfig::preset(Algo::Lvm, Preset::Smoke);
+        let text = saved.to_toml().unwrap();
+        let now = AgentConfig { seed: 7, ..saved };
+        assert_eq!(now.differences(&text), ["`seed` (saved 0, now 7)"]);
     }
 
     /// The settings issue 32 found unchecked, each refused with its key and range.

@@ -2,15 +2,17 @@
 
 use std::path::PathBuf;
 
+/// The libtorch and I/O errors are part of the message and not also its `source()`: an error
+/// chain printed whole (`{:#}`) would otherwise say them twice (a full disk's
+/// `No space left on device` once per link).
 #[derive(Debug, thiserror::Error)]
 pub enum AgentError {
     #[error("libtorch: {0}")]
-    Torch(#[from] tch::TchError),
-    #[error("{path}: {source}")]
+    Torch(tch::TchError),
+    #[error("{path}: {error}")]
     Io {
         path: PathBuf,
-        #[source]
-        source: std::io::Error,
+        error: std::io::Error,
     },
     #[error("config: {0}")]
     Config(String),
@@ -29,8 +31,28 @@ pub enum AgentError {
 
 pub type Result<T, E = AgentError> = std::result::Result<T, E>;
 
+impl From<tch::TchError> for AgentError {
+    fn from(e: tch::TchError) -> AgentError {
+        AgentError::Torch(e)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A full disk's error is said once, however the chain is printed.
+    #[test]
+    fn an_io_error_is_said_once_in_the_whole_chain() {
+        let e = io_err("/x/y")(std::io::Error::other("No space left on device"));
+        assert_eq!(e.to_string(), "/x/y: No space left on device");
+        // A chain printer (anyhow's `{:#}`) adds each source's text after the message.
+        assert!(std::error::Error::source(&e).is_none());
+    }
+}
+
 /// Attaches the path to an I/O error.
 pub(crate) fn io_err(path: impl Into<PathBuf>) -> impl FnOnce(std::io::Error) -> AgentError {
     let path = path.into();
-    move |source| AgentError::Io { path, source }
+    move |error| AgentError::Io { path, error }
 }

@@ -30,14 +30,14 @@ pub struct JobLock {
     _file: File,
 }
 
-/// Who holds a job's lock, as its holder wrote it: `pid P on HOST since UNIX-SECONDS`.
+/// Who holds a job's lock, as its holder wrote it: `pid P on HOST since ISO-8601 UTC`.
 fn describe_self() -> String {
     let host = std::fs::read_to_string("/proc/sys/kernel/hostname")
         .map(|h| h.trim().to_string())
         .unwrap_or_else(|_| "an unknown host".into());
     let since = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.as_secs());
+        .map_or(0, |d| d.as_secs() as i64);
     let slurm = match (
         std::env::var("SLURM_ARRAY_JOB_ID"),
         std::env::var("SLURM_ARRAY_TASK_ID"),
@@ -46,8 +46,9 @@ fn describe_self() -> String {
         _ => String::new(),
     };
     format!(
-        "pid {} on {host}{slurm}, since unix time {since}",
-        std::process::id()
+        "pid {} on {host}{slurm}, since {} (UTC)",
+        std::process::id(),
+        crate::logging::utc(since)
     )
 }
 
@@ -123,6 +124,11 @@ pub fn holder(job_dir: &Path) -> Result<Option<String>> {
     holder_of(&job_dir.join(LOCK_FILE))
 }
 
+/// `Some(holder)` while a `bench run` holds the run directory's own lock.
+pub fn run_holder(run_dir: &Path) -> Result<Option<String>> {
+    holder_of(&run_dir.join(RUN_LOCK_FILE))
+}
+
 /// Who holds one of the job locks of `plan` in `run_dir`, named with the job, if anyone.
 pub fn job_owner(run_dir: &Path, plan: &crate::run::plan::Plan) -> Result<Option<String>> {
     for job in &plan.jobs {
@@ -160,6 +166,12 @@ mod tests {
         let who = holder(&dir).unwrap().expect("held");
         assert!(
             who.contains(&format!("pid {}", std::process::id())),
+            "{who}"
+        );
+        // When, as a date a reader can take in: `since 2026-12-19T23:14:01Z (UTC)`.
+        let when = who.split(" since ").nth(1).expect("since");
+        assert!(
+            when.starts_with("20") && when.contains('T') && when.ends_with("Z (UTC)"),
             "{who}"
         );
         let err = acquire(&dir, "lvm/seed-0").unwrap_err().to_string();

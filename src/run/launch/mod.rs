@@ -152,7 +152,18 @@ fn with_refused(e: anyhow::Error, refused: &[String]) -> anyhow::Error {
 /// no job of it wrote a checkpoint and no process is writing it (its run lock and every job
 /// lock free, taken first so that none starts meanwhile); anything else there is refused.
 fn claim_new(out: &Path, plan: &Plan, machine: Machine) -> Result<lock::JobLock> {
-    if out.exists() && replaceable(out) {
+    if out.exists() && !out.is_dir() {
+        bail!(
+            "--out {}: that is a file or device, not a directory: a run needs a folder of \
+             its own (a new path, or an empty directory)",
+            out.display()
+        );
+    }
+    // An empty directory (made for the run, or by a scheduler) holds nothing to lose.
+    let empty = std::fs::read_dir(out).is_ok_and(|mut entries| entries.next().is_none());
+    if empty {
+        log::info!("{} is empty: the run is made in it", out.display());
+    } else if out.exists() && replaceable(out) {
         let saved = RunFile::read(out)?;
         let _old = lock::acquire_run(out).map_err(|e| live_refusal(out, &e.to_string()))?;
         if let Some(who) = lock::job_owner(out, &saved.plan)? {
@@ -168,10 +179,10 @@ fn claim_new(out: &Path, plan: &Plan, machine: Machine) -> Result<lock::JobLock>
         );
         std::fs::remove_dir_all(out).with_context(|| format!("removing {}", out.display()))?;
     }
-    if out.exists() {
+    if out.exists() && !empty {
         bail!(
-            "output directory {} already exists: pass --resume to continue it, or choose \
-             another --out (it is never overwritten)",
+            "output directory {} already exists and is not empty: pass --resume to continue \
+             the run in it, or choose another --out (it is never overwritten)",
             out.display()
         );
     }

@@ -96,8 +96,8 @@ pub fn check(file: &RunFile, tree: Option<&toml::Value>) -> Result<()> {
         let now = tree_digest(tree);
         if &now != recorded {
             bail!(
-                "its [plan] was changed after `bench run` wrote it (its digest is {now}, \
-                 plan_sha256 says {recorded}): the jobs ran so far under the plan as written, \
+                "its [plan] was changed after `bench run` wrote it (it no longer matches \
+                 its plan_sha256): the jobs ran so far under the plan as written, \
                  and would go on under another, mixing the two in one set of CSVs. Undo the \
                  edit, or make a new run with the changed settings (this one was made by \
                  `{made_by}`)"
