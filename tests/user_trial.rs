@@ -989,3 +989,47 @@ fn run_job_eval_and_resume_refuse_the_same_hand_edited_plans() {
         assert_eq!(read(&toml_path), edited);
     }
 }
+
+/// Issue 32: `--out` a device is refused as not a directory (was: "already exists"), an
+/// empty directory takes the run; `threads = 0` says what it resolved to, and a thread count
+/// above the cores is said to be kept.
+#[test]
+fn out_a_device_or_an_empty_directory_and_thread_counts_are_handled_and_said() {
+    let f = fixture();
+    let tmp = tempfile::tempdir().unwrap();
+    fails_with(
+        &mut smoke_run("lvm", 1, 60, &f.scenario, Path::new("/dev/null"), &[]),
+        &["--out /dev/null", "not a directory"],
+    );
+    let empty = tmp.path().join("empty");
+    std::fs::create_dir(&empty).unwrap();
+    run_ok(&mut smoke_run("lvm", 1, 60, &f.scenario, &empty, &[]));
+    assert!(empty.join("run.toml").is_file() && empty.join("lvm/seed-0/eval.csv").is_file());
+    // `--emit slurm` plans as `bench run` does, without measuring or training anything.
+    let emit = |name: &str, threads: &str| {
+        let mut c = smoke_run(
+            "lvm",
+            1,
+            60,
+            &f.scenario,
+            &tmp.path().join(name),
+            &["--emit", "slurm"],
+        );
+        c.args(["--set", &format!("threads={threads}")]);
+        c
+    };
+    let said = stderr(&run_ok(&mut emit("zero", "0")));
+    assert!(
+        said.contains("threads = 0: ") && said.contains("divided among"),
+        "{said}"
+    );
+    let said = stderr(&run_ok(&mut emit("many", "1024")));
+    assert!(
+        said.contains("threads = 1024 per job on this machine's"),
+        "{said}"
+    );
+    fails_with(
+        &mut emit("too-many", "1025"),
+        &["`threads` must be in [0, 1024]", "got 1025"],
+    );
+}
