@@ -37,6 +37,12 @@ impl From<tch::TchError> for AgentError {
     }
 }
 
+/// Attaches the path to an I/O error.
+pub(crate) fn io_err(path: impl Into<PathBuf>) -> impl FnOnce(std::io::Error) -> AgentError {
+    let path = path.into();
+    move |error| AgentError::Io { path, error }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -49,10 +55,4 @@ mod tests {
         // A chain printer (anyhow's `{:#}`) adds each source's text after the message.
         assert!(std::error::Error::source(&e).is_none());
     }
-}
-
-/// Attaches the path to an I/O error.
-pub(crate) fn io_err(path: impl Into<PathBuf>) -> impl FnOnce(std::io::Error) -> AgentError {
-    let path = path.into();
-    move |error| AgentError::Io { path, error }
 }

@@ -261,7 +261,7 @@ pub struct RunFile {
     /// runs made before it was recorded.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub machine: Option<crate::machine::Machine>,
-    /// SHA-256 of `plan` as written (`recorded::plan_digest`): the commands that go on from
+    /// SHA-256 of `plan` as written ([`Plan::digest`]): the commands that go on from
     /// the file refuse a plan edited since (`recorded::check`). Absent in runs made before it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub plan_sha256: Option<String>,
@@ -281,7 +281,7 @@ impl RunFile {
     /// Writes the file with the digest of its plan.
     pub fn write(&self, run_dir: &Path) -> Result<()> {
         let sealed = RunFile {
-            plan_sha256: Some(recorded::plan_digest(&self.plan)?),
+            plan_sha256: Some(self.plan.digest()?),
             ..self.clone()
         };
         let text = toml::to_string(&sealed).context("serialising run.toml")?;
@@ -290,6 +290,14 @@ impl RunFile {
 }
 
 impl Plan {
+    /// SHA-256 of the plan's TOML tree, keys sorted: the same for the plan `bench run` writes
+    /// and for the tree read back from the file ([`tree_digest`]), whatever fields later
+    /// versions add with defaults.
+    pub fn digest(&self) -> Result<String> {
+        let tree = toml::Value::try_from(self).context("serialising the plan")?;
+        Ok(tree_digest(&tree))
+    }
+
     /// Job `index`, as a worker or `bench run-job` asks for it.
     pub fn job(&self, index: usize) -> Result<&Job> {
         self.jobs
@@ -336,6 +344,36 @@ impl Plan {
         sim::Scenario::from_toml(&entry.text, &entry.source)
             .with_context(|| format!("scenario `{}` stored in run.toml", job.scenario))
     }
+}
+
+/// SHA-256 of `bytes`, in hex.
+pub fn sha256_hex(bytes: &[u8]) -> String {
+    use sha2::{Digest, Sha256};
+    Sha256::digest(bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+/// The digest of a TOML tree with its keys sorted (a table's order is the writer's).
+pub fn tree_digest(tree: &toml::Value) -> String {
+    fn sorted(v: &toml::Value) -> toml::Value {
+        match v {
+            toml::Value::Table(t) => {
+                let mut keys: Vec<&String> = t.keys().collect();
+                keys.sort();
+                toml::Value::Table(
+                    keys.into_iter()
+                        .map(|k| (k.clone(), sorted(&t[k])))
+                        .collect(),
+                )
+            }
+            toml::Value::Array(a) => toml::Value::Array(a.iter().map(sorted).collect()),
+            other => other.clone(),
+        }
+    }
+    let text = toml::to_string(&sorted(tree)).unwrap_or_else(|_| format!("{tree:?}"));
+    sha256_hex(text.as_bytes())
 }
 
 /// The stream index of training episode `k` of job seed `s`: `s·2³² + k`, distinct across

@@ -1,47 +1,17 @@
 //! The one check of a recorded plan (`run.toml`), made by every command that runs or
 //! evaluates a run's jobs from it: `bench run --resume` (and `--dry-run --resume`), `bench
-//! run-job` and `bench eval`. `bench run` writes the plan's digest beside it (`plan_sha256`);
+//! run-job` and `bench eval`. `bench run` writes the plan's digest beside it (`plan_sha256`, [`Plan::digest`]);
 //! a plan changed by hand afterwards (a scenario's text under its old sha256, another
 //! `eval_episodes`) no longer matches it, and the jobs it would run would mix two plans in
 //! one set of CSVs. The settings are checked against their ranges as `bench run` checks a
 //! command line's, and each scenario's text against its own sha256 (which runs written
 //! before the plan digest also hold).
 
-use super::{eval_seeds_short, Plan, RunFile, RUN_FILE};
+#[cfg(doc)]
+use super::Plan;
+use super::{eval_seeds_short, sha256_hex, tree_digest, RunFile, RUN_FILE};
 use anyhow::{bail, Context, Result};
-use sha2::{Digest, Sha256};
 use std::path::Path;
-
-/// SHA-256 of a plan's TOML tree, keys sorted: the same for the plan `bench run` writes and
-/// for the tree read back from the file, whatever fields later versions add with defaults.
-pub fn plan_digest(plan: &Plan) -> Result<String> {
-    let tree = toml::Value::try_from(plan).context("serialising the plan")?;
-    Ok(tree_digest(&tree))
-}
-
-fn sorted(v: &toml::Value) -> toml::Value {
-    match v {
-        toml::Value::Table(t) => {
-            let mut keys: Vec<&String> = t.keys().collect();
-            keys.sort();
-            toml::Value::Table(
-                keys.into_iter()
-                    .map(|k| (k.clone(), sorted(&t[k])))
-                    .collect(),
-            )
-        }
-        toml::Value::Array(a) => toml::Value::Array(a.iter().map(sorted).collect()),
-        other => other.clone(),
-    }
-}
-
-fn tree_digest(tree: &toml::Value) -> String {
-    let text = toml::to_string(&sorted(tree)).unwrap_or_else(|_| format!("{tree:?}"));
-    Sha256::digest(text.as_bytes())
-        .iter()
-        .map(|b| format!("{b:02x}"))
-        .collect()
-}
 
 /// `run.toml` of `dir`, read and checked ([`check`]).
 pub fn read_checked(dir: &Path) -> Result<RunFile> {
@@ -62,10 +32,7 @@ pub fn check(file: &RunFile, tree: Option<&toml::Value>) -> Result<()> {
     let plan = &file.plan;
     let made_by = file.provenance.command.join(" ");
     for (name, entry) in &plan.scenarios {
-        let digest: String = Sha256::digest(entry.text.as_bytes())
-            .iter()
-            .map(|b| format!("{b:02x}"))
-            .collect();
+        let digest = sha256_hex(entry.text.as_bytes());
         if digest != entry.sha256 {
             bail!(
                 "scenario `{name}`'s text does not match its sha256 ({} recorded, {digest} for \
@@ -116,6 +83,7 @@ pub fn check(file: &RunFile, tree: Option<&toml::Value>) -> Result<()> {
 
 #[cfg(test)]
 mod tests {
+    use super::super::Plan;
     use super::*;
     use agents::config::{AgentConfig, Algo, Preset};
 
@@ -158,7 +126,7 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         file.write(dir.path()).unwrap();
         let back = read_checked(dir.path()).unwrap();
-        assert_eq!(back.plan_sha256, Some(plan_digest(&plan).unwrap()));
+        assert_eq!(back.plan_sha256, Some(plan.digest().unwrap()));
         let path = dir.path().join(RUN_FILE);
         let text = std::fs::read_to_string(&path).unwrap();
         let edited = text.replace("eval_episodes = 2", "eval_episodes = 3");
