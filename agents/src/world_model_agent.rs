@@ -374,7 +374,7 @@ pub const IMAGINATION_RANGES: &[Setting] = &[
     at_least("horizon", 1.0),
     within("gamma", 0.0, 1.0),
     within("lambda", 0.0, 1.0),
-    within("n_critics", 1.0, 2.0),
+    within("n_critics", 1.0, 2.0).meaning("1 or 2 critics"),
     at_least("critic_units", 1.0),
     at_least("critic_layers", 1.0),
     above("actor_lr", 0.0),
