@@ -111,6 +111,13 @@ fn a_resume_elsewhere_keeps_the_recorded_precision() {
         &format!("precision = \"{}\"\nwhy", auto_here()),
         &format!("precision = \"{other}\"\nwhy"),
     );
+    // The plan's digest goes with the edit (a run.toml written before it was recorded), or
+    // the resume refuses the hand-edited plan.
+    let text: String = text
+        .lines()
+        .filter(|l| !l.starts_with("plan_sha256"))
+        .map(|l| format!("{l}\n"))
+        .collect();
     std::fs::write(&path, text).unwrap();
     assert_eq!(recorded(&out, "slac").1, other, "run.toml not edited");
 

@@ -983,6 +983,12 @@ fn run_job_eval_and_resume_refuse_the_same_hand_edited_plans() {
             bench().args(["eval", "--episodes", "1", "--run"]).arg(&run),
             &["run.toml", needle],
         );
+        // `bench status` still shows the run, saying why the others refuse it.
+        let said = stderr(&run_ok(bench().arg("status").arg(&run)));
+        assert!(
+            said.contains(needle) && said.contains("refuse this run"),
+            "{said}"
+        );
         assert_eq!(csvs(&run, "lvm/seed-0"), before, "{name}");
         assert!(!run.join("lvm/seed-1").exists(), "{name}: a job ran");
         assert!(!run.join("lvm/seed-0/reeval.csv").exists(), "{name}");

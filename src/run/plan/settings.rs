@@ -125,8 +125,7 @@ fn refuse_seed(agent_sets: &[String]) -> Result<()> {
     if let Some(o) = seed {
         bail!(
             "--set {o}: each job's seed is its own, 0 to N-1 for --seeds N (`run.toml` lists \
-             them), so a --set seed would change nothing; choose how many seeds with --seeds \
-             (seeds 0 to N-1)"
+             them), so a --set seed would change nothing; choose how many seeds with --seeds"
         );
     }
     Ok(())
