@@ -2,13 +2,14 @@
 //! protocol (README, "Evaluation protocol") and writes `ALGO/seed-K/reeval.csv` (the `eval.csv` columns, one
 //! row: the checkpoint's env step) and `ALGO/seed-K/reeval-episodes.csv` (one row per
 //! episode: how it ended and under which light, to tell a policy that fails on some
-//! conditions from one that fails at random), printing a table.
+//! conditions from one that fails at random), printing a table. During a run (a job's lock
+//! or the run's held) it says that a job's latest checkpoint is not its final policy.
 
 use crate::records::{self, EndedBy, EpisodeRow};
 use crate::run::episode::EpisodeStats;
 use crate::run::job::context::JobContext;
 use crate::run::job::eval::evaluate;
-use crate::run::plan::{eval_seeds_short, RunFile};
+use crate::run::plan::eval_seeds_short;
 use crate::run::state::{self, TimeSplit};
 use anyhow::{bail, Context, Result};
 use std::path::PathBuf;
@@ -27,7 +28,7 @@ pub fn run(args: EvalArgs, adapter: Option<sim::render::AdapterChoice>) -> Resul
     if args.episodes == 0 {
         bail!("--episodes must be >= 1");
     }
-    let file = RunFile::read(&args.run)?;
+    let file = crate::run::launch::run_dir::read_checked(&args.run)?;
     let plan = &file.plan;
     // The run's own adapter, so that the policies see the pixels they were trained on.
     sim::render::set_adapter_choice(adapter.unwrap_or(plan.harness.render_adapter))?;
@@ -64,6 +65,16 @@ pub fn run(args: EvalArgs, adapter: Option<sim::render::AdapterChoice>) -> Resul
             }
         };
         let st = state::read(&ckpt)?;
+        if let Some(who) = live(&args.run, &dir)? {
+            log::warn!(
+                "{}: the run is live ({who}): this evaluates the job's latest checkpoint, at env \
+                 step {} of {}, not its final policy (reeval.csv's env_step says which); run \
+                 bench eval again once the run has ended",
+                job.dir,
+                st.counters.env_step,
+                plan.harness.steps
+            );
+        }
         let ctx = JobContext::new(&args.run, plan, index)?;
         let (_, map) = ctx.env()?;
         let mut envs = crate::run::job::eval::eval_envs(&ctx.scenario, args.episodes)?;
@@ -120,6 +131,16 @@ pub fn run(args: EvalArgs, adapter: Option<sim::render::AdapterChoice>) -> Resul
         );
     }
     Ok(())
+}
+
+/// Who is still writing the job in `job_dir`: its own lock's holder, or the `bench run`
+/// that holds the run's lock (between two of its jobs).
+fn live(run: &std::path::Path, job_dir: &std::path::Path) -> Result<Option<String>> {
+    use crate::run::launch::lock;
+    Ok(match lock::holder(job_dir)? {
+        Some(who) => Some(who),
+        None => lock::run_holder(run)?.map(|who| format!("bench run, {who}")),
+    })
 }
 
 /// `reeval-episodes.csv`: one row per evaluation episode, in evaluation-seed order.
