@@ -9,6 +9,7 @@
 
 use crate::agent::{Agent, Metrics};
 use crate::algorithm::Algorithm;
+use crate::ranges::{above, at_least, within, Setting};
 use crate::checkpoint::SavedConfig;
 use crate::error::{AgentError, Result};
 use crate::guard::check_loss;
@@ -130,42 +131,61 @@ impl V3Config {
         }
     }
 
+    /// Every numeric setting's range (checked by `crate::ranges`, printed by `config show`).
+    pub const RANGES: &'static [Setting] = &[
+        at_least("deter", 1.0),
+        at_least("hidden", 1.0),
+        at_least("stoch", 1.0),
+        at_least("classes", 2.0),
+        within("unimix", 0.0, 0.999),
+        at_least("depth", 1.0),
+        at_least("units", 1.0),
+        at_least("layers", 1.0),
+        at_least("bins", 2.0),
+        at_least("free_nats", 0.0),
+        at_least("dyn_scale", 0.0),
+        at_least("rep_scale", 0.0),
+        at_least("horizon", 1.0),
+        within("gamma", 0.0, 1.0),
+        within("lambda", 0.0, 1.0),
+        at_least("actent", 0.0),
+        above("actor_min_std", 0.0),
+        above("actor_max_std", 0.0),
+        at_least("preact_penalty", 0.0),
+        within("retnorm_decay", 0.0, 1.0),
+        above("retnorm_limit", 0.0),
+        within("retnorm_low", 0.0, 1.0),
+        within("retnorm_high", 0.0, 1.0),
+        within("slow_fraction", 0.0, 1.0),
+        at_least("slowreg", 0.0),
+        at_least("repval_scale", 0.0),
+        above("model_lr", 0.0),
+        above("model_eps", 0.0),
+        above("model_clip", 0.0),
+        above("actor_lr", 0.0),
+        above("critic_lr", 0.0),
+        above("ac_eps", 0.0),
+        above("ac_clip", 0.0),
+    ];
+
+    /// What the ranges cannot say: settings that bound each other.
     fn validate(&self) -> Result<()> {
         let bad = |f: &str, why: &str| Err(AgentError::Config(format!("`dreamerv3.{f}` {why}")));
-        let sizes = [self.deter, self.hidden, self.stoch, self.depth, self.units];
-        if sizes.iter().any(|&s| s < 1) {
-            return bad("deter/hidden/stoch/depth/units", "must be >= 1");
+        if self.retnorm_low >= self.retnorm_high {
+            return bad("retnorm_low/high", "must satisfy low < high");
         }
-        if self.classes < 2 || self.bins < 2 {
-            return bad("classes/bins", "must be >= 2");
-        }
-        if !(0.0..1.0).contains(&self.unimix) {
-            return bad("unimix", "must lie in [0, 1)");
-        }
-        if self.horizon < 1 {
-            return bad("horizon", "must be >= 1");
-        }
-        let unit = [self.gamma, self.lambda, self.retnorm_decay, self.slow_fraction];
-        if unit.iter().any(|x| !(0.0..=1.0).contains(x)) {
-            return bad("gamma/lambda/retnorm_decay/slow_fraction", "must lie in [0, 1]");
-        }
-        if !(0.0..self.retnorm_high).contains(&self.retnorm_low) || self.retnorm_high > 1.0 {
-            return bad("retnorm_low/high", "must satisfy 0 <= low < high <= 1");
-        }
-        if !(0.0 < self.actor_min_std && self.actor_min_std < self.actor_max_std) {
-            return bad("actor_min_std/max_std", "must satisfy 0 < min < max");
-        }
-        if self.retnorm_limit <= 0.0 || self.free_nats < 0.0 {
-            return bad("retnorm_limit/free_nats", "must be > 0 and >= 0");
-        }
-        if [self.model_lr, self.actor_lr, self.critic_lr].iter().any(|&x| x <= 0.0) {
-            return bad("model_lr/actor_lr/critic_lr", "must be > 0");
+        if self.actor_min_std >= self.actor_max_std {
+            return bad("actor_min_std/max_std", "must satisfy min < max");
         }
         Ok(())
     }
 }
 
 impl Algorithm for DreamerV3 {
+    fn ranges(&self) -> Vec<crate::ranges::Section> {
+        vec![("dreamerv3", V3Config::RANGES)]
+    }
+
     fn paper() -> DreamerV3 {
         DreamerV3 {
             dreamerv3: V3Config::paper(),
