@@ -25,7 +25,7 @@ use clap::{Parser, Subcommand};
 #[command(
     name = "bench",
     version,
-    about = "LVM / Dreamer / SLAC driving benchmark"
+    about = "LVM / Dreamer / DreamerV3 / SLAC driving benchmark"
 )]
 pub struct Cli {
     /// How much to log on stderr.

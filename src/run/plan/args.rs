@@ -15,7 +15,7 @@ pub enum Emit {
 
 #[derive(clap::Args, Debug)]
 pub struct RunArgs {
-    /// Algorithms, comma-separated: lvm, dreamer, slac. May be left out when `--variant`s
+    /// Algorithms, comma-separated: lvm, dreamer, dreamerv3, slac. May be left out when `--variant`s
     /// are given: a run of variants alone, reported beside another run's algorithms with
     /// `bench report DIR --with OTHER`.
     #[arg(long, value_delimiter = ',', required_unless_present = "variants")]
