@@ -117,6 +117,8 @@ fn layout(
     neighbours: &mut impl Neighbours,
 ) -> Vec<Building> {
     let mut near = Vec::new();
+    // The obstacles too are looked for near each building only: a lap may park thousands.
+    let clear_index = FootprintGrid::of(keep_clear);
     let mut rng = ChaCha8Rng::seed_from_u64(cfg.layout_seed);
     let mut out: Vec<(f64, Building)> = Vec::new();
     let draw = |rng: &mut ChaCha8Rng, r: crate::scenario::Range| r.lerp(rng.random::<f64>());
@@ -166,7 +168,10 @@ fn layout(
                 s + length / 2.0 < road.length() - length.max(cfg.spacing_m.min) / 2.0;
             if let Some(b) = placed.filter(|_| clear_of_seam) {
                 let fits = clear_of_road(road, &b)
-                    && !keep_clear.iter().any(|o| footprints_overlap(o, &b))
+                    && {
+                        clear_index.near(&b, &mut near);
+                        !near.iter().any(|&k| footprints_overlap(&keep_clear[k], &b))
+                    }
                     && {
                         neighbours.near(&b, &mut near);
                         !near.iter().any(|&k| {
@@ -196,7 +201,7 @@ const GRID_MARGIN_M: f64 = 0.01;
 /// margin) reaches into it. Two footprints that overlap share a cell, so the footprints listed
 /// in the cells of a box's bounding box include every one it may overlap.
 #[derive(Default)]
-struct FootprintGrid {
+pub struct FootprintGrid {
     cells: std::collections::HashMap<(i64, i64), Vec<usize>>,
 }
 
@@ -230,6 +235,21 @@ impl Neighbours for FootprintGrid {
 }
 
 impl FootprintGrid {
+    /// The grid of `boxes`, each listed under its index in the slice.
+    pub fn of(boxes: &[Building]) -> FootprintGrid {
+        let mut grid = FootprintGrid::default();
+        for (k, b) in boxes.iter().enumerate() {
+            grid.insert(k, b);
+        }
+        grid
+    }
+
+    /// The indices of the boxes that may overlap `b`'s footprint: every one whose footprint
+    /// does (or comes within the grid's margin of it), perhaps more than once, perhaps others.
+    pub fn candidates(&self, b: &Building, out: &mut Vec<usize>) {
+        self.near(b, out);
+    }
+
     /// The range of cells `b`'s bounding box covers, in x and in y.
     fn cells_of(b: &Building) -> [std::ops::RangeInclusive<i64>; 2] {
         let corners = b.corners();
@@ -326,6 +346,69 @@ mod tests {
                     "corner {p:?} is {} m from the edge",
                     -f.edge_distance
                 );
+            }
+        }
+    }
+
+    /// Issue 32: the boxes the index hands out for a car-sized query are those near it, the
+    /// same whether the lap parks 40 boxes near the car or 12 000 along its whole length, and
+    /// they include every box that overlaps the query.
+    #[test]
+    fn index_candidates_do_not_depend_on_far_boxes() {
+        let mut sc = Scenario::ring();
+        sc.road.shape = crate::scenario::RoadShape::Ring { radius_m: 1000.0 };
+        let road = Road::from_config(&sc.road);
+        let parked = |s: f64, offset: f64| {
+            let (centre, heading) = road.point_at(s, offset);
+            Building {
+                centre,
+                heading: heading + 0.3 * (s * 0.7).sin(),
+                length: 4.4,
+                depth: 1.8,
+                height: 1.5,
+                colour: [0.5; 3],
+            }
+        };
+        // Every 0.5 m on both sides of the lap, askew: neighbours overlap each other.
+        let every: Vec<Building> = (0..(road.length() / 0.5) as usize)
+            .flat_map(|k| {
+                let s = k as f64 * 0.5;
+                [parked(s, -3.0), parked(s, 3.0)]
+            })
+            .collect();
+        let near_car: Vec<Building> = every
+            .iter()
+            .copied()
+            .filter(|b| road.arc_distance(road.frenet(b.centre, 0.0).s, 100.0).abs() < 40.0)
+            .collect();
+        let (all_index, near_index) = (FootprintGrid::of(&every), FootprintGrid::of(&near_car));
+        let mut found = Vec::new();
+        for s in [90.0, 100.0, 110.0] {
+            for offset in [-3.5, -1.75, 0.0, 1.75] {
+                let car = parked(s, offset);
+                all_index.candidates(&car, &mut found);
+                let mut from_all: Vec<_> = found.iter().map(|&k| every[k]).collect();
+                near_index.candidates(&car, &mut found);
+                let mut from_near: Vec<_> = found.iter().map(|&k| near_car[k]).collect();
+                let key = |b: &Building| (b.centre[0].to_bits(), b.centre[1].to_bits());
+                from_all.sort_by_key(key);
+                from_all.dedup();
+                from_near.sort_by_key(key);
+                from_near.dedup();
+                assert_eq!(from_all, from_near, "at s {s}, offset {offset}");
+                assert!(
+                    from_all.len() < 400,
+                    "{} candidates of {}",
+                    from_all.len(),
+                    every.len()
+                );
+                for b in every.iter().filter(|b| footprints_overlap(b, &car)) {
+                    assert!(
+                        from_all.contains(b),
+                        "missed an overlapping box at {:?}",
+                        b.centre
+                    );
+                }
             }
         }
     }

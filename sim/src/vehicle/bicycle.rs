@@ -8,8 +8,12 @@
 
 use super::dynamics::{rest_height, Dynamics, VehicleState};
 use crate::scenario::VehicleConfig;
-use crate::world::Building;
+use crate::world::{Building, FootprintGrid};
 use glam::{Quat, Vec3};
+
+/// Added to each side of the car's footprint when asking the index for boxes near it: far
+/// more than the f32 rounding of the contact test, so no box that test could find is missed.
+const NEAR_MARGIN_M: f64 = 0.1;
 
 /// Speed under which the kinematic limit replaces the tyre model.
 const KINEMATIC_BELOW_MPS: f64 = 1.0;
@@ -17,6 +21,9 @@ const KINEMATIC_BELOW_MPS: f64 = 1.0;
 pub struct BicycleModel {
     cfg: VehicleConfig,
     buildings: Vec<Building>,
+    /// The boxes by place, so a step tests only those near the car, not every one.
+    index: FootprintGrid,
+    near: Vec<usize>,
     x: f64,
     y: f64,
     yaw: f64,
@@ -31,6 +38,8 @@ impl BicycleModel {
         BicycleModel {
             cfg: cfg.clone(),
             buildings: buildings.to_vec(),
+            index: FootprintGrid::of(buildings),
+            near: Vec::new(),
             x: 0.0,
             y: 0.0,
             yaw: 0.0,
@@ -77,7 +86,7 @@ impl BicycleModel {
         self.y += (self.u * s + self.v * co) * h;
     }
 
-    fn touches_building(&self) -> bool {
+    fn touches_building(&mut self) -> bool {
         use rapier3d::parry::query::intersection_test;
         use rapier3d::parry::shape::Cuboid;
         use rapier3d::prelude::{Pose, Vector};
@@ -92,7 +101,16 @@ impl BicycleModel {
             Quat::from_rotation_y(self.yaw as f32),
         );
         let reach = c.length_m;
-        self.buildings.iter().any(|b| {
+        let footprint = Building {
+            centre: [self.x, self.y],
+            heading: self.yaw,
+            length: c.length_m + 2.0 * NEAR_MARGIN_M,
+            depth: c.width_m + 2.0 * NEAR_MARGIN_M,
+            height: 0.0,
+            colour: [0.0; 3],
+        };
+        self.index.candidates(&footprint, &mut self.near);
+        self.near.iter().map(|&k| &self.buildings[k]).any(|b| {
             let (dx, dy) = (b.centre[0] - self.x, b.centre[1] - self.y);
             if dx.hypot(dy) > reach + b.length.hypot(b.depth) {
                 return false;

@@ -9,9 +9,44 @@ use rapier3d::prelude::*;
 /// Colliders of buildings carry this tag in `user_data`, so contacts with them are recognised.
 const BUILDING_TAG: u128 = 1;
 
+/// The ground and one fixed collider per box, built once: every episode's fresh world starts
+/// from a copy of this set, which is the set that inserting them anew would give.
+fn static_colliders(buildings: &[Building]) -> ColliderSet {
+    let mut world = PhysicsWorld::new();
+    let extent = buildings
+        .iter()
+        .flat_map(|b| b.centre)
+        .fold(100.0f64, |a, c| a.max(c.abs()))
+        + 100.0;
+    world.insert_collider(
+        ColliderBuilder::cuboid(extent as f32, 0.5, extent as f32)
+            .translation(Vector::new(0.0, -0.5, 0.0)),
+        None,
+    );
+    for b in buildings {
+        world.insert_collider(
+            ColliderBuilder::cuboid(
+                (b.length / 2.0) as f32,
+                (b.height / 2.0) as f32,
+                (b.depth / 2.0) as f32,
+            )
+            .translation(Vector::new(
+                b.centre[0] as f32,
+                (b.height / 2.0) as f32,
+                -b.centre[1] as f32,
+            ))
+            .rotation(Vector::new(0.0, b.heading as f32, 0.0))
+            .user_data(BUILDING_TAG),
+            None,
+        );
+    }
+    world.colliders
+}
+
 pub struct RapierCar {
     cfg: VehicleConfig,
-    buildings: Vec<Building>,
+    /// The fixed colliders (ground, buildings, obstacles) each episode's world starts from.
+    statics: ColliderSet,
     world: PhysicsWorld,
     chassis: RigidBodyHandle,
     chassis_collider: ColliderHandle,
@@ -23,7 +58,7 @@ impl RapierCar {
     pub fn new(cfg: &VehicleConfig, buildings: &[Building]) -> RapierCar {
         let mut car = RapierCar {
             cfg: cfg.clone(),
-            buildings: buildings.to_vec(),
+            statics: static_colliders(buildings),
             world: PhysicsWorld::new(),
             chassis: RigidBodyHandle::invalid(),
             chassis_collider: ColliderHandle::invalid(),
@@ -40,34 +75,7 @@ impl RapierCar {
         let cfg = &self.cfg;
         let mut world = PhysicsWorld::new();
         world.integration_parameters.dt = 0.01;
-        let extent = self
-            .buildings
-            .iter()
-            .flat_map(|b| b.centre)
-            .fold(100.0f64, |a, c| a.max(c.abs()))
-            + 100.0;
-        world.insert_collider(
-            ColliderBuilder::cuboid(extent as f32, 0.5, extent as f32)
-                .translation(Vector::new(0.0, -0.5, 0.0)),
-            None,
-        );
-        for b in &self.buildings {
-            world.insert_collider(
-                ColliderBuilder::cuboid(
-                    (b.length / 2.0) as f32,
-                    (b.height / 2.0) as f32,
-                    (b.depth / 2.0) as f32,
-                )
-                .translation(Vector::new(
-                    b.centre[0] as f32,
-                    (b.height / 2.0) as f32,
-                    -b.centre[1] as f32,
-                ))
-                .rotation(Vector::new(0.0, b.heading as f32, 0.0))
-                .user_data(BUILDING_TAG),
-                None,
-            );
-        }
+        world.colliders = self.statics.clone();
         let yaw = heading as f32;
         let forward = Vector::new(yaw.cos(), 0.0, -yaw.sin());
         let body = RigidBodyBuilder::dynamic()
