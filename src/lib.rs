@@ -135,3 +135,34 @@ pub fn execute(cli: Cli) -> anyhow::Result<()> {
         Command::Doctor => sim_cmd::doctor(),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::Cli;
+    use clap::CommandFactory;
+
+    /// The `--algo` help of `run` and `config show` names every registered algorithm (the
+    /// help is text clap takes at compile time, so this keeps it in step with the registry).
+    #[test]
+    fn the_algo_help_names_every_registered_algorithm() {
+        let mut cli = Cli::command();
+        for path in [&["run"][..], &["config", "show"]] {
+            let mut cmd = &mut cli;
+            for name in path {
+                cmd = cmd
+                    .find_subcommand_mut(name)
+                    .expect("the subcommand exists");
+            }
+            let help = cmd.render_long_help().to_string();
+            let words: Vec<&str> = help.split(|c: char| !c.is_ascii_alphanumeric()).collect();
+            for algo in agents::config::Algo::ALL {
+                let name = algo.to_string();
+                assert!(
+                    words.contains(&name.as_str()),
+                    "`bench {}` --algo help leaves out {name}:\n{help}",
+                    path.join(" ")
+                );
+            }
+        }
+    }
+}
