@@ -57,7 +57,7 @@ pub fn allocator() -> &'static str {
         // SAFETY: dlsym with RTLD_DEFAULT only looks a name up; the pointers are compared,
         // never called. The name is a NUL-terminated literal.
         let malloc = unsafe { libc::dlsym(libc::RTLD_DEFAULT, c"malloc".as_ptr()) };
-        if malloc as usize == tc_malloc as *const () as usize {
+        if std::ptr::eq(malloc.cast_const(), (tc_malloc as *const ()).cast()) {
             "tcmalloc (gperftools)"
         } else {
             "the C library's (tcmalloc is linked but the loader resolves malloc elsewhere)"
