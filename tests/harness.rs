@@ -575,7 +575,7 @@ fn state_observations_train_lvm_without_pixels_and_slac_refuses_them() {
     let err = String::from_utf8_lossy(&refused.stderr);
     assert!(!refused.status.success());
     assert!(
-        err.contains("run.obs=state") && err.contains("SLAC learns from camera images"),
+        err.contains("run.obs=state") && err.contains("slac learns from camera images"),
         "{err}"
     );
     assert!(!tmp.path().join("slac").exists());

@@ -43,6 +43,10 @@ pub trait Agent {
     /// Restores what `save` wrote; the agent must have been built from the same config.
     fn load(&mut self, dir: &Path) -> Result<()>;
 
+    /// The parts whose losses and gradients are guarded, the model first (as `inject_nan` and
+    /// non-finite errors name them).
+    fn components(&self) -> Vec<&'static str>;
+
     /// Test hook for the numerical guards: makes the loss of `component` NaN in the update
     /// `after` updates from now (0: the next). An unknown component is an error that lists
     /// the agent's components. `train` then fails with [`crate::AgentError::NonFinite`].

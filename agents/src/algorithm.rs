@@ -55,6 +55,12 @@ pub trait Algorithm: Debug + Send + Sync {
         action: &ActionSpec,
     ) -> Result<Box<dyn Agent>>;
 
+    /// Why the algorithm cannot learn from the state vector alone (`run.obs = "state"`), or
+    /// `None` when it can.
+    fn needs_images(&self) -> Option<&'static str> {
+        None
+    }
+
     /// The RSSM and imagination settings, for an algorithm built on the imagination learner.
     fn world_model(&self) -> Option<(&RssmConfig, &ImaginationConfig)> {
         None

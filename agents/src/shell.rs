@@ -431,6 +431,10 @@ impl<L: Learner> Agent for AgentShell<L> {
         Ok(())
     }
 
+    fn components(&self) -> Vec<&'static str> {
+        self.learner.components()
+    }
+
     fn inject_nan(&mut self, after: usize, component: &str) -> Result<()> {
         let components = self.learner.components();
         self.poison.arm(after, component, &components)

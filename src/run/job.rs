@@ -359,14 +359,9 @@ impl Runner {
         let done = self.st.counters.updates + self.st.counters.skipped_updates;
         if let Some(at) = self.harness.inject_nan_at_update {
             if at > done && at <= done + n as u64 {
-                let into = self
-                    .harness
-                    .inject_nan_into
-                    .as_deref()
-                    .unwrap_or(match self.job.algo {
-                        agents::Algo::Slac => "latent_model",
-                        _ => "world_model",
-                    });
+                // By default the model, which every algorithm names first.
+                let model = self.agent.components()[0];
+                let into = self.harness.inject_nan_into.as_deref().unwrap_or(model);
                 self.agent
                     .inject_nan((at - done - 1) as usize, into)
                     .context("run.inject_nan_into")?;

@@ -183,6 +183,10 @@ impl Algorithm for Slac {
         vec![("slac", SlacConfig::RANGES)]
     }
 
+    fn needs_images(&self) -> Option<&'static str> {
+        Some("its latent model encodes and decodes camera images")
+    }
+
     fn validate(&self, train: &TrainConfig) -> Result<()> {
         let slac = &self.slac;
         if slac.seq_len != train.seq_len || slac.model_batch != train.batch {

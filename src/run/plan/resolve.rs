@@ -25,22 +25,29 @@ fn parse_algos(names: &[String]) -> Result<Vec<Algo>> {
     Ok(algos)
 }
 
-/// SLAC learns from pixels alone: refused with `run.obs=state`, as an algorithm or a variant.
+/// An algorithm that learns from pixels alone (its `Algorithm::needs_images`) is refused with
+/// `run.obs=state`, as an algorithm or a variant.
 fn check_observations(harness: &HarnessConfig, algos: &[Algo], variants: &[Variant]) -> Result<()> {
     if harness.obs != ObsMode::State {
         return Ok(());
     }
-    if algos.contains(&Algo::Slac) {
+    let why = |algo: Algo| {
+        agents::config::AlgoConfig::paper(algo)
+            .sections()
+            .needs_images()
+    };
+    if let Some((algo, why)) = algos.iter().find_map(|&a| why(a).map(|w| (a, w))) {
         bail!(
-            "--set run.obs=state: SLAC learns from camera images (its latent model encodes and \
-             decodes pixels); run it with run.obs=image, the default, or leave it out of --algo"
+            "--set run.obs=state: {algo} learns from camera images ({why}); run it with \
+             run.obs=image, the default, or leave it out of --algo"
         );
     }
-    if let Some(v) = variants.iter().find(|v| v.algo == Algo::Slac) {
+    if let Some((v, why)) = variants.iter().find_map(|v| why(v.algo).map(|w| (v, w))) {
         bail!(
-            "--set run.obs=state: variant `{}` is SLAC's, which learns from camera images; \
-             run it with run.obs=image, the default, or leave it out",
-            v.name
+            "--set run.obs=state: variant `{}` is {}'s, which learns from camera images \
+             ({why}); run it with run.obs=image, the default, or leave it out",
+            v.name,
+            v.algo
         );
     }
     Ok(())
