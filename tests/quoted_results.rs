@@ -436,6 +436,7 @@ fn check_blocks(readme: &str, text: &str) -> usize {
 const HELD_WHOLE: &[&str] = &[
     "README.md",
     "results/reference/ring-cpu/README.md",
+    "results/reference/ring-cpu-fp32/README.md",
     "results/reference/ring-cpu-ablations/README.md",
     "results/reference/ring-cpu-ablations2/README.md",
 ];

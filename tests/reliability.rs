@@ -1066,14 +1066,22 @@ fn a_run_being_written_is_never_replaced_or_deleted_by_another_command() {
     assert!(!out.join(JOB).exists());
 }
 
-/// `bench run` of [`JOB`], 400 steps, held after its second update until `release` exists,
-/// its stderr into `log`; returns once it is held there.
+/// `bench run` of [`JOB`], 400 steps, held after its second round of updates until `release`
+/// exists, its stderr into `log`; returns once it is held there.
 fn held_run(scenario: &Path, out: &Path, release: &Path, log: &Path) -> std::process::Child {
+    held_run_at("update:2", scenario, out, release, log)
+}
+
+/// [`held_run`], held at fault point `at` (`POINT:N`).
+fn held_run_at(
+    at: &str,
+    scenario: &Path,
+    out: &Path,
+    release: &Path,
+    log: &Path,
+) -> std::process::Child {
     let mut child = smoke_run("lvm", 1, 400, scenario, out, &[])
-        .env(
-            "BENCH_FAULT",
-            format!("hold-at:update:2:{}", release.display()),
-        )
+        .env("BENCH_FAULT", format!("hold-at:{at}:{}", release.display()))
         .stdout(Stdio::null())
         .stderr(std::fs::File::create(log).unwrap())
         .spawn()
@@ -1095,6 +1103,11 @@ fn held_run(scenario: &Path, out: &Path, release: &Path, log: &Path) -> std::pro
 /// SIGINT to `bench run` and each of its workers, as a terminal's Ctrl-C sends it to the
 /// whole foreground process group.
 fn interrupt_group(child: &std::process::Child) {
+    signal_group(child, "-INT");
+}
+
+/// `signal` (`-INT`, `-TERM`) to `bench run` and each of its workers.
+fn signal_group(child: &std::process::Child, signal: &str) {
     let pid = child.id();
     let children =
         std::fs::read_to_string(format!("/proc/{pid}/task/{pid}/children")).unwrap_or_default();
@@ -1104,10 +1117,10 @@ fn interrupt_group(child: &std::process::Child) {
         .chain([pid.to_string().as_str()])
     {
         let status = Command::new("kill")
-            .args(["-INT", target])
+            .args([signal, target])
             .status()
             .unwrap();
-        assert!(status.success(), "kill -INT {target}");
+        assert!(status.success(), "kill {signal} {target}");
     }
 }
 
@@ -1164,6 +1177,53 @@ fn ctrl_c_checkpoints_says_so_and_resumes_to_the_same_csvs_and_twice_exits_at_on
     };
     std::mem::forget(guard);
     assert_eq!(status.code(), Some(130), "{status}");
+}
+
+/// Issue 32: a stop ends a job at its next update boundary, in the middle of a round too (of
+/// the pretraining, or of training in the middle of an episode, whose decisions the resumed
+/// job replays): it says where, and `--resume` ends with an uninterrupted run's CSVs. This is
+/// what Slurm's grace period needs: one update and one checkpoint, however long the round.
+#[test]
+fn a_stop_inside_a_round_checkpoints_after_that_update_and_resumes_to_the_same_csvs() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scenario = short_ring(tmp.path());
+    let whole = reference(tmp.path(), &scenario);
+    // The smoke preset pretrains with 2 updates, then trains in rounds of 2: the first update
+    // is the pretraining's, the third the first training round's.
+    for (at, said) in [
+        (1, "1 update(s) before the end of the pretraining"),
+        (3, "1 update(s) before the end of its round"),
+    ] {
+        let out = tmp.path().join(format!("cut-{at}"));
+        let release = tmp.path().join(format!("release-{at}"));
+        let log = tmp.path().join(format!("cut-{at}.log"));
+        let fault = format!("round-update:{at}");
+        let run = held_run_at(&fault, &scenario, &out, &release, &log);
+        let guard = KillOnDrop(run.id());
+        signal_group(&run, "-TERM");
+        std::thread::sleep(Duration::from_millis(300));
+        std::fs::write(&release, "").unwrap();
+        let done = run.wait_with_output().unwrap();
+        std::mem::forget(guard);
+        let err = read(&log);
+        assert!(!done.status.success(), "{err}");
+        assert!(
+            err.contains("lvm/seed-0: stopped by SIGTERM at env step")
+                && err.contains(&format!("after update {at} ("))
+                && err.contains(&format!("{said}) after writing a checkpoint there")),
+            "{err}"
+        );
+        let harness = read(&out.join(JOB).join("checkpoint/harness.json"));
+        assert!(harness.contains("\"round\""), "{harness}");
+        assert_eq!(harness.contains("\"mid_episode\""), at == 3, "{harness}");
+        let resumed = stderr(&run_ok(
+            smoke_run("lvm", 1, 400, &scenario, &out, &[]).arg("--resume"),
+        ));
+        if at == 3 {
+            assert!(resumed.contains("back in episode"), "{resumed}");
+        }
+        assert_same_csvs(&whole, &out);
+    }
 }
 
 /// Issue 32: `bench eval` while a run is training says that it evaluates a live job's latest

@@ -8,7 +8,10 @@ use common::{bench, read, run_ok};
 use std::collections::BTreeMap;
 use std::path::Path;
 
-const REFERENCE: &str = "results/reference/ring-cpu";
+/// The fp32 reference run, on which the issue's table was measured.
+const REFERENCE: &str = "results/reference/ring-cpu-fp32";
+/// The reference run at the default precision, whose report carries the fp32 run beside it.
+const CURRENT: &str = "results/reference/ring-cpu";
 const ABLATIONS: &str = "results/reference/ring-cpu-ablations";
 const STEPS: u64 = 20_000;
 
@@ -198,6 +201,48 @@ fn steadiness_figures_match_a_recomputation_and_the_issue_table() {
     assert!(md.contains("- **late return std** (`ring`, lower is steadier): `dreamer` 89.8"));
     let png = image::open(run.join("curves_per_seed.png")).unwrap();
     assert_eq!(png.width(), 3 * 420, "one panel per algorithm");
+}
+
+/// The committed report of the current reference run: every per-seed and across-seed
+/// steadiness figure of its own algorithms is the recomputation from the seed's `eval.csv`,
+/// and the fp32 run's rows beside them (`@fp32`) are that run's recomputed figures.
+#[test]
+fn the_committed_reference_report_holds_the_recomputed_figures_of_both_runs() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let rows = rows(&read(&root.join(CURRENT).join("steadiness.csv")));
+    for (run, tag) in [(CURRENT, ""), (REFERENCE, "@fp32")] {
+        for algo in ["lvm", "dreamer", "slac"] {
+            let label = format!("{algo}{tag}");
+            let mut stds = Vec::new();
+            for seed in 0..5u64 {
+                let eval = read(&root.join(run).join(format!("{algo}/seed-{seed}/eval.csv")));
+                let (std, r, all, late, c, e) = recompute(&eval);
+                let here = |m| num(value(&rows, &label, Some(seed), m), "value");
+                assert!(
+                    (here("late_return_std") - std).abs() < 1e-9,
+                    "{label} {seed}"
+                );
+                assert!(
+                    (here("late_std_over_mean") - r).abs() < 1e-12,
+                    "{label} {seed}"
+                );
+                assert_eq!(here("drops_all"), all as f64, "{label} {seed}");
+                assert_eq!(here("drops_last_quarter"), late as f64, "{label} {seed}");
+                assert_eq!(
+                    here("late_completion_rate"),
+                    c as f64 / e as f64,
+                    "{label} {seed}"
+                );
+                stds.push(std);
+            }
+            let mean = stds.iter().sum::<f64>() / stds.len() as f64;
+            let across = num(value(&rows, &label, None, "late_return_std"), "value");
+            assert!(
+                (across - mean).abs() < 1e-9,
+                "{label}: {across} against {mean}"
+            );
+        }
+    }
 }
 
 #[test]

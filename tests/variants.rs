@@ -208,6 +208,45 @@ fn report_with_another_run_borrows_the_labels_it_lacks_and_refuses_other_setting
         &[],
     );
     assert!(err.contains("would add nothing"), "{err}");
+
+    // Tagged, a run lends every job, its own algorithms too, each label ending in `@TAG`.
+    let tagged = format!("old={}", ablation.display());
+    run_ok(
+        bench()
+            .arg("report")
+            .arg(&reference)
+            .arg("--with")
+            .arg(&tagged),
+    );
+    let csv = read(&reference.join("summary.csv"));
+    assert_eq!(lateral_rows(&csv, "lvm"), ["0.9"], "{csv}");
+    assert_eq!(lateral_rows(&csv, "lvm@old"), ["0.5"], "{csv}");
+    assert_eq!(lateral_rows(&csv, "lvm-one-critic@old"), ["0.25"], "{csv}");
+    let md = read(&reference.join("summary.md"));
+    assert!(
+        md.contains("`lvm@old`, `lvm-one-critic@old` come from every job of")
+            && md.contains(&format!("--with {tagged}")),
+        "{md}"
+    );
+    assert!(
+        md.contains("- `lvm-one-critic@old`: lvm with `lvm.n_critics=1`"),
+        "a tagged run's variants are described under their shown names:\n{md}"
+    );
+    // The same tag twice would give two rows one label.
+    let err = fails_with(
+        bench()
+            .arg("report")
+            .arg(&reference)
+            .arg("--with")
+            .arg(&tagged)
+            .arg("--with")
+            .arg(&tagged),
+        &[],
+    );
+    assert!(
+        err.contains("the label `lvm@old` is already in the report"),
+        "{err}"
+    );
 }
 
 #[test]

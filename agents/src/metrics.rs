@@ -41,6 +41,13 @@ macro_rules! define_metrics {
             /// The `train.csv` columns, in order.
             pub const COLUMNS: [&'static str; COUNT] = [$(stringify!($name)),*];
 
+            /// The metrics of `updates` updates from their values in [`Metrics::COLUMNS`]
+            /// order (the inverse of [`Metrics::values`]).
+            pub fn from_values(updates: usize, values: [Option<f64>; COUNT]) -> Metrics {
+                let [$($name),*] = values;
+                Metrics { updates, $($name),* }
+            }
+
             /// The values in [`Metrics::COLUMNS`] order.
             pub fn values(&self) -> [Option<f64>; COUNT] {
                 [$(self.$name),*]

@@ -198,8 +198,17 @@ pub trait Learner: Sized {
     /// rows at once.
     fn act(&mut self, obs: ActInput, rng: &mut TorchRng) -> Result<Tensor>;
 
-    /// Forgets the acting filter state (after a checkpoint is loaded).
+    /// Forgets the acting filter state.
     fn reset_acting(&mut self);
+
+    /// The acting filter state as tensors (none between episodes, or for a learner without
+    /// one), for a checkpoint taken in the middle of an episode: a stop at an update boundary
+    /// resumes the episode as if it had never stopped.
+    fn acting_state(&self) -> Vec<Tensor>;
+
+    /// Restores what [`Learner::acting_state`] returned; empty means none ([`acting_parts`]
+    /// checks the count).
+    fn set_acting_state(&mut self, parts: Vec<Tensor>) -> Result<()>;
 
     /// One full update (model and behaviour).
     fn update(&mut self, ctx: &mut Ctx) -> Result<Metrics>;
@@ -212,6 +221,22 @@ pub trait Learner: Sized {
     /// Means, not samples: draws nothing. `None` when the learner has no decoder.
     fn reconstruct(&self, steps: &Steps) -> Option<(Tensor, Tensor)>;
 }
+
+/// `parts` as the `N` tensors of an acting state, `None` for none; another count is an error.
+pub fn acting_parts<const N: usize>(parts: Vec<Tensor>) -> Result<Option<[Tensor; N]>> {
+    if parts.is_empty() {
+        return Ok(None);
+    }
+    let n = parts.len();
+    <[Tensor; N]>::try_from(parts).map(Some).map_err(|_| {
+        AgentError::Spec(format!(
+            "an acting state of {n} tensors; this agent keeps {N} (or none)"
+        ))
+    })
+}
+
+/// The acting state's file in an agent checkpoint; tensors named by position, `000` first.
+const ACTING_FILE: &str = "acting.safetensors";
 
 /// The random streams of an agent, as `rng.json` holds them.
 #[derive(Serialize, Deserialize)]
@@ -411,6 +436,16 @@ impl<L: Learner> Agent for AgentShell<L> {
             replay: self.replay.rng_state(),
         };
         save_json(&dir.join("rng.json"), &rng)?;
+        let acting: Vec<(String, Tensor)> = self
+            .learner
+            .acting_state()
+            .into_iter()
+            .enumerate()
+            .map(|(i, t)| (format!("{i:03}"), t.contiguous().to_device(Device::Cpu)))
+            .collect();
+        if !acting.is_empty() {
+            Tensor::write_safetensors(&acting, dir.join(ACTING_FILE))?;
+        }
         self.replay.save(&dir.join("replay.bin"))
     }
 
@@ -428,6 +463,22 @@ impl<L: Learner> Agent for AgentShell<L> {
         self.act_rng = rng.act;
         self.replay.set_rng_state(&rng.replay);
         self.learner.reset_acting();
+        let acting = dir.join(ACTING_FILE);
+        if acting.is_file() {
+            let mut named = Tensor::read_safetensors(&acting)?;
+            named.sort_by(|a, b| a.0.cmp(&b.0));
+            let device = self.inputs.device;
+            let parts = named
+                .into_iter()
+                .map(|(_, t)| t.to_device(device))
+                .collect();
+            self.learner
+                .set_acting_state(parts)
+                .map_err(|e| AgentError::Checkpoint {
+                    path: acting.clone(),
+                    reason: e.to_string(),
+                })?;
+        }
         Ok(())
     }
 

@@ -389,6 +389,70 @@ fn save_load_gives_identical_actions_and_next_update_slac() {
     save_load_round_trip(Algo::Slac);
 }
 
+/// A checkpoint taken in the middle of an episode (a stop at an update boundary) holds the
+/// acting filter state: after a load the episode goes on with the actions it would have
+/// taken. Without that state the same steps act otherwise, so the test can fail.
+fn mid_episode_round_trip(algo: Algo) {
+    setup();
+    let cfg = smoke(algo, &[]);
+    let build = || {
+        let mut a = agents::build(&cfg, &ObsSpec::default(), &ActionSpec::default()).unwrap();
+        for t in road_episodes(3, 20, 1) {
+            a.observe(&t).unwrap();
+        }
+        a
+    };
+    let steps = road_episodes(1, 10, 7);
+    let obs = |t: usize| Observation {
+        is_first: t == 0,
+        ..steps[t].obs.clone()
+    };
+    let bits = |a: agents::Action| a.0.iter().map(|x| x.to_bits()).collect::<Vec<u32>>();
+    let mut a = build();
+    a.train(2).unwrap();
+    for t in 0..5 {
+        a.act(&obs(t), Mode::Explore).unwrap();
+    }
+    let dir = std::env::temp_dir().join(format!("agents-mid-{algo}-{}", std::process::id()));
+    a.save(&dir).unwrap();
+    let mut b = build();
+    b.load(&dir).unwrap();
+    let mut went_on = Vec::new();
+    for t in 5..10 {
+        let (x, y) = (
+            a.act(&obs(t), Mode::Explore).unwrap(),
+            b.act(&obs(t), Mode::Explore).unwrap(),
+        );
+        assert_eq!(
+            bits(x.clone()),
+            bits(y),
+            "{algo}: step {t} differs after the load"
+        );
+        went_on.push(bits(x));
+    }
+    // SLAC cannot act on a continuing episode without its history at all.
+    if algo != Algo::Slac {
+        std::fs::remove_file(dir.join("acting.safetensors")).unwrap();
+        let mut c = build();
+        c.load(&dir).unwrap();
+        let forgot: Vec<Vec<u32>> = (5..10)
+            .map(|t| bits(c.act(&obs(t), Mode::Explore).unwrap()))
+            .collect();
+        assert_ne!(
+            forgot, went_on,
+            "{algo}: the acting state made no difference"
+        );
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn a_mid_episode_checkpoint_goes_on_with_the_same_actions() {
+    for algo in Algo::ALL {
+        mid_episode_round_trip(algo);
+    }
+}
+
 fn first_losses(algo: Algo, seed: u64, n: usize) -> Vec<Vec<u64>> {
     first_losses_with(algo, &[&format!("seed={seed}")], n)
 }

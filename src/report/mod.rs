@@ -38,10 +38,11 @@ pub struct ReportArgs {
     pub threshold: Option<f64>,
     /// Another run of the same preset, evaluation protocol and scenarios, whose algorithms
     /// and variants that DIR lacks are reported beside DIR's (e.g. an ablation run's
-    /// variants beside the reference run's baselines). Repeatable; the report is written
-    /// into DIR.
-    #[arg(long, value_name = "RUN_DIR")]
-    pub with: Vec<PathBuf>,
+    /// variants beside the reference run's baselines). `TAG=RUN_DIR` reports all of that
+    /// run's jobs, labelled `LABEL@TAG` (`--with fp32=OLD_RUN`: `lvm@fp32` beside `lvm`).
+    /// Repeatable; the report is written into DIR.
+    #[arg(long, value_name = "[TAG=]RUN_DIR", value_parser = sources::With::parse)]
+    pub with: Vec<sources::With>,
 }
 
 pub fn run(args: ReportArgs) -> Result<()> {
@@ -99,11 +100,17 @@ pub fn run(args: ReportArgs) -> Result<()> {
         machines: &machines,
         variants: &sources
             .iter()
-            .flat_map(|s| s.variants().cloned())
+            .flat_map(|s| s.variants())
             .collect::<Vec<_>>(),
         borrowed: &sources[1..]
             .iter()
-            .map(|s| (s.dir.display().to_string(), s.labels()))
+            .map(|s| summary::Borrowed {
+                dir: s.dir.display().to_string(),
+                labels: s.labels(),
+                tag: s.tag.clone(),
+                precision: Some((precisions(&s.file.plan), precisions(plan)))
+                    .filter(|(theirs, mine)| theirs != mine),
+            })
             .collect::<Vec<_>>(),
         steadiness: &steadiness_md,
     };
@@ -124,6 +131,19 @@ pub fn run(args: ReportArgs) -> Result<()> {
         dir.display()
     );
     Ok(())
+}
+
+/// The precisions a plan's updates run at, e.g. `bf16`, or `fp32 and bf16` for a run whose
+/// variants differ in it.
+fn precisions(plan: &Plan) -> String {
+    let mut seen: Vec<String> = Vec::new();
+    for cfg in plan.agents.values() {
+        let p = cfg.effective_precision().to_string();
+        if !seen.contains(&p) {
+            seen.push(p);
+        }
+    }
+    seen.join(" and ")
 }
 
 /// Every scenario of the plan with its reference policies' figures, in name order.

@@ -2,6 +2,10 @@
 //! every algorithm and variant that its own run lacks. An ablation run then reports its
 //! variants beside the reference run's baselines without training them again.
 //!
+//! A tagged run (`--with TAG=DIR`) lends all its jobs instead, each labelled `LABEL@TAG`
+//! (`lvm@fp32`), so that a run of the same algorithms, an older reference run or one at
+//! another precision, stands row by row and seed by seed beside this one's.
+//!
 //! Borrowing is only allowed between runs whose figures mean the same thing: the same preset,
 //! evaluation protocol, observation, render adapter and scenario texts. Anything else is an
 //! error naming the setting and both values.
@@ -20,6 +24,8 @@ pub struct Source {
     pub jobs: Vec<Job>,
     /// Whether this is a `--with` run.
     pub borrowed: bool,
+    /// The tag of a `--with TAG=DIR` run, whose labels all end in `@TAG`.
+    pub tag: Option<String>,
 }
 
 impl Source {
@@ -44,19 +50,62 @@ impl Source {
         out
     }
 
-    /// The run's `--variant`s that this report shows.
-    pub fn variants(&self) -> impl Iterator<Item = &crate::run::plan::variant::Variant> {
+    /// The run's `--variant`s that this report shows, named as it shows them.
+    pub fn variants(&self) -> Vec<crate::run::plan::variant::Variant> {
         let labels = self.labels();
         self.file
             .plan
             .variants
             .iter()
-            .filter(move |v| labels.contains(&v.name))
+            .map(|v| {
+                let mut v = v.clone();
+                if let Some(tag) = &self.tag {
+                    v.name = format!("{}@{tag}", v.name);
+                }
+                v
+            })
+            .filter(|v| labels.contains(&v.name))
+            .collect()
+    }
+}
+
+/// One `--with` argument: a run directory, with or without a tag.
+#[derive(Clone, Debug, PartialEq)]
+pub struct With {
+    pub dir: PathBuf,
+    pub tag: Option<String>,
+}
+
+impl With {
+    /// `DIR`, or `TAG=DIR` where TAG is letters, digits, `_`, `-` and `.`. An existing
+    /// directory whose own name looks like `TAG=...` is taken as a directory.
+    pub fn parse(arg: &str) -> Result<With, String> {
+        let untagged = With {
+            dir: PathBuf::from(arg),
+            tag: None,
+        };
+        let Some((tag, dir)) = arg.split_once('=') else {
+            return Ok(untagged);
+        };
+        let tag_like = !tag.is_empty()
+            && tag
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.'));
+        if !tag_like || Path::new(arg).exists() {
+            return Ok(untagged);
+        }
+        if dir.is_empty() {
+            return Err(format!("`{arg}`: no run directory after `{tag}=`"));
+        }
+        Ok(With {
+            dir: PathBuf::from(dir),
+            tag: Some(tag.to_string()),
+        })
     }
 }
 
 /// The report's own run (first), then each `--with` run with the jobs it lends.
-pub fn read(dir: &Path, with: &[PathBuf]) -> Result<Vec<Source>> {
+pub fn read(dir: &Path, with: &[With]) -> Result<Vec<Source>> {
     let file = RunFile::read(dir)?;
     let mut taken: BTreeSet<(String, String)> = file.plan.jobs.iter().map(key).collect();
     let mut sources = vec![Source {
@@ -64,24 +113,30 @@ pub fn read(dir: &Path, with: &[PathBuf]) -> Result<Vec<Source>> {
         jobs: file.plan.jobs.clone(),
         file,
         borrowed: false,
+        tag: None,
     }];
-    for other in with {
+    for With { dir: other, tag } in with {
         if same_dir(dir, other) {
             bail!("--with {}: that is the run being reported", other.display());
         }
         let file = RunFile::read(other)?;
         comparable(&sources[0].file.plan, dir, &file.plan, other)?;
-        let jobs: Vec<Job> = file
-            .plan
-            .jobs
-            .iter()
-            .filter(|j| !taken.contains(&key(j)))
-            .cloned()
-            .collect();
+        let jobs: Vec<Job> = match tag {
+            Some(tag) => tagged(&file.plan.jobs, tag, &taken, other)?,
+            None => file
+                .plan
+                .jobs
+                .iter()
+                .filter(|j| !taken.contains(&key(j)))
+                .cloned()
+                .collect(),
+        };
         if jobs.is_empty() {
             bail!(
                 "--with {}: it has no algorithm or variant that the runs before it lack, so it \
-                 would add nothing to the report",
+                 would add nothing to the report (to set a run of the same algorithms beside \
+                 this one, tag it: `--with TAG={}`)",
+                other.display(),
                 other.display()
             );
         }
@@ -91,9 +146,35 @@ pub fn read(dir: &Path, with: &[PathBuf]) -> Result<Vec<Source>> {
             file,
             jobs,
             borrowed: true,
+            tag: tag.clone(),
         });
     }
     Ok(sources)
+}
+
+/// Every job of a tagged run, labelled `LABEL@TAG`; a label that an earlier run already has
+/// is an error (the same tag given twice, say).
+fn tagged(
+    jobs: &[Job],
+    tag: &str,
+    taken: &BTreeSet<(String, String)>,
+    other: &Path,
+) -> Result<Vec<Job>> {
+    let mut out = Vec::with_capacity(jobs.len());
+    for job in jobs {
+        let mut job = job.clone();
+        job.variant = Some(format!("{}@{tag}", job.label()));
+        if taken.contains(&key(&job)) {
+            bail!(
+                "--with {tag}={}: the label `{}` is already in the report; give each tagged \
+                 run its own tag",
+                other.display(),
+                job.label()
+            );
+        }
+        out.push(job);
+    }
+    Ok(out)
 }
 
 /// What a job is reported as: its scenario and label.
@@ -153,4 +234,29 @@ fn comparable(own: &Plan, own_dir: &Path, other: &Plan, other_dir: &Path) -> Res
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::With;
+    use std::path::PathBuf;
+
+    #[test]
+    fn a_with_argument_is_a_directory_or_a_tag_and_a_directory() {
+        let parse = |a: &str| With::parse(a).unwrap();
+        assert_eq!(parse("runs/old").tag, None);
+        assert_eq!(
+            parse("fp32=runs/old"),
+            With {
+                dir: PathBuf::from("runs/old"),
+                tag: Some("fp32".into()),
+            }
+        );
+        // Not a tag: a path with `=` past its first component, or an odd character before it.
+        assert_eq!(parse("runs/a=b").tag, None);
+        assert_eq!(parse("a b=c").tag, None);
+        assert!(With::parse("fp32=")
+            .unwrap_err()
+            .contains("no run directory"));
+    }
 }

@@ -27,7 +27,7 @@ pub struct Context<'a> {
     /// The run's `--variant`s (none in most runs, and then nothing is said of them).
     pub variants: &'a [crate::run::plan::variant::Variant],
     /// Each `--with` run and the labels taken from it (none in most reports).
-    pub borrowed: &'a [(String, Vec<String>)],
+    pub borrowed: &'a [Borrowed],
     /// The steadiness section, written by `steadiness::write`.
     pub steadiness: &'a str,
 }
@@ -171,15 +171,39 @@ fn write_markdown(md: &mut String, scenarios: &[ScenarioStats], cx: &Context) ->
     )
 }
 
+/// A `--with` run as the report names it.
+pub struct Borrowed {
+    pub dir: String,
+    /// The labels taken from it, as shown.
+    pub labels: Vec<String>,
+    /// Its `--with TAG=DIR` tag.
+    pub tag: Option<String>,
+    /// The precision its updates ran at, and this run's, where the two differ.
+    pub precision: Option<(String, String)>,
+}
+
 /// Where the rows that are not this run's own come from.
-fn write_borrowed(md: &mut String, borrowed: &[(String, Vec<String>)]) -> std::fmt::Result {
-    for (dir, labels) in borrowed {
-        let labels: Vec<String> = labels.iter().map(|l| format!("`{l}`")).collect();
+fn write_borrowed(md: &mut String, borrowed: &[Borrowed]) -> std::fmt::Result {
+    for b in borrowed {
+        let labels: Vec<String> = b.labels.iter().map(|l| format!("`{l}`")).collect();
+        let how = match &b.tag {
+            Some(tag) => format!(
+                "every job of `{}` (`bench report --with {tag}={}`), each label tagged \
+                 `@{tag}`",
+                b.dir, b.dir
+            ),
+            None => format!("`{}` (`bench report --with`)", b.dir),
+        };
+        let precision = match &b.precision {
+            Some((theirs, mine)) => {
+                format!(" It ran its updates in {theirs}, this run in {mine}.")
+            }
+            None => String::new(),
+        };
         writeln!(
             md,
-            "**From another run.** {} come from `{dir}` (`bench report --with`), a run of the \
-             same preset, evaluation protocol and scenarios; its `run.toml` holds their \
-             settings.\n",
+            "**From another run.** {} come from {how}, a run of the same preset, evaluation \
+             protocol and scenarios; its `run.toml` holds their settings.{precision}\n",
             labels.join(", ")
         )?;
     }

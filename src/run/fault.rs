@@ -5,7 +5,8 @@
 //! test can act on a job that is certainly still running, however fast the machine. Unset,
 //! every point is a single cached comparison.
 //!
-//! Points: `update` (after an agent update, before its result is recorded), `checkpoint-agent`
+//! Points: `update` (after a round of agent updates, before its result is recorded),
+//! `round-update` (after each update inside a round), `checkpoint-agent`
 //! (agent saved into `checkpoint.tmp`, no `harness.json` yet), `checkpoint-manifest` (half of
 //! the manifest written), `checkpoint-swap` (the live checkpoint moved to `checkpoint.old`, the
 //! new one not yet in place), `csv-row` (half of a CSV row written).
@@ -16,8 +17,9 @@ use std::sync::OnceLock;
 use std::time::Duration;
 
 pub const VAR: &str = "BENCH_FAULT";
-pub const POINTS: [&str; 5] = [
+pub const POINTS: [&str; 6] = [
     "update",
+    "round-update",
     "checkpoint-agent",
     "checkpoint-manifest",
     "checkpoint-swap",

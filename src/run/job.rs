@@ -11,7 +11,8 @@
 //!    env step. SLAC's own schedule (10k random steps, long model pretraining, then one
 //!    update per env step) is the same loop with its config's numbers.
 //!
-//! Evaluation and checkpoints happen at episode boundaries (see [`super::state`]).
+//! Evaluation and checkpoints happen at episode boundaries (see [`super::state`]), except
+//! the checkpoint of a stop, which comes at the next update boundary.
 //!
 //! The second stage of `bench run`, below launching: a plan and a job index give the job's
 //! context (`context`, shared with `bench eval`), which this loop trains, evaluating
@@ -194,10 +195,48 @@ pub fn run(run_dir: &Path, plan: &Plan, index: usize) -> Result<()> {
     runner.run()
 }
 
+/// A training episode under way: what the next decision needs, and what a stop inside it
+/// records ([`state::MidEpisode`]).
+struct Episode {
+    /// Prefill episodes act with the Gaussian random policy, the rest with the agent.
+    random: bool,
+    prefill: GaussianPolicy,
+    /// The observation the next decision acts on.
+    obs: agents::Observation,
+    stats: EpisodeStats,
+    start_env_step: u64,
+    /// Every decision's physical action so far.
+    actions: Vec<sim::Action>,
+    /// The last decision ended the episode.
+    ended: bool,
+    /// A round that a stop cut short, to finish first.
+    round: Option<state::RoundSoFar>,
+}
+
+impl Episode {
+    fn phase(&self) -> &'static str {
+        if self.random {
+            "prefill"
+        } else {
+            "train"
+        }
+    }
+}
+
 impl Runner {
     fn run(&mut self) -> Result<()> {
-        while self.st.counters.env_step < self.harness.steps {
-            self.episode()?;
+        if self.st.counters.round.is_some() && self.st.counters.mid_episode.is_none() {
+            // Stopped in the pretraining, at the episode boundary after the prefill: the
+            // boundary's work goes on from there.
+            self.at_episode_boundary()?;
+        }
+        let mut resumed = self.resumed_episode()?;
+        while resumed.is_some() || self.st.counters.env_step < self.harness.steps {
+            let episode = match resumed.take() {
+                Some(episode) => episode,
+                None => self.start_episode()?,
+            };
+            self.play(episode)?;
             self.at_episode_boundary()?;
             if stop::requested() && self.st.counters.env_step < self.harness.steps {
                 return self.stop_on_request();
@@ -220,6 +259,49 @@ impl Runner {
             self.harness.steps,
             c.episode,
             c.updates
+        )
+    }
+
+    /// SIGTERM or SIGINT at an update boundary, `left` updates before the end of a round
+    /// (inside episode `ep`, or of the pretraining when `ep` is `None`): a checkpoint there
+    /// (the round's progress, the episode's decisions, the agent's acting state), then an
+    /// error exit. Slurm's grace period then needs to hold one update and one checkpoint,
+    /// whatever the round's length.
+    fn stop_in_round(
+        &mut self,
+        ep: Option<&Episode>,
+        left: u64,
+        so_far: &agents::Metrics,
+    ) -> anyhow::Error {
+        self.st.counters.round = Some(state::RoundSoFar::new(left, so_far));
+        self.st.counters.mid_episode = ep.map(|ep| state::MidEpisode {
+            start_env_step: ep.start_env_step,
+            actions: ep.actions.iter().map(|a| [a.accel, a.steer]).collect(),
+            obs_crc32: state::observation_crc32(&ep.obs),
+        });
+        let written = self.checkpoint();
+        self.st.counters.round = None;
+        self.st.counters.mid_episode = None;
+        if let Err(e) = written {
+            return e;
+        }
+        let c = &self.st.counters;
+        let round = if ep.is_some() {
+            format!(
+                "in episode {}, {left} update(s) before the end of its round",
+                c.episode
+            )
+        } else {
+            format!("{left} update(s) before the end of the pretraining")
+        };
+        anyhow::anyhow!(
+            "{}: stopped by {} at env step {} of {} after update {} ({round}) after writing a \
+             checkpoint there; running the job again continues from it",
+            self.job.dir,
+            stop::signal_name(),
+            c.env_step,
+            self.harness.steps,
+            c.updates,
         )
     }
 
@@ -250,28 +332,103 @@ impl Runner {
         self.reporter.send(r, force);
     }
 
-    /// One training episode; stops early when the job's step budget is spent (that last,
-    /// cut episode gets no `curve.csv` row).
-    fn episode(&mut self) -> Result<()> {
+    /// The env reset for the next training episode, before its first observation reaches
+    /// the agent.
+    fn reset_episode(&mut self) -> Result<Episode> {
         let c = &self.st.counters;
         let seed = scenario_train_seed(&self.scenario, self.job.seed, c.episode);
-        let random = c.env_step < self.train.prefill_steps as u64;
-        let mut prefill = GaussianPolicy::new(agents::rng::mix(seed ^ 0x9a55));
         let t0 = Instant::now();
         let (obs, _) = self.env.reset(seed).context("env reset")?;
         self.st.time.env_s += t0.elapsed().as_secs_f64();
-        let mut obs = observation(obs, self.harness.obs);
-        self.observe(&agents::Transition::first(obs.clone(), 2))?;
-        let mut stats = EpisodeStats::default();
-        let phase = if random { "prefill" } else { "train" };
+        Ok(Episode {
+            random: c.env_step < self.train.prefill_steps as u64,
+            prefill: GaussianPolicy::new(agents::rng::mix(seed ^ 0x9a55)),
+            obs: observation(obs, self.harness.obs),
+            stats: EpisodeStats::default(),
+            start_env_step: c.env_step,
+            actions: Vec::new(),
+            ended: false,
+            round: None,
+        })
+    }
+
+    fn start_episode(&mut self) -> Result<Episode> {
+        let ep = self.reset_episode()?;
+        self.observe(&agents::Transition::first(ep.obs.clone(), 2))?;
+        Ok(ep)
+    }
+
+    /// The episode a mid-episode checkpoint stopped in, put back: the env replays its
+    /// decisions from the same reset (the agent saw them already: its replay and acting
+    /// state come from the checkpoint), and must arrive where the checkpoint says.
+    fn resumed_episode(&mut self) -> Result<Option<Episode>> {
+        let Some(mid) = self.st.counters.mid_episode.take() else {
+            return Ok(None);
+        };
+        let round = self.st.counters.round.take();
+        let at = self.st.counters.env_step;
+        self.st.counters.env_step = mid.start_env_step;
+        let mut ep = self.reset_episode()?;
+        for &[accel, steer] in &mid.actions {
+            if ep.random {
+                ep.prefill.act(); // the draw this decision took
+            }
+            let physical = sim::Action { accel, steer };
+            let r = step_repeated(
+                &mut self.env,
+                &physical,
+                self.harness.action_repeat,
+                &mut self.st.time,
+            )?;
+            ep.stats.add(&r);
+            ep.ended = r.terminated || r.truncated;
+            ep.actions.push(physical);
+            self.st.counters.env_step += r.steps;
+            ep.obs = observation(r.obs, self.harness.obs);
+        }
+        let replayed = state::observation_crc32(&ep.obs);
+        if self.st.counters.env_step != at || replayed != mid.obs_crc32 {
+            anyhow::bail!(
+                "{}: its checkpoint stopped in the middle of episode {}, and replaying that \
+                 episode's {} decisions did not arrive where the checkpoint says (env step {} \
+                 against {at}, observation CRC-32 {replayed:08x} against {:08x}): the simulator \
+                 is not the one that wrote it. `bench run ... --resume --restart {}` reruns the \
+                 job from scratch",
+                self.job.dir,
+                self.st.counters.episode,
+                mid.actions.len(),
+                self.st.counters.env_step,
+                mid.obs_crc32,
+                self.job.dir
+            );
+        }
+        log::info!(
+            "{}: back in episode {} at env step {at}, {} update(s) of its round to go",
+            self.job.dir,
+            self.st.counters.episode,
+            round.as_ref().map_or(0, |r| r.left)
+        );
+        ep.round = round;
+        Ok(Some(ep))
+    }
+
+    /// A training episode to its end, or until the job's step budget is spent (that last,
+    /// cut episode gets no `curve.csv` row).
+    fn play(&mut self, mut ep: Episode) -> Result<()> {
+        if let Some(round) = ep.round.take() {
+            self.train_round(&ep, round.left, round.metrics())?;
+            if self.after_round(&mut ep)? {
+                return Ok(());
+            }
+        }
         loop {
-            let action = if random {
-                prefill.act()
+            let action = if ep.random {
+                ep.prefill.act()
             } else {
                 let t0 = Instant::now();
                 let a = self
                     .agent
-                    .act(&obs, agents::Mode::Explore)
+                    .act(&ep.obs, agents::Mode::Explore)
                     .context("agent act")?;
                 self.st.time.act_s += t0.elapsed().as_secs_f64();
                 a
@@ -283,45 +440,53 @@ impl Runner {
                 self.harness.action_repeat,
                 &mut self.st.time,
             )?;
-            stats.add(&r);
+            ep.stats.add(&r);
+            ep.ended = r.terminated || r.truncated;
+            ep.actions.push(physical);
             self.st.counters.env_step += r.steps;
-            let next = observation(r.obs, self.harness.obs);
+            let (reward, terminated, truncated) = (r.reward, r.terminated, r.truncated);
+            ep.obs = observation(r.obs, self.harness.obs);
             self.observe(&agents::Transition {
-                obs: next.clone(),
+                obs: ep.obs.clone(),
                 // What the env received, in normalised units (clipped like the env clips).
                 action: self.map.to_normalised(&physical),
-                reward: r.reward as f32,
-                terminated: r.terminated,
-                truncated: r.truncated,
+                reward: reward as f32,
+                terminated,
+                truncated,
             })?;
-            self.maybe_train()?;
-            self.maybe_log_train()?;
-            self.report(phase, false);
-            if r.terminated || r.truncated {
-                let c = &mut self.st.counters;
-                let logs = &mut self.logs;
-                append(
-                    &mut logs.curve,
-                    &mut logs.board,
-                    &CurveRow {
-                        env_step: c.env_step,
-                        wall_time_s: self.wall_at_start + self.started.elapsed().as_secs_f64(),
-                        episode: c.episode,
-                        episode_return: stats.episode_return,
-                        length: stats.length,
-                        mean_abs_lateral_error_m: stats.mean_abs_lateral_m(),
-                        terminated: stats.terminated,
-                    },
-                )?;
-                c.episode += 1;
-                self.last_return = Some(stats.episode_return);
+            self.maybe_train(&ep)?;
+            if self.after_round(&mut ep)? {
                 return Ok(());
             }
-            if self.st.counters.env_step >= self.harness.steps {
-                return Ok(());
-            }
-            obs = next;
         }
+    }
+
+    /// What follows a step's round: the `train.csv` row, progress, and the episode's end.
+    /// True when the episode is over (ended, or the step budget spent).
+    fn after_round(&mut self, ep: &mut Episode) -> Result<bool> {
+        self.maybe_log_train()?;
+        self.report(ep.phase(), false);
+        if ep.ended {
+            let c = &mut self.st.counters;
+            let logs = &mut self.logs;
+            append(
+                &mut logs.curve,
+                &mut logs.board,
+                &CurveRow {
+                    env_step: c.env_step,
+                    wall_time_s: self.wall_at_start + self.started.elapsed().as_secs_f64(),
+                    episode: c.episode,
+                    episode_return: ep.stats.episode_return,
+                    length: ep.stats.length,
+                    mean_abs_lateral_error_m: ep.stats.mean_abs_lateral_m(),
+                    terminated: ep.stats.terminated,
+                },
+            )?;
+            c.episode += 1;
+            self.last_return = Some(ep.stats.episode_return);
+            return Ok(true);
+        }
+        Ok(self.st.counters.env_step >= self.harness.steps)
     }
 
     fn observe(&mut self, t: &agents::Transition) -> Result<()> {
@@ -331,24 +496,60 @@ impl Runner {
         Ok(())
     }
 
-    /// Every `train_every` env steps after pretraining: `updates_per_train` updates.
-    fn maybe_train(&mut self) -> Result<()> {
+    /// Every `train_every` env steps after pretraining: a round of `updates_per_train`
+    /// updates. A stop asked for before it ends the job at the round's start.
+    fn maybe_train(&mut self, ep: &Episode) -> Result<()> {
         let c = &self.st.counters;
         if !c.pretrained || c.env_step < c.next_train_at {
             return Ok(());
         }
-        let t0 = Instant::now();
-        let m = self.updates(self.train.updates_per_train, false)?;
+        self.train_round(
+            ep,
+            self.train.updates_per_train as u64,
+            agents::Metrics::default(),
+        )
+    }
+
+    /// The `left` updates that end the round of episode `ep`, after those whose running
+    /// means `so_far` holds.
+    fn train_round(&mut self, ep: &Episode, left: u64, so_far: agents::Metrics) -> Result<()> {
+        let round = self.round(Some(ep), false, left, so_far)?;
         super::fault::point("update");
-        self.st.time.update_s += t0.elapsed().as_secs_f64();
         let c = &mut self.st.counters;
-        c.updates += m.updates as u64;
-        c.pending.add(&m);
+        c.pending.add(&round);
         let every = self.train.train_every.max(1) as u64;
         while c.next_train_at <= c.env_step {
             c.next_train_at += every;
         }
         Ok(())
+    }
+
+    /// The last `left` updates of a round (`model_only`: of the pretraining; else of a
+    /// training round in episode `ep`), after those whose running means `so_far` holds; one
+    /// by one, so that a stop ends the job at the next update boundary
+    /// ([`Runner::stop_in_round`]). The round's means, its metrics returned, are the same
+    /// numbers whether or not it was cut.
+    fn round(
+        &mut self,
+        ep: Option<&Episode>,
+        model_only: bool,
+        left: u64,
+        mut so_far: agents::Metrics,
+    ) -> Result<agents::Metrics> {
+        for done in 0..left {
+            if stop::requested() {
+                return Err(self.stop_in_round(ep, left - done, &so_far));
+            }
+            let t0 = Instant::now();
+            let one = self.updates(1, model_only)?;
+            self.st.time.update_s += t0.elapsed().as_secs_f64();
+            if one.updates > 0 {
+                so_far.accumulate(&one);
+                self.st.counters.updates += 1;
+            }
+            super::fault::point("round-update");
+        }
+        Ok(so_far)
     }
 
     /// `n` agent updates (`model_only`: world-model pretraining) under the numerical guards:
@@ -466,19 +667,34 @@ impl Runner {
         Ok(())
     }
 
+    /// The model's pretraining, or the rest of it after a stop cut it short.
     fn pretrain(&mut self) -> Result<()> {
         self.report("pretrain", true);
-        log::info!(
-            "{}: pretraining the model: {} updates on {} prefill steps",
-            self.job.dir,
-            self.train.pretrain_updates,
-            self.agent.replay_len()
-        );
-        let t0 = Instant::now();
-        let m = self.updates(self.train.pretrain_updates, true)?;
-        self.st.time.update_s += t0.elapsed().as_secs_f64();
+        let (left, so_far) = match self.st.counters.round.take() {
+            Some(cut) => {
+                log::info!(
+                    "{}: pretraining goes on: {} of its {} updates to go",
+                    self.job.dir,
+                    cut.left,
+                    self.train.pretrain_updates
+                );
+                (cut.left, cut.metrics())
+            }
+            None => {
+                log::info!(
+                    "{}: pretraining the model: {} updates on {} prefill steps",
+                    self.job.dir,
+                    self.train.pretrain_updates,
+                    self.agent.replay_len()
+                );
+                (
+                    self.train.pretrain_updates as u64,
+                    agents::Metrics::default(),
+                )
+            }
+        };
+        let m = self.round(None, true, left, so_far)?;
         let c = &mut self.st.counters;
-        c.updates += m.updates as u64;
         c.pending.add(&m);
         c.pretrained = true;
         c.next_train_at = c.env_step + self.train.train_every.max(1) as u64;

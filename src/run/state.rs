@@ -7,6 +7,13 @@
 //! on `is_first`. So env state = the episode counter, and an exact resume needs only the
 //! agent's own checkpoint (weights, optimisers, RNGs, replay) plus the counters below.
 //!
+//! A stop (SIGTERM, SIGINT) ends a job at its next update boundary instead, which is most
+//! often in the middle of an episode and of a training round (or of the pretraining): then
+//! [`RoundSoFar`] holds the round's remaining updates and [`MidEpisode`] what puts the
+//! episode back (its actions so far, replayed from `reset(seed)`: the env is deterministic),
+//! and the agent's checkpoint holds its acting filter state; the job goes on from there as if
+//! it had never stopped.
+//!
 //! Layout: `checkpoint/agent/` (what `Agent::save` writes), `checkpoint/harness.json` and
 //! `checkpoint/manifest.json` (written last: size and CRC-32 of every other file; a
 //! checkpoint that does not match its manifest is damaged and never loaded). A new checkpoint is built in `checkpoint.tmp/`, then the old one is moved
@@ -38,6 +45,62 @@ pub struct Counters {
     #[serde(default)]
     pub skipped_updates: u64,
     pub finished: bool,
+    /// Set in a checkpoint taken at a stop inside a round of updates: a training round
+    /// (then `mid_episode` is set too) or the pretraining (`pretrained` is still false).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub round: Option<RoundSoFar>,
+    /// Set in a checkpoint taken in the middle of an episode.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mid_episode: Option<MidEpisode>,
+}
+
+/// A round of updates that a stop cut short.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RoundSoFar {
+    /// Updates still to make.
+    pub left: u64,
+    /// The running means of the round's updates so far and their count
+    /// ([`agents::Metrics`]), so that the round's means come out as an unbroken round's.
+    pub updates: u64,
+    pub means: [Option<f64>; agents::metrics::COUNT],
+}
+
+impl RoundSoFar {
+    pub fn new(left: u64, so_far: &agents::Metrics) -> RoundSoFar {
+        RoundSoFar {
+            left,
+            updates: so_far.updates as u64,
+            means: so_far.values(),
+        }
+    }
+
+    /// The round's metrics so far, as the updates loop folds them.
+    pub fn metrics(&self) -> agents::Metrics {
+        agents::Metrics::from_values(self.updates as usize, self.means)
+    }
+}
+
+/// Where a stop left the episode it ended in: enough to put the env back by replaying the
+/// episode's decisions.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MidEpisode {
+    /// `env_step` when the episode started.
+    pub start_env_step: u64,
+    /// The physical action (accel, steer) of every decision so far, in order.
+    pub actions: Vec<[f64; 2]>,
+    /// CRC-32 of the observation the next decision acts on (image bytes, then the state's
+    /// little-endian bytes): the replay must arrive at the same one.
+    pub obs_crc32: u32,
+}
+
+/// The CRC-32 that [`MidEpisode::obs_crc32`] holds.
+pub fn observation_crc32(obs: &agents::Observation) -> u32 {
+    let mut hasher = crc32fast::Hasher::new();
+    hasher.update(&obs.image);
+    for x in &obs.state {
+        hasher.update(&x.to_le_bytes());
+    }
+    hasher.finalize()
 }
 
 /// Update-weighted sums of `agents::Metrics` values since the last row.
@@ -396,4 +459,53 @@ pub fn write(job_dir: &Path, agent: &mut dyn agents::Agent, state: &HarnessState
         )?;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A checkpoint taken at an episode boundary is written as before stops at update
+    /// boundaries existed; one taken inside a round reads back exactly (the running means
+    /// too, to the last bit, so that the round's `train.csv` row is an unbroken round's).
+    #[test]
+    fn a_mid_episode_state_round_trips_and_an_ordinary_one_keeps_its_format() {
+        let plain = serde_json::to_string(&HarnessState::default()).unwrap();
+        assert!(
+            !plain.contains("round") && !plain.contains("mid_episode"),
+            "{plain}"
+        );
+        let mut so_far = agents::Metrics::default();
+        for x in [0.1, 0.2, 0.30000000000000004] {
+            so_far.accumulate(&agents::Metrics {
+                updates: 1,
+                loss_model: Some(x),
+                ..Default::default()
+            });
+        }
+        let mut st = HarnessState::default();
+        st.counters.round = Some(RoundSoFar::new(77, &so_far));
+        st.counters.mid_episode = Some(MidEpisode {
+            start_env_step: 4000,
+            actions: vec![[0.25, -1.0 / 3.0], [1e-300, 0.1 + 0.2]],
+            obs_crc32: 0xdead_beef,
+        });
+        let back: HarnessState =
+            serde_json::from_str(&serde_json::to_string(&st).unwrap()).unwrap();
+        assert_eq!(back, st);
+        assert_eq!(back.counters.round.unwrap().metrics(), so_far);
+    }
+
+    #[test]
+    fn the_observation_crc_covers_the_image_and_the_state() {
+        let obs = |image: Vec<u8>, state: Vec<f32>| agents::Observation {
+            image,
+            state,
+            is_first: false,
+        };
+        let a = observation_crc32(&obs(vec![1, 2, 3], vec![0.5]));
+        assert_ne!(a, observation_crc32(&obs(vec![1, 2, 4], vec![0.5])));
+        assert_ne!(a, observation_crc32(&obs(vec![1, 2, 3], vec![0.25])));
+        assert_eq!(a, observation_crc32(&obs(vec![1, 2, 3], vec![0.5])));
+    }
 }

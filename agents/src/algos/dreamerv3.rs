@@ -20,7 +20,7 @@ use crate::returns::lambda_return;
 use crate::rng::TorchRng;
 use crate::rssm::WmBatch;
 use crate::shared::{Shared, TrainConfig};
-use crate::shell::{ActInput, AgentShell, Ctx, Init, Learner, Steps};
+use crate::shell::{acting_parts, ActInput, AgentShell, Ctx, Init, Learner, Steps};
 use crate::spec::{ActionSpec, Mode, ObsSpec};
 use serde::{Deserialize, Serialize};
 use tch::nn::{self, Module};
@@ -1078,6 +1078,22 @@ impl Learner for DreamerV3Learner {
 
     fn reset_acting(&mut self) {
         self.act_state = None;
+    }
+
+    fn acting_state(&self) -> Vec<Tensor> {
+        self.act_state.as_ref().map_or_else(Vec::new, |(s, a)| {
+            vec![
+                s.deter.shallow_clone(),
+                s.stoch.shallow_clone(),
+                a.shallow_clone(),
+            ]
+        })
+    }
+
+    fn set_acting_state(&mut self, parts: Vec<Tensor>) -> Result<()> {
+        self.act_state =
+            acting_parts(parts)?.map(|[deter, stoch, action]| (V3State { deter, stoch }, action));
+        Ok(())
     }
 
     fn update(&mut self, ctx: &mut Ctx) -> Result<Metrics> {

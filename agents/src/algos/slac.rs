@@ -772,6 +772,31 @@ impl Learner for SlacLearner {
         self.history.clear();
     }
 
+    fn acting_state(&self) -> Vec<Tensor> {
+        self.history
+            .iter()
+            .flat_map(|(f, a)| [f.shallow_clone(), a.shallow_clone()])
+            .collect()
+    }
+
+    fn set_acting_state(&mut self, parts: Vec<Tensor>) -> Result<()> {
+        let window = self.slac.seq_len - 1;
+        if !parts.is_empty() && parts.len() != 2 * window {
+            return Err(AgentError::Spec(format!(
+                "an acting history of {} tensors; this agent keeps {} (a feature and an action \
+                 for each of its {window} steps)",
+                parts.len(),
+                2 * window
+            )));
+        }
+        let mut parts = parts.into_iter();
+        self.history.clear();
+        while let (Some(f), Some(a)) = (parts.next(), parts.next()) {
+            self.history.push_back((f, a));
+        }
+        Ok(())
+    }
+
     fn update(&mut self, ctx: &mut Ctx) -> Result<Metrics> {
         let model = self.model_step(ctx)?;
         let (critic, actor, entropy) = self.sac_step(ctx)?;

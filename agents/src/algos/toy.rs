@@ -117,6 +117,14 @@ impl Learner for ToyLearner {
 
     fn reset_acting(&mut self) {}
 
+    fn acting_state(&self) -> Vec<Tensor> {
+        Vec::new()
+    }
+
+    fn set_acting_state(&mut self, _parts: Vec<Tensor>) -> Result<()> {
+        Ok(())
+    }
+
     fn update(&mut self, ctx: &mut Ctx) -> Result<Metrics> {
         self.model_update(ctx)
     }

@@ -104,9 +104,13 @@ pub fn estimate_job_seconds(plan: &Plan, job: &Job, cal: &Calibration) -> Result
 /// Times each algorithm of `plan` here: env steps on the first job's scenario with its
 /// render adapter, then, per algorithm, decisions and a few pretraining and full updates of
 /// its networks at the plan's batch, sequence length and thread count, on replay filled with
-/// synthetic episodes. A few seconds per algorithm at the `cpu` preset; at `paper` sizes one
-/// update takes seconds, so about a minute in all.
-pub fn calibrate(plan: &Plan) -> Result<Calibration> {
+/// synthetic episodes. The updates, nearly all of a job's time, are timed `workers` copies at
+/// once (at most one per job), as the run will make them: jobs side by side share the caches
+/// and memory bandwidth, and an update timed alone reads faster than in the run. A few seconds
+/// per algorithm at the `cpu` preset; at `paper` sizes one update takes seconds, so about a
+/// minute in all.
+pub fn calibrate(plan: &Plan, workers: usize) -> Result<Calibration> {
+    let side_by_side = workers.clamp(1, plan.jobs.len().max(1));
     let first = plan.jobs.first().context("the plan has no jobs")?;
     let sc = plan.scenario(first)?;
     sim::render::set_adapter_choice(plan.harness.render_adapter)?;
@@ -124,8 +128,7 @@ pub fn calibrate(plan: &Plan) -> Result<Calibration> {
             &agents::ActionSpec::default(),
         )
         .with_context(|| format!("building the {name} agent"))?;
-        let needed = (cfg.train.batch * (cfg.train.seq_len + 1)).max(4 * cfg.train.seq_len);
-        fill_replay(agent.as_mut(), &frame, needed)?;
+        fill_replay(agent.as_mut(), &frame, replay_needed(&cfg))?;
         // The untimed first decision starts an episode (SLAC fills its history there).
         let mut first = true;
         let act_s = time_each(Duration::from_millis(300), 50, || {
@@ -141,13 +144,13 @@ pub fn calibrate(plan: &Plan) -> Result<Calibration> {
             obs.iter_mut().for_each(|o| o.is_first = is_first);
             agent.act_batch(&obs, Mode::Eval).map(|_| ())
         })? / eval_n as f64;
-        let budget = Duration::from_secs(1);
-        let model_update_s = time_each(budget, 3, || agent.train_model(1).map(|_| ()))?;
-        let update_s = time_each(budget, 3, || agent.train(1).map(|_| ()))?;
+        drop(agent);
+        let (model_update_s, update_s) = time_updates(&cfg, &frame, side_by_side)
+            .with_context(|| format!("timing the {name} agent's updates"))?;
         cal.method.push(format!(
-            "{name}: {:.3} s per update, {:.3} s per pretraining update, {:.1} ms per \
-             decision ({:.2} ms per episode evaluating {eval_n} side by side) (batch {} × {}, \
-             {} libtorch thread(s))",
+            "{name}: {:.3} s per update, {:.3} s per pretraining update ({side_by_side} timed \
+             side by side), {:.1} ms per decision ({:.2} ms per episode evaluating {eval_n} \
+             side by side) (batch {} × {}, {} libtorch thread(s))",
             update_s,
             model_update_s,
             act_s * 1e3,
@@ -179,6 +182,63 @@ pub fn calibrate(plan: &Plan) -> Result<Calibration> {
         ),
     );
     Ok(cal)
+}
+
+/// Replay steps enough for a batch of `cfg`'s sequences.
+fn replay_needed(cfg: &agents::AgentConfig) -> usize {
+    (cfg.train.batch * (cfg.train.seq_len + 1)).max(4 * cfg.train.seq_len)
+}
+
+/// Seconds per pretraining update and per full update of `cfg`'s agent: the mean over
+/// `side_by_side` copies, each in a thread of its own, starting each kind together.
+fn time_updates(
+    cfg: &agents::AgentConfig,
+    frame: &[u8],
+    side_by_side: usize,
+) -> Result<(f64, f64)> {
+    let barrier = std::sync::Barrier::new(side_by_side);
+    let copy = || -> Result<(f64, f64)> {
+        let built = agents::build(
+            cfg,
+            &agents::ObsSpec::default(),
+            &agents::ActionSpec::default(),
+        )
+        .map_err(anyhow::Error::from)
+        .and_then(|mut agent| {
+            fill_replay(agent.as_mut(), frame, replay_needed(cfg))?;
+            Ok(agent)
+        });
+        // Every copy passes both barriers, failed or not, so that none waits for ever.
+        barrier.wait();
+        let mut agent = match built {
+            Ok(agent) => agent,
+            Err(e) => {
+                barrier.wait();
+                return Err(e);
+            }
+        };
+        let budget = Duration::from_secs(2);
+        let model = time_each(budget, 4, || agent.train_model(1).map(|_| ()));
+        barrier.wait();
+        let full = time_each(budget, 4, || agent.train(1).map(|_| ()))?;
+        Ok((model?, full))
+    };
+    let timed: Vec<Result<(f64, f64)>> = std::thread::scope(|s| {
+        let threads: Vec<_> = (0..side_by_side).map(|_| s.spawn(copy)).collect();
+        threads
+            .into_iter()
+            .map(|t| {
+                t.join()
+                    .unwrap_or_else(|_| Err(anyhow::anyhow!("a timing thread panicked")))
+            })
+            .collect()
+    });
+    let timed: Vec<(f64, f64)> = timed.into_iter().collect::<Result<_>>()?;
+    let n = timed.len() as f64;
+    Ok((
+        timed.iter().map(|t| t.0).sum::<f64>() / n,
+        timed.iter().map(|t| t.1).sum::<f64>() / n,
+    ))
 }
 
 fn observation(image: &[u8], first: bool) -> agents::Observation {

@@ -1,10 +1,12 @@
 //! A polite stop on SIGTERM or SIGINT. Slurm sends SIGTERM when it cancels, preempts or
 //! requeues a task (and, with the array script's `--signal`, shortly before the time limit),
 //! then SIGKILL after its `KillWait`; Ctrl-C sends SIGINT to `bench run` and its workers
-//! alike (one process group). On the first of either the job finishes the episode it is in,
-//! writes a checkpoint there, says so and exits non-zero (see [`super`]); a checkpoint at any
-//! episode boundary resumes exactly, so the results stay those of an uninterrupted run. A
-//! second signal exits at once, relying on the last checkpoint, as SIGKILL does.
+//! alike (one process group). On the first of either the job stops at its next update
+//! boundary (in a training round or the pretraining) or episode boundary, whichever comes
+//! first, writes a checkpoint there, says so and exits non-zero (see [`super`]); such a
+//! checkpoint resumes exactly, in the middle of an episode too (`super::super::state`), so the
+//! results stay those of an uninterrupted run. A second signal exits at once, relying on the
+//! last checkpoint, as SIGKILL does.
 //!
 //! `bench run-job` and `bench run`'s workers install it; so does `bench run` itself, which
 //! then starts no further job and waits for its workers' checkpoints.

@@ -15,7 +15,7 @@ pub fn print(plan: &Plan, out: &Path, workers: usize, pending: Option<&[usize]>)
         "calibrating: timing a few env steps and updates of each algorithm here (seconds per \
          algorithm; about a minute at paper sizes)..."
     );
-    let calibration = estimate::calibrate(plan);
+    let calibration = estimate::calibrate(plan, workers);
     let per_job: Option<Vec<f64>> = calibration.as_ref().ok().and_then(|cal| {
         listed
             .iter()
@@ -60,16 +60,23 @@ pub fn print(plan: &Plan, out: &Path, workers: usize, pending: Option<&[usize]>)
     match (&calibration, &per_job) {
         (Ok(cal), Some(secs)) => {
             let total: f64 = secs.iter().sum();
+            // In the order `bench run` starts them: longest first (`order.rs`).
+            let started: Vec<f64> =
+                super::order::by_length(&(0..secs.len()).collect::<Vec<_>>(), secs)
+                    .into_iter()
+                    .map(|k| secs[k])
+                    .collect();
             println!(
-                "estimated time: {} of work in all; about {} wall time at {} job(s) at a time",
+                "estimated time: {} of work in all; about {} wall time at {} job(s) at a time, \
+                 the longest started first",
                 human(total),
-                human(estimate::makespan(secs, workers)),
+                human(estimate::makespan(&started, workers)),
                 workers
             );
             println!(
                 "how: each job's schedule (env steps, decisions, pretraining and training \
                  updates, evaluation episodes counted at their full length) times costs \
-                 measured just now on this machine ({}, adapter {}), each job alone:",
+                 measured just now on this machine ({}, adapter {}):",
                 crate::machine::cpu().0,
                 plan.harness.render_adapter
             );
@@ -78,8 +85,8 @@ pub fn print(plan: &Plan, out: &Path, workers: usize, pending: Option<&[usize]>)
             }
             if workers > 1 {
                 println!(
-                    "  jobs running side by side share the cores, memory bandwidth and caches: \
-                     expect them to be slower than this"
+                    "  the updates were timed side by side, as the jobs will run; the env \
+                     steps and decisions (a few per cent of a job) alone"
                 );
             }
         }

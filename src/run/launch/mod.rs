@@ -6,6 +6,7 @@
 
 pub mod dry_run;
 pub mod lock;
+pub mod order;
 pub mod pool;
 pub mod resume;
 pub mod run_dir;
@@ -114,6 +115,7 @@ pub fn start(args: &RunArgs, plan: &Plan, log_level: LogLevel) -> Result<()> {
         log_level,
         progress_every: std::time::Duration::from_secs(args.progress_every),
     };
+    let pending = order::longest_first(plan, &pending, workers);
     let result = pool::run_all(&out, plan, &pending, &settings);
     if let Err(e) = result {
         if resume::no_progress(&out, plan) {

@@ -146,8 +146,8 @@ pub fn run_all(
 fn stop_on_request(queue: &mut std::collections::VecDeque<usize>, not_started: &mut Option<usize>) {
     if stop::requested() && not_started.is_none() {
         log::warn!(
-            "{}: no further job starts; each running job stops at its next episode boundary \
-             with a checkpoint (a second signal exits at once)",
+            "{}: no further job starts; each running job stops at its next update or episode \
+             boundary with a checkpoint (a second signal exits at once)",
             stop::signal_name()
         );
         *not_started = Some(queue.len());

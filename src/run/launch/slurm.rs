@@ -14,7 +14,8 @@ use std::path::Path;
 pub const SCRIPT: &str = "array.sbatch";
 
 /// Seconds before the time limit at which Slurm sends SIGTERM (`--signal`): the job then
-/// checkpoints at its next episode boundary and exits, and a resubmission continues.
+/// checkpoints at its next update or episode boundary (one update and one checkpoint: well
+/// inside this grace period at every preset) and exits, and a resubmission continues.
 const WARN_BEFORE_LIMIT_S: u64 = 120;
 
 /// Env steps per second of one job of the slowest algorithm at a preset's sizes, evaluations
@@ -261,7 +262,7 @@ fn readme(plan: &Plan, run_dir: &Path, options: &Options) -> String {
          Resubmit just their indices; each continues from its last checkpoint:\n\n\
          ```sh\nsbatch --array=1,3 {script}\n```\n\n\
          A task that would outlive its `--time` gets SIGTERM {warn} s before the limit, writes a \
-         checkpoint at its next episode boundary and exits: resubmit it (with a longer \
+         checkpoint at its next update or episode boundary and exits: resubmit it (with a longer \
          `--time` if needed). Preempted tasks are requeued (`--requeue`) and continue the same \
          way. One process per job at a time: a duplicate task refuses to start.\n\n\
          ## When every job is done\n\n```sh\nbench report {d}\n```\n\n\
