@@ -373,18 +373,7 @@ impl Runner {
             if ep.random {
                 ep.prefill.act(); // the draw this decision took
             }
-            let physical = sim::Action { accel, steer };
-            let r = step_repeated(
-                &mut self.env,
-                &physical,
-                self.harness.action_repeat,
-                &mut self.st.time,
-            )?;
-            ep.stats.add(&r);
-            ep.ended = r.terminated || r.truncated;
-            ep.actions.push(physical);
-            self.st.counters.env_step += r.steps;
-            ep.obs = observation(r.obs, self.harness.obs);
+            self.step(&mut ep, sim::Action { accel, steer })?;
         }
         let replayed = state::observation_crc32(&ep.obs);
         if self.st.counters.env_step != at || replayed != mid.obs_crc32 {
@@ -434,18 +423,7 @@ impl Runner {
                 a
             };
             let physical = self.map.to_physical(&action);
-            let r = step_repeated(
-                &mut self.env,
-                &physical,
-                self.harness.action_repeat,
-                &mut self.st.time,
-            )?;
-            ep.stats.add(&r);
-            ep.ended = r.terminated || r.truncated;
-            ep.actions.push(physical);
-            self.st.counters.env_step += r.steps;
-            let (reward, terminated, truncated) = (r.reward, r.terminated, r.truncated);
-            ep.obs = observation(r.obs, self.harness.obs);
+            let (reward, terminated, truncated) = self.step(&mut ep, physical)?;
             self.observe(&agents::Transition {
                 obs: ep.obs.clone(),
                 // What the env received, in normalised units (clipped like the env clips).
@@ -459,6 +437,24 @@ impl Runner {
                 return Ok(());
             }
         }
+    }
+
+    /// One decision of episode `ep` in the env, recorded in the episode (its figures, its
+    /// actions, its next observation); returns the reward, `terminated` and `truncated`.
+    fn step(&mut self, ep: &mut Episode, physical: sim::Action) -> Result<(f64, bool, bool)> {
+        let r = step_repeated(
+            &mut self.env,
+            &physical,
+            self.harness.action_repeat,
+            &mut self.st.time,
+        )?;
+        ep.stats.add(&r);
+        ep.ended = r.terminated || r.truncated;
+        ep.actions.push(physical);
+        self.st.counters.env_step += r.steps;
+        let out = (r.reward, r.terminated, r.truncated);
+        ep.obs = observation(r.obs, self.harness.obs);
+        Ok(out)
     }
 
     /// What follows a step's round: the `train.csv` row, progress, and the episode's end.
