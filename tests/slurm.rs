@@ -544,3 +544,73 @@ fn sigterm_stops_a_job_at_a_checkpoint_and_the_report_marks_it_interim_until_it_
     let status = stdout(&run_ok(bench().arg("status").arg(&out)));
     assert!(status.contains("1 done, 0 running, 1 failed"), "{status}");
 }
+
+/// Issue 32's must-reach on the test cluster: a plain `scancel` (SIGTERM, then SIGKILL after
+/// the cluster's `KillWait` of 10 s) in the middle of a `cpu`-preset training round (80
+/// updates of about half a second each, longer than any grace period) checkpoints after the
+/// update in progress, and the resubmitted task ends with the CSVs of an uninterrupted run.
+/// Minutes of work at full sizes, so by hand:
+/// `cargo test --release --test slurm -- --ignored --nocapture` (`scripts/slurm-cluster start`
+/// and its `env` line first).
+#[test]
+#[ignore = "a cpu-preset job three times over: about 10 minutes on 2 cores"]
+fn scancel_inside_a_cpu_preset_training_round_checkpoints_in_the_grace_period_and_resumes_to_the_same_csvs(
+) {
+    if !slurm_available() {
+        return;
+    }
+    let tmp = tempfile::tempdir().unwrap();
+    let (on_slurm, local) = (tmp.path().join("slurm-run"), tmp.path().join("local-run"));
+    // Prefill to env step 2000, pretraining, the first evaluation and checkpoint at 2500,
+    // the first training round at 3000, the last evaluation at 4000.
+    let cpu_run = |out: &Path| {
+        let mut c = bench();
+        c.args(["run", "--preset", "cpu", "--algo", "lvm", "--seeds", "1"])
+            .args(["--steps", "4000", "--out"])
+            .arg(out);
+        c
+    };
+    run_ok(cpu_run(&on_slurm).args(["--emit", "slurm", "--slurm-opt", "time=00:30:00"]));
+    let script = on_slurm.join("slurm/array.sbatch");
+    let task_log = on_slurm.join("slurm/logs/task-0.log");
+    let array = sbatch(&[], &script);
+
+    // The round starts about a second after the evaluation at 2500 is logged (the checkpoint
+    // and ~250 decisions) and lasts about 40 s: 15 s in is well inside it.
+    let start = Instant::now();
+    while !std::fs::read_to_string(&task_log).is_ok_and(|l| l.contains("eval at env step")) {
+        assert!(
+            start.elapsed() < Duration::from_secs(600),
+            "no evaluation logged in 10 minutes"
+        );
+        std::thread::sleep(Duration::from_millis(200));
+    }
+    std::thread::sleep(Duration::from_secs(15));
+    let cancelled = Instant::now();
+    run_tool(Command::new("scancel").arg(format!("{array}_0")));
+    wait_for_array(&array, Duration::from_secs(60));
+    let gone_after = cancelled.elapsed();
+    let log = read(&task_log);
+    let stop = log
+        .lines()
+        .find(|l| l.contains("lvm/seed-0: stopped by SIGTERM"))
+        .unwrap_or_else(|| panic!("no checkpointed stop in the task's log:\n{log}"));
+    assert!(
+        stop.contains("update(s) before the end of its round"),
+        "the stop must fall inside the training round:\n{stop}"
+    );
+    eprintln!("scancel -> task gone in {gone_after:.1?}: {stop}");
+
+    let again = sbatch(&["--array=0"], &script);
+    wait_for_array(&again, Duration::from_secs(900));
+    let log = read(&task_log);
+    assert!(
+        log.contains("lvm/seed-0: back in episode") && log.contains("of its round to go"),
+        "the resubmitted task must go on inside the round:\n{log}"
+    );
+    let status = stdout(&run_ok(bench().arg("status").arg(&on_slurm)));
+    assert!(status.contains("1 done, 0 running, 0 failed"), "{status}");
+
+    run_ok(&mut cpu_run(&local));
+    assert_same_csvs(&on_slurm, &local, &["lvm/seed-0"]);
+}
