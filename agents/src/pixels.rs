@@ -97,42 +97,95 @@ pub fn camera_input_given(
         "camera_input_given: frames and statistics do not match"
     );
     let mut scaled = Tensor::empty([bytes.len() as i64], (Kind::Float, tch::Device::Cpu));
-    per_frame_scaled(bytes, stats, image.len(), host_values(&mut scaled));
+    per_frame_scaled(bytes, stats, image.len(), host_values(&mut scaled), |y| y);
     channels_first(scaled, lead, image).to_device(device)
 }
 
-/// The values of a new contiguous f32 CPU tensor, to be written in place: a batch's 25 MB
-/// then needs no second copy into libtorch.
+/// As [`camera_input_given`], in `kind`: the bits of casting its f32 result to `kind`. For
+/// frames that only feed an encoder under CPU bf16 autocast (SLAC's SAC latents, 1,152 frames
+/// an update), the bf16 values are written in the same pass, so the batch's 57 MB of f32 and
+/// the encoder's cast of them are never made.
+pub fn camera_input_given_as(
+    bytes: &[u8],
+    stats: &[f32],
+    lead: &[i64],
+    image: crate::spec::ImageSpec,
+    scaling: PixelScaling,
+    device: tch::Device,
+    kind: Kind,
+) -> Tensor {
+    let direct = kind == Kind::BFloat16
+        && device == tch::Device::Cpu
+        && scaling == PixelScaling::PerFrame
+        && !stats.is_empty()
+        && stats.len() == 2 * bytes.len() / image.len().max(1);
+    if !direct {
+        return camera_input_given(bytes, stats, lead, image, scaling, device).to_kind(kind);
+    }
+    let mut scaled = Tensor::empty([bytes.len() as i64], (Kind::BFloat16, tch::Device::Cpu));
+    // Round to nearest even, as libtorch's float-to-bf16 cast does (finite values only here).
+    per_frame_scaled(bytes, stats, image.len(), host_values(&mut scaled), |y| {
+        half::bf16::from_f32(y).to_bits()
+    });
+    channels_first(scaled, lead, image)
+}
+
+/// A host element type of a tensor kind: f32 for `Float`, the bf16 bits (u16) for
+/// `BFloat16`.
+trait HostElement: Copy + Default {
+    const KIND: Kind;
+}
+impl HostElement for f32 {
+    const KIND: Kind = Kind::Float;
+}
+impl HostElement for u16 {
+    const KIND: Kind = Kind::BFloat16;
+}
+
+/// The values of a new contiguous CPU tensor of `T`'s kind, to be written in place: a
+/// batch's 25 MB then needs no second copy into libtorch.
 #[allow(unsafe_code)]
-fn host_values(t: &mut Tensor) -> &mut [f32] {
+fn host_values<T: HostElement>(t: &mut Tensor) -> &mut [T] {
     assert!(
-        t.kind() == Kind::Float && t.device() == tch::Device::Cpu && t.is_contiguous(),
-        "host_values needs a contiguous f32 CPU tensor"
+        t.kind() == T::KIND && t.device() == tch::Device::Cpu && t.is_contiguous(),
+        "host_values needs a contiguous CPU tensor of its element's kind"
     );
     let len = t.numel();
     if len == 0 {
         return &mut [];
     }
-    // SAFETY: the tensor holds `len` contiguous, aligned f32s on the host (checked above), and
-    // the only caller has just made it with `Tensor::empty`, so no other tensor shares its
-    // storage; the exclusive borrow of `t` outlives the slice.
-    unsafe { std::slice::from_raw_parts_mut(t.data_ptr() as *mut f32, len) }
+    // SAFETY: the tensor holds `len` contiguous, aligned elements of T's size on the host
+    // (checked above), and the only callers have just made it with `Tensor::empty`, so no
+    // other tensor shares its storage; the exclusive borrow of `t` outlives the slice.
+    unsafe { std::slice::from_raw_parts_mut(t.data_ptr() as *mut T, len) }
 }
 
 /// `per_frame` scaling of HWC frames given their statistics, in one pass on the host, in the
 /// frames' own layout. The libtorch chain it stands for (to float, /255, −mean, /(std +
 /// floor), ×0.25: [`PixelScaling::apply`]) made five passes over a batch's 6.3 M values
 /// (docs/performance.md has the timings). Every value goes through the same f32 operations
-/// in the same order, so the bits are the chain's (tested).
-fn per_frame_scaled(bytes: &[u8], stats: &[f32], frame_len: usize, out: &mut [f32]) {
+/// in the same order, so the bits are the chain's (tested). A frame's 12,288 bytes take only
+/// 256 values, so each frame's 256 results are computed once and looked up: the two
+/// divisions per value were most of this pass.
+fn per_frame_scaled<T: HostElement>(
+    bytes: &[u8],
+    stats: &[f32],
+    frame_len: usize,
+    out: &mut [T],
+    store: impl Fn(f32) -> T,
+) {
     let (floor, spread) = (SPREAD_FLOOR as f32, FRAME_SPREAD as f32);
     let frames = bytes
         .chunks_exact(frame_len)
         .zip(out.chunks_exact_mut(frame_len));
+    let mut table = [T::default(); 256];
     for ((frame, scaled), mean_std) in frames.zip(stats.chunks_exact(2)) {
         let (mean, denominator) = (mean_std[0], mean_std[1] + floor);
+        for (y, b) in table.iter_mut().zip(0u8..=255) {
+            *y = store((f32::from(b) / 255.0 - mean) / denominator * spread);
+        }
         for (y, &b) in scaled.iter_mut().zip(frame) {
-            *y = (f32::from(b) / 255.0 - mean) / denominator * spread;
+            *y = table[b as usize];
         }
     }
 }
@@ -242,6 +295,19 @@ mod tests {
         assert!(
             given.equal(&reduced),
             "stored statistics changed the inputs"
+        );
+        // Written straight in bf16: the bits and the layout of casting the f32 batch.
+        let pf = PixelScaling::PerFrame;
+        let cast = given.to_kind(Kind::BFloat16);
+        let direct = camera_input_given_as(&bytes, &stats, &[2, 4], image, pf, cpu, Kind::BFloat16);
+        assert_eq!(
+            (direct.kind(), direct.stride()),
+            (Kind::BFloat16, cast.stride())
+        );
+        let bits = |t: &Tensor| t.contiguous().view_dtype(Kind::Int16);
+        assert!(
+            bits(&direct).equal(&bits(&cast)),
+            "bf16 frames differ from the cast"
         );
         let means: Vec<f32> = stats.iter().step_by(2).take(6).copied().collect();
         assert!(means.windows(2).all(|m| m[0] < m[1]), "{means:?}");

@@ -144,6 +144,17 @@ fn is_bf16(precision: Precision, device: tch::Device) -> bool {
     }
 }
 
+/// The kind the CPU autocast of `precision` casts a convolution's input to on `device`:
+/// bf16 under CPU bf16 autocast, else f32 (on CUDA the autocast casts for itself). A batch made
+/// in it directly holds the bits that cast would make ([`crate::pixels::camera_input_given_as`]).
+pub fn cpu_autocast_input_kind(precision: Precision, device: tch::Device) -> tch::Kind {
+    if device == tch::Device::Cpu && is_bf16(precision, device) {
+        tch::Kind::BFloat16
+    } else {
+        tch::Kind::Float
+    }
+}
+
 #[allow(unsafe_code)]
 mod ffi {
     extern "C" {

@@ -117,18 +117,20 @@ impl WmBatch {
         pixels: crate::pixels::PixelScaling,
         action_dim: i64,
         device: Device,
+        image_kind: Kind,
     ) -> WmBatch {
         let (bs, t) = (b.batch as i64, b.seq_len as i64);
         let images = if image.is_empty() {
             Tensor::zeros([bs, t, 0], (Kind::Float, device))
         } else {
-            crate::pixels::camera_input_given(
+            crate::pixels::camera_input_given_as(
                 &b.images,
                 &b.frame_stats,
                 &[bs, t],
                 image,
                 pixels,
                 device,
+                image_kind,
             )
         };
         let state_dim = b.states.len() / (b.batch * b.seq_len).max(1);

@@ -70,12 +70,18 @@ impl Inputs {
 
     /// A replay batch as network inputs.
     pub fn batch(&self, b: &crate::replay::SequenceBatch) -> WmBatch {
+        self.batch_as(b, tch::Kind::Float)
+    }
+
+    /// A replay batch with its frames in `image_kind`.
+    fn batch_as(&self, b: &crate::replay::SequenceBatch, image_kind: tch::Kind) -> WmBatch {
         WmBatch::from_replay(
             b,
             self.obs.image,
             self.pixels,
             self.action_dim(),
             self.device,
+            image_kind,
         )
     }
 
@@ -131,6 +137,18 @@ impl Ctx<'_> {
     pub fn episode_batch(&mut self, batch: usize, seq_len: usize) -> Result<WmBatch> {
         let b = self.replay.sample(batch, seq_len)?;
         let b = self.inputs.batch(&b);
+        crate::part_clock::lap("batch");
+        Ok(b)
+    }
+
+    /// As [`Ctx::episode_batch`], for frames that only feed an encoder (no reconstruction
+    /// target): under CPU bf16 autocast they come in bf16, the bits the encoder's cast would
+    /// make, without the f32 batch in between.
+    pub fn encoder_episode_batch(&mut self, batch: usize, seq_len: usize) -> Result<WmBatch> {
+        let b = self.replay.sample(batch, seq_len)?;
+        let kind =
+            crate::precision::cpu_autocast_input_kind(self.inputs.precision, self.inputs.device);
+        let b = self.inputs.batch_as(&b, kind);
         crate::part_clock::lap("batch");
         Ok(b)
     }

@@ -543,6 +543,9 @@ impl Runner {
                 so_far.accumulate(&one);
                 self.st.counters.updates += 1;
             }
+            // Throttled: a round lasts a minute or more (SLAC's pretraining several), and the
+            // parent's ETA needs this job's measured costs before the round ends.
+            self.report(if model_only { "pretrain" } else { "train" }, false);
             super::fault::point("round-update");
         }
         Ok(so_far)

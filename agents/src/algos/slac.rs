@@ -471,7 +471,7 @@ impl SlacLearner {
     /// One SAC step (critics, actor, α, targets). Returns (critic losses, actor loss, entropy).
     fn sac_step(&mut self, ctx: &mut Ctx) -> Result<([f64; 2], f64, f64)> {
         part_clock::group("SAC");
-        let batch = ctx.episode_batch(self.slac.sac_batch, self.slac.seq_len)?;
+        let batch = ctx.encoder_episode_batch(self.slac.sac_batch, self.slac.seq_len)?;
         let l = self.slac.seq_len as i64;
         // Latents and features are inputs to SAC: no gradient into the model. Its weights
         // are those the model step has just stepped, so this phase has a guard of its own.

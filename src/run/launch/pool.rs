@@ -201,6 +201,27 @@ pub fn exit_when_parent_dies() {
     });
 }
 
+/// Seconds until the whole run ends: the running jobs' own ETAs (`left`), and `queued` jobs
+/// of `per_queued` seconds each shared among `workers`; NaN (unknown) while any running job
+/// has no ETA yet or no job length is known for the queue. (`f64::max` drops a NaN: folded
+/// in, an unknown job read as one that ends now, and the line said "ETA 0 s".)
+fn whole_eta(left: &[f64], queued: usize, per_queued: f64, workers: usize) -> f64 {
+    let queued_s = if queued == 0 {
+        0.0
+    } else {
+        queued as f64 * per_queued
+    };
+    if !queued_s.is_finite() || left.iter().any(|s| !s.is_finite()) {
+        return f64::NAN;
+    }
+    let longest = left.iter().copied().fold(0.0, f64::max);
+    if queued == 0 {
+        return longest;
+    }
+    let running_s: f64 = left.iter().sum();
+    ((running_s + queued_s) / workers.max(1) as f64).max(longest)
+}
+
 /// The overall line: jobs done k of N and the ETA of the whole run, from the running jobs' own
 /// ETAs and, for the jobs still queued, the durations of the jobs seen
 /// so far (finished, or elapsed + ETA).
@@ -271,18 +292,7 @@ impl<'a> Overall<'a> {
         } else {
             all.iter().sum::<f64>() / all.len() as f64
         };
-        let queued_s = if queued == 0 {
-            0.0
-        } else {
-            queued as f64 * per_queued
-        };
-        let running_s: f64 = left.iter().sum();
-        let longest = left.iter().copied().fold(0.0, f64::max);
-        let eta = if queued == 0 {
-            longest
-        } else {
-            ((running_s + queued_s) / self.workers.max(1) as f64).max(longest)
-        };
+        let eta = whole_eta(&left, queued, per_queued, self.workers);
         format!(
             "overall: {} of {} jobs done, {} running, {queued} queued; elapsed {}, ETA {}",
             self.done,
@@ -295,5 +305,24 @@ impl<'a> Overall<'a> {
                 "unknown until every running job has made updates".into()
             }
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::whole_eta;
+
+    #[test]
+    fn the_run_eta_is_unknown_while_a_running_job_has_none() {
+        assert!(whole_eta(&[f64::NAN], 0, f64::NAN, 1).is_nan());
+        assert!(whole_eta(&[120.0, f64::NAN], 3, 600.0, 2).is_nan());
+        assert!(whole_eta(&[120.0], 2, f64::NAN, 2).is_nan());
+        // Known: the longest running job, or the work shared among the workers.
+        assert_eq!(whole_eta(&[120.0, 60.0], 0, f64::NAN, 2), 120.0);
+        assert_eq!(
+            whole_eta(&[120.0, 60.0], 2, 600.0, 2),
+            (180.0 + 1200.0) / 2.0
+        );
+        assert_eq!(whole_eta(&[900.0], 1, 10.0, 2), 900.0);
     }
 }
