@@ -1179,6 +1179,43 @@ fn ctrl_c_checkpoints_says_so_and_resumes_to_the_same_csvs_and_twice_exits_at_on
     assert_eq!(status.code(), Some(130), "{status}");
 }
 
+/// A SIGTERM to `bench run` alone (`kill PID`; a batch system signalling a job's first
+/// process), not to its process group: `bench run` passes the stop on to its workers, so the
+/// running job checkpoints and stops as if it had the signal itself, and `--resume` ends with
+/// the CSVs of an uninterrupted run. (Before, the message said the jobs stop while the worker,
+/// which never had the signal, trained on to its end.)
+#[test]
+fn a_sigterm_to_bench_run_alone_reaches_its_workers() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scenario = short_ring(tmp.path());
+    let whole = reference(tmp.path(), &scenario);
+    let out = tmp.path().join("parent-only");
+    let release = tmp.path().join("release");
+    let log = tmp.path().join("parent-only.log");
+    let run = held_run(&scenario, &out, &release, &log);
+    let guard = KillOnDrop(run.id());
+    let status = Command::new("kill")
+        .args(["-TERM", &run.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    std::thread::sleep(Duration::from_millis(300));
+    std::fs::write(&release, "").unwrap();
+    let done = run.wait_with_output().unwrap();
+    std::mem::forget(guard);
+    let err = read(&log);
+    assert!(!done.status.success(), "{err}");
+    assert!(
+        err.contains("lvm/seed-0: stopped by SIGTERM at env step")
+            && err.contains("after writing a checkpoint")
+            && err.contains("stopped by SIGTERM: 1 job(s) stopped"),
+        "{err}"
+    );
+    assert!(out.join(JOB).join("checkpoint").is_dir() && !finished(&out));
+    run_ok(smoke_run("lvm", 1, 400, &scenario, &out, &[]).arg("--resume"));
+    assert_same_csvs(&whole, &out);
+}
+
 /// Issue 32: a stop ends a job at its next update boundary, in the middle of a round too (of
 /// the pretraining, or of training in the middle of an episode, whose decisions the resumed
 /// job replays): it says where, and `--resume` ends with an uninterrupted run's CSVs. This is

@@ -9,7 +9,9 @@
 //! last checkpoint, as SIGKILL does.
 //!
 //! `bench run-job` and `bench run`'s workers install it; so does `bench run` itself, which
-//! then starts no further job and waits for its workers' checkpoints.
+//! then starts no further job, passes the request on to its workers (a `kill PID` reaches
+//! `bench run` alone, not its process group) and waits for their checkpoints. A request passed
+//! on is a first request, never a second signal: after Ctrl-C a worker has it twice.
 
 use anyhow::{Context, Result};
 use signal_hook::consts::{SIGINT, SIGTERM};
@@ -55,5 +57,61 @@ pub fn signal_name() -> &'static str {
     match SIGNAL.get().map(|s| s.load(Ordering::Relaxed) as i32) {
         Some(SIGINT) => "SIGINT",
         _ => "SIGTERM",
+    }
+}
+
+/// The line `bench run` writes to a worker's stdin to pass its stop on ([`pass_on_line`]).
+const PASSED_ON: &str = "stop";
+
+/// What a worker reads from `bench run` when a stop reaches `bench run` (the signal's
+/// number after the word).
+pub fn pass_on_line() -> String {
+    let signal = SIGNAL
+        .get()
+        .map_or(SIGTERM as usize, |s| s.load(Ordering::Relaxed));
+    format!("{PASSED_ON} {signal}\n")
+}
+
+/// In a worker: `line` from `bench run`; a passed-on stop asks for a stop as the signal would
+/// have, the first time (later ones, and a signal that came first, change nothing).
+pub fn take_passed_on(line: &str) {
+    let Some(signal) = passed_on_signal(line) else {
+        return;
+    };
+    let flag = REQUESTED.get_or_init(|| Arc::new(AtomicBool::new(false)));
+    let which = SIGNAL.get_or_init(|| Arc::new(AtomicUsize::new(0)));
+    if !flag.load(Ordering::Relaxed) {
+        which.store(signal, Ordering::Relaxed);
+        flag.store(true, Ordering::Relaxed);
+    }
+}
+
+/// The signal number of a passed-on stop line, or None for any other line.
+fn passed_on_signal(line: &str) -> Option<usize> {
+    line.trim()
+        .strip_prefix(PASSED_ON)?
+        .trim()
+        .parse::<usize>()
+        .ok()
+        .filter(|&n| n == SIGINT as usize || n == SIGTERM as usize)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_passed_on_stop_line_names_its_signal() {
+        assert_eq!(
+            passed_on_signal(&format!("{PASSED_ON} {SIGINT}\n")),
+            Some(SIGINT as usize)
+        );
+        assert_eq!(
+            passed_on_signal(&format!("{PASSED_ON} {SIGTERM}")),
+            Some(SIGTERM as usize)
+        );
+        for other in ["", "stop", "stop 9", "stopped 15", "progress {}"] {
+            assert_eq!(passed_on_signal(other), None, "{other:?}");
+        }
     }
 }

@@ -3,7 +3,8 @@
 //! `workers` at a time. Workers report progress on stdout; their logs go to our stderr.
 //! A worker exits as soon as its stdin closes, i.e. when this process dies, so killing
 //! `bench run` stops the whole run. On Ctrl-C (SIGINT to the whole process group) or a
-//! SIGTERM, no further job starts and the running ones stop at a checkpoint
+//! SIGTERM (to the group, or to this process alone: it passes the stop on through the
+//! workers' stdin), no further job starts and the running ones stop at a checkpoint
 //! (`run::job::stop`), which this process waits for; a second signal ends everything at once.
 
 use crate::logging::LogLevel;
@@ -61,8 +62,13 @@ pub fn run_all(
     let mut failed: Vec<String> = Vec::new();
     stop::install_stop_handlers()?;
     let mut not_started = None;
+    let mut passed_on = false;
     while !queue.is_empty() || !running.is_empty() {
         stop_on_request(&mut queue, &mut not_started);
+        if not_started.is_some() && !passed_on {
+            pass_stop_on(&mut running);
+            passed_on = true;
+        }
         while running.len() < workers {
             let Some(index) = queue.pop_front() else {
                 break;
@@ -127,8 +133,15 @@ pub fn run_all(
         }
     }
     overall_bar.finish_and_clear();
-    if let Some(queued) = not_started {
-        return Err(stopped(failed.len(), queued));
+    match not_started {
+        Some(queued) if queued > 0 || !failed.is_empty() => {
+            return Err(stopped(failed.len(), queued))
+        }
+        Some(_) => log::info!(
+            "{}: every job had ended by then: the run is complete",
+            stop::signal_name()
+        ),
+        None => {}
     }
     if !failed.is_empty() {
         bail!(
@@ -152,6 +165,20 @@ fn stop_on_request(queue: &mut std::collections::VecDeque<usize>, not_started: &
         );
         *not_started = Some(queue.len());
         queue.clear();
+    }
+}
+
+/// The stop to every running worker, through its stdin: a SIGTERM sent to `bench run` alone
+/// (`kill PID`, a batch system signalling the job's first process) does not reach them, and
+/// they would train on to their ends while this process said they stop.
+fn pass_stop_on(running: &mut [Running]) {
+    use std::io::Write;
+    let line = stop::pass_on_line();
+    for r in running {
+        if let Some(stdin) = r.child.stdin.as_mut() {
+            // A worker that has just ended has closed its end: nothing to pass on.
+            let _ = stdin.write_all(line.as_bytes()).and_then(|_| stdin.flush());
+        }
     }
 }
 
@@ -185,17 +212,21 @@ fn follow(stdout: impl Read, bar: ProgressBar, latest: Arc<Mutex<Option<Report>>
 }
 
 /// In a worker: exits the process when stdin reaches end-of-file (the parent has gone).
+/// Also takes the stop `bench run` passes on ([`stop::take_passed_on`]).
 pub fn exit_when_parent_dies() {
     std::thread::spawn(|| {
-        let mut buf = [0u8; 64];
-        let mut stdin = std::io::stdin();
+        let mut line = String::new();
+        let mut stdin = std::io::stdin().lock();
         loop {
-            match stdin.read(&mut buf) {
+            line.clear();
+            match stdin.read_line(&mut line) {
                 Ok(0) | Err(_) => {
                     log::warn!("bench run has gone: stopping this worker");
                     crate::process::exit_now(3);
                 }
-                Ok(_) => {}
+                Ok(_) => {
+                    stop::take_passed_on(&line);
+                }
             }
         }
     });
