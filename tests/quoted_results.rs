@@ -439,6 +439,7 @@ const HELD_WHOLE: &[&str] = &[
     "results/reference/ring-cpu-fp32/README.md",
     "results/reference/ring-cpu-ablations/README.md",
     "results/reference/ring-cpu-ablations2/README.md",
+    "results/reference/ring-cpu-dreamerv3/README.md",
 ];
 
 /// `text` with code fences, quote blocks, code spans and comments blanked out, line by line.

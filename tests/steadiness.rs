@@ -13,6 +13,8 @@ const REFERENCE: &str = "results/reference/ring-cpu-fp32";
 /// The reference run at the default precision, whose report carries the fp32 run beside it.
 const CURRENT: &str = "results/reference/ring-cpu";
 const ABLATIONS: &str = "results/reference/ring-cpu-ablations";
+/// The 5-seed DreamerV3 run, reported beside the current reference run.
+const DREAMERV3: &str = "results/reference/ring-cpu-dreamerv3";
 const STEPS: u64 = 20_000;
 
 /// A copy of a committed run without its figures (the report writes them anew).
@@ -203,46 +205,66 @@ fn steadiness_figures_match_a_recomputation_and_the_issue_table() {
     assert_eq!(png.width(), 3 * 420, "one panel per algorithm");
 }
 
-/// The committed report of the current reference run: every per-seed and across-seed
-/// steadiness figure of its own algorithms is the recomputation from the seed's `eval.csv`,
-/// and the fp32 run's rows beside them (`@fp32`) are that run's recomputed figures.
+/// Every per-seed and across-seed steadiness figure of the committed report in `report`
+/// for each (run, algorithm, label) of `jobs` is the recomputation from that run's
+/// `eval.csv`s.
+fn assert_report_holds_recomputed_figures(report: &str, jobs: &[(&str, &str, String)]) {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let rows = rows(&read(&root.join(report).join("steadiness.csv")));
+    for (run, algo, label) in jobs {
+        let mut stds = Vec::new();
+        for seed in 0..5u64 {
+            let eval = read(&root.join(run).join(format!("{algo}/seed-{seed}/eval.csv")));
+            let (std, r, all, late, c, e) = recompute(&eval);
+            let here = |m| num(value(&rows, label, Some(seed), m), "value");
+            assert!(
+                (here("late_return_std") - std).abs() < 1e-9,
+                "{label} {seed}"
+            );
+            assert!(
+                (here("late_std_over_mean") - r).abs() < 1e-12,
+                "{label} {seed}"
+            );
+            assert_eq!(here("drops_all"), all as f64, "{label} {seed}");
+            assert_eq!(here("drops_last_quarter"), late as f64, "{label} {seed}");
+            assert_eq!(
+                here("late_completion_rate"),
+                c as f64 / e as f64,
+                "{label} {seed}"
+            );
+            stds.push(std);
+        }
+        let mean = stds.iter().sum::<f64>() / stds.len() as f64;
+        let across = num(value(&rows, label, None, "late_return_std"), "value");
+        assert!(
+            (across - mean).abs() < 1e-9,
+            "{label}: {across} against {mean}"
+        );
+    }
+}
+
+/// The committed report of the current reference run: its own algorithms, and the fp32
+/// run's rows beside them (`@fp32`), each that run's recomputed figures.
 #[test]
 fn the_committed_reference_report_holds_the_recomputed_figures_of_both_runs() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let rows = rows(&read(&root.join(CURRENT).join("steadiness.csv")));
+    let mut jobs = Vec::new();
     for (run, tag) in [(CURRENT, ""), (REFERENCE, "@fp32")] {
         for algo in ["lvm", "dreamer", "slac"] {
-            let label = format!("{algo}{tag}");
-            let mut stds = Vec::new();
-            for seed in 0..5u64 {
-                let eval = read(&root.join(run).join(format!("{algo}/seed-{seed}/eval.csv")));
-                let (std, r, all, late, c, e) = recompute(&eval);
-                let here = |m| num(value(&rows, &label, Some(seed), m), "value");
-                assert!(
-                    (here("late_return_std") - std).abs() < 1e-9,
-                    "{label} {seed}"
-                );
-                assert!(
-                    (here("late_std_over_mean") - r).abs() < 1e-12,
-                    "{label} {seed}"
-                );
-                assert_eq!(here("drops_all"), all as f64, "{label} {seed}");
-                assert_eq!(here("drops_last_quarter"), late as f64, "{label} {seed}");
-                assert_eq!(
-                    here("late_completion_rate"),
-                    c as f64 / e as f64,
-                    "{label} {seed}"
-                );
-                stds.push(std);
-            }
-            let mean = stds.iter().sum::<f64>() / stds.len() as f64;
-            let across = num(value(&rows, &label, None, "late_return_std"), "value");
-            assert!(
-                (across - mean).abs() < 1e-9,
-                "{label}: {across} against {mean}"
-            );
+            jobs.push((run, algo, format!("{algo}{tag}")));
         }
     }
+    assert_report_holds_recomputed_figures(CURRENT, &jobs);
+}
+
+/// The DreamerV3 run's report: DreamerV3's own rows and the reference run's three
+/// algorithms, lent untagged (`--with`).
+#[test]
+fn the_committed_dreamerv3_report_holds_the_recomputed_figures_of_all_four() {
+    let mut jobs = vec![(DREAMERV3, "dreamerv3", "dreamerv3".to_string())];
+    for algo in ["lvm", "dreamer", "slac"] {
+        jobs.push((CURRENT, algo, algo.to_string()));
+    }
+    assert_report_holds_recomputed_figures(DREAMERV3, &jobs);
 }
 
 #[test]
