@@ -62,13 +62,8 @@ pub fn run_all(
     let mut failed: Vec<String> = Vec::new();
     stop::install_stop_handlers()?;
     let mut not_started = None;
-    let mut passed_on = false;
     while !queue.is_empty() || !running.is_empty() {
-        stop_on_request(&mut queue, &mut not_started);
-        if not_started.is_some() && !passed_on {
-            pass_stop_on(&mut running);
-            passed_on = true;
-        }
+        stop_on_request(&mut queue, &mut not_started, &mut running);
         while running.len() < workers {
             let Some(index) = queue.pop_front() else {
                 break;
@@ -155,9 +150,15 @@ pub fn run_all(
 }
 
 /// On the first SIGINT or SIGTERM ([`stop`]): no queued job starts (`not_started`: how many
-/// were queued); the running ones stop at a checkpoint of their own.
-fn stop_on_request(queue: &mut std::collections::VecDeque<usize>, not_started: &mut Option<usize>) {
+/// were queued); the running ones stop at a checkpoint of their own, the request passed on to
+/// them ([`pass_stop_on`]).
+fn stop_on_request(
+    queue: &mut std::collections::VecDeque<usize>,
+    not_started: &mut Option<usize>,
+    running: &mut [Running],
+) {
     if stop::requested() && not_started.is_none() {
+        pass_stop_on(running);
         log::warn!(
             "{}: no further job starts; each running job stops at its next update or episode \
              boundary with a checkpoint (a second signal exits at once)",
