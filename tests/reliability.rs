@@ -1100,6 +1100,40 @@ fn held_run_at(
     child
 }
 
+/// Holds a run, sends it `signal`, releases it, and checks that the job stopped with a
+/// checkpoint, that the run said it was stopped by `name`, and that `--resume` ends with the
+/// CSVs of the uninterrupted run `whole`.
+fn stop_held_run_and_resume(
+    signal: impl FnOnce(&std::process::Child),
+    name: &str,
+    scenario: &Path,
+    whole: &Path,
+    dir: &Path,
+) {
+    let out = dir.join("stopped");
+    let release = dir.join("release");
+    let log = dir.join("stopped.log");
+    let run = held_run(scenario, &out, &release, &log);
+    let guard = KillOnDrop(run.id());
+    signal(&run);
+    std::thread::sleep(Duration::from_millis(300));
+    std::fs::write(&release, "").unwrap();
+    let done = run.wait_with_output().unwrap();
+    std::mem::forget(guard);
+    let err = read(&log);
+    assert!(!done.status.success(), "{err}");
+    assert!(
+        err.contains(&format!("lvm/seed-0: stopped by {name} at env step"))
+            && err.contains("after writing a checkpoint")
+            && err.contains(&format!("stopped by {name}: 1 job(s) stopped"))
+            && err.contains("--resume"),
+        "{err}"
+    );
+    assert!(out.join(JOB).join("checkpoint").is_dir() && !finished(&out));
+    run_ok(smoke_run("lvm", 1, 400, scenario, &out, &[]).arg("--resume"));
+    assert_same_csvs(whole, &out);
+}
+
 /// SIGINT to `bench run` and each of its workers, as a terminal's Ctrl-C sends it to the
 /// whole foreground process group.
 fn interrupt_group(child: &std::process::Child) {
@@ -1133,28 +1167,7 @@ fn ctrl_c_checkpoints_says_so_and_resumes_to_the_same_csvs_and_twice_exits_at_on
     let scenario = short_ring(tmp.path());
     let whole = reference(tmp.path(), &scenario);
 
-    let out = tmp.path().join("interrupted");
-    let release = tmp.path().join("release");
-    let log = tmp.path().join("interrupted.log");
-    let run = held_run(&scenario, &out, &release, &log);
-    let guard = KillOnDrop(run.id());
-    interrupt_group(&run);
-    std::thread::sleep(Duration::from_millis(300));
-    std::fs::write(&release, "").unwrap();
-    let done = run.wait_with_output().unwrap();
-    std::mem::forget(guard);
-    let err = read(&log);
-    assert!(!done.status.success(), "{err}");
-    assert!(
-        err.contains("lvm/seed-0: stopped by SIGINT at env step")
-            && err.contains("after writing a checkpoint")
-            && err.contains("stopped by SIGINT: 1 job(s) stopped")
-            && err.contains("--resume"),
-        "{err}"
-    );
-    assert!(out.join(JOB).join("checkpoint").is_dir() && !finished(&out));
-    run_ok(smoke_run("lvm", 1, 400, &scenario, &out, &[]).arg("--resume"));
-    assert_same_csvs(&whole, &out);
+    stop_held_run_and_resume(interrupt_group, "SIGINT", &scenario, &whole, tmp.path());
 
     // A second SIGINT: out at once, with a signal's exit status, whatever the job was doing.
     let out = tmp.path().join("twice");
@@ -1189,31 +1202,14 @@ fn a_sigterm_to_bench_run_alone_reaches_its_workers() {
     let tmp = tempfile::tempdir().unwrap();
     let scenario = short_ring(tmp.path());
     let whole = reference(tmp.path(), &scenario);
-    let out = tmp.path().join("parent-only");
-    let release = tmp.path().join("release");
-    let log = tmp.path().join("parent-only.log");
-    let run = held_run(&scenario, &out, &release, &log);
-    let guard = KillOnDrop(run.id());
-    let status = Command::new("kill")
-        .args(["-TERM", &run.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(status.success());
-    std::thread::sleep(Duration::from_millis(300));
-    std::fs::write(&release, "").unwrap();
-    let done = run.wait_with_output().unwrap();
-    std::mem::forget(guard);
-    let err = read(&log);
-    assert!(!done.status.success(), "{err}");
-    assert!(
-        err.contains("lvm/seed-0: stopped by SIGTERM at env step")
-            && err.contains("after writing a checkpoint")
-            && err.contains("stopped by SIGTERM: 1 job(s) stopped"),
-        "{err}"
-    );
-    assert!(out.join(JOB).join("checkpoint").is_dir() && !finished(&out));
-    run_ok(smoke_run("lvm", 1, 400, &scenario, &out, &[]).arg("--resume"));
-    assert_same_csvs(&whole, &out);
+    let to_bench_run_alone = |run: &std::process::Child| {
+        let status = Command::new("kill")
+            .args(["-TERM", &run.id().to_string()])
+            .status()
+            .unwrap();
+        assert!(status.success());
+    };
+    stop_held_run_and_resume(to_bench_run_alone, "SIGTERM", &scenario, &whole, tmp.path());
 }
 
 /// Issue 32: a stop ends a job at its next update boundary, in the middle of a round too (of
