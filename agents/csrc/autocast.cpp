@@ -4,6 +4,8 @@
 //   thread-local, as in PyTorch.
 // - Loading libtorch_cuda: rustc links with --as-needed, so a tch binary does not keep
 //   libtorch_cuda.so as a dependency, and libtorch sees no CUDA device until it is loaded.
+// - Flushing subnormal floats to zero on the CPU (`torch.set_flush_denormal`).
+#include <ATen/Context.h>
 #include <ATen/autocast_mode.h>
 #include <ATen/detail/CUDAHooksInterface.h>
 #include <dlfcn.h>
@@ -33,6 +35,11 @@ bool agents_autocast_enabled(int cuda) {
 bool agents_cuda_bf16_supported() {
   return at::detail::getCUDAHooks().supportsBFloat16ConvolutionWithCuDNNv8();
 }
+
+// Sets (or clears) the calling thread's flush-to-zero and denormals-are-zero modes, as
+// `torch.set_flush_denormal` does; threads created afterwards inherit them. Returns false
+// where the CPU has no such modes (libtorch then changes nothing).
+bool agents_set_flush_denormal(bool on) { return at::globalContext().setFlushDenormal(on); }
 
 // Loads libtorch_cuda.so (found through the binary's rpath, next to libtorch_cpu.so). Returns
 // true on success; otherwise writes the loader's reason into `err` (at most `len` bytes).

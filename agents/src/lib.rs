@@ -35,6 +35,7 @@ pub mod shared;
 pub mod shell;
 pub mod spec;
 pub mod state_codec;
+pub mod subnormals;
 pub mod world_model_agent;
 
 pub use agent::{Agent, Metrics, Reconstruction};
