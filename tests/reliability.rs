@@ -1101,11 +1101,12 @@ fn held_run_at(
 }
 
 /// Holds a run, sends it `signal`, releases it, and checks that the job stopped with a
-/// checkpoint, that the run said it was stopped by `name`, and that `--resume` ends with the
-/// CSVs of the uninterrupted run `whole`.
+/// checkpoint by `name`, that the run said `run_said` and called nothing failed, and that
+/// `--resume` ends with the CSVs of the uninterrupted run `whole`.
 fn stop_held_run_and_resume(
     signal: impl FnOnce(&std::process::Child),
     name: &str,
+    run_said: &str,
     scenario: &Path,
     whole: &Path,
     dir: &Path,
@@ -1125,8 +1126,9 @@ fn stop_held_run_and_resume(
     assert!(
         err.contains(&format!("lvm/seed-0: stopped by {name} at env step"))
             && err.contains("after writing a checkpoint")
-            && err.contains(&format!("stopped by {name}: 1 job(s) stopped"))
-            && err.contains("--resume"),
+            && err.contains(run_said)
+            && err.contains("--resume")
+            && !err.contains("failed"),
         "{err}"
     );
     assert!(out.join(JOB).join("checkpoint").is_dir() && !finished(&out));
@@ -1167,7 +1169,14 @@ fn ctrl_c_checkpoints_says_so_and_resumes_to_the_same_csvs_and_twice_exits_at_on
     let scenario = short_ring(tmp.path());
     let whole = reference(tmp.path(), &scenario);
 
-    stop_held_run_and_resume(interrupt_group, "SIGINT", &scenario, &whole, tmp.path());
+    stop_held_run_and_resume(
+        interrupt_group,
+        "SIGINT",
+        "stopped by SIGINT: 1 job(s) stopped",
+        &scenario,
+        &whole,
+        tmp.path(),
+    );
 
     // A second SIGINT: out at once, with a signal's exit status, whatever the job was doing.
     let out = tmp.path().join("twice");
@@ -1209,7 +1218,47 @@ fn a_sigterm_to_bench_run_alone_reaches_its_workers() {
             .unwrap();
         assert!(status.success());
     };
-    stop_held_run_and_resume(to_bench_run_alone, "SIGTERM", &scenario, &whole, tmp.path());
+    stop_held_run_and_resume(
+        to_bench_run_alone,
+        "SIGTERM",
+        "stopped by SIGTERM: 1 job(s) stopped",
+        &scenario,
+        &whole,
+        tmp.path(),
+    );
+}
+
+/// A SIGTERM to a worker alone (an operator's `kill` of one job): that job stops with a
+/// checkpoint, and `bench run` reports it as stopped, with the way on, not as a failed
+/// worker (it used to log "worker failed" and "1 of 1 jobs failed"); `--resume` ends with the
+/// CSVs of an uninterrupted run.
+#[test]
+fn a_sigterm_to_a_worker_alone_is_a_stop_not_a_failure() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scenario = short_ring(tmp.path());
+    let whole = reference(tmp.path(), &scenario);
+    let to_the_worker_alone = |run: &std::process::Child| {
+        let pid = run.id();
+        let children =
+            std::fs::read_to_string(format!("/proc/{pid}/task/{pid}/children")).unwrap_or_default();
+        let worker = children
+            .split_whitespace()
+            .next()
+            .expect("bench run has no worker");
+        let status = Command::new("kill")
+            .args(["-TERM", worker])
+            .status()
+            .unwrap();
+        assert!(status.success());
+    };
+    stop_held_run_and_resume(
+        to_the_worker_alone,
+        "SIGTERM",
+        "1 job(s) stopped with a checkpoint (a signal reached them, not this run)",
+        &scenario,
+        &whole,
+        tmp.path(),
+    );
 }
 
 /// Issue 32: a stop ends a job at its next update boundary, in the middle of a round too (of

@@ -250,7 +250,7 @@ impl Runner {
     fn stop_on_request(&mut self) -> Result<()> {
         self.checkpoint()?;
         let c = &self.st.counters;
-        anyhow::bail!(
+        Err(stop::StoppedWithCheckpoint(format!(
             "{}: stopped by {} at env step {} of {} (episode {}, {} updates) after writing a \
              checkpoint there; running the job again continues from it",
             self.job.dir,
@@ -259,7 +259,8 @@ impl Runner {
             self.harness.steps,
             c.episode,
             c.updates
-        )
+        ))
+        .into())
     }
 
     /// SIGTERM or SIGINT at an update boundary, `left` updates before the end of a round
@@ -294,7 +295,7 @@ impl Runner {
         } else {
             format!("{left} update(s) before the end of the pretraining")
         };
-        anyhow::anyhow!(
+        stop::StoppedWithCheckpoint(format!(
             "{}: stopped by {} at env step {} of {} after update {} ({round}) after writing a \
              checkpoint there; running the job again continues from it",
             self.job.dir,
@@ -302,7 +303,8 @@ impl Runner {
             c.env_step,
             self.harness.steps,
             c.updates,
-        )
+        ))
+        .into()
     }
 
     fn wall_time_s(&self) -> f64 {

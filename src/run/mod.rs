@@ -42,5 +42,12 @@ pub fn worker(args: WorkerArgs) -> Result<()> {
     launch::pool::exit_when_parent_dies();
     job::stop::install_stop_handlers()?;
     let file = RunFile::read(&args.run)?;
-    launch::run_job(&args.run, &file.plan, args.job)
+    match launch::run_job(&args.run, &file.plan, args.job) {
+        Err(err) if job::stop::is_stop(&err) => {
+            // Said as the job's news, not as an error: `bench run` counts it as stopped.
+            log::warn!("{err}");
+            std::process::exit(job::stop::STOPPED_EXIT)
+        }
+        other => other,
+    }
 }

@@ -22,6 +22,27 @@ static REQUESTED: OnceLock<Arc<AtomicBool>> = OnceLock::new();
 /// The signal that asked for the stop (the latest one).
 static SIGNAL: OnceLock<Arc<AtomicUsize>> = OnceLock::new();
 
+/// A job's error when it stopped on request after writing a checkpoint: not a failure, and
+/// `bench run` says so (a worker exits with [`STOPPED_EXIT`] for it).
+#[derive(Debug)]
+pub struct StoppedWithCheckpoint(pub String);
+
+impl std::fmt::Display for StoppedWithCheckpoint {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for StoppedWithCheckpoint {}
+
+/// A worker's exit status when its job stopped with a checkpoint; other errors exit 1.
+pub const STOPPED_EXIT: i32 = 4;
+
+/// Whether `err` is a stop with a checkpoint.
+pub fn is_stop(err: &anyhow::Error) -> bool {
+    err.downcast_ref::<StoppedWithCheckpoint>().is_some()
+}
+
 /// Exit status of a second signal: 128 + its number, what a shell reports for that death.
 fn second_signal_exit(signal: i32) -> i32 {
     128 + signal

@@ -59,7 +59,7 @@ pub fn run_all(
     let mut last_line = Instant::now();
     let mut queue: std::collections::VecDeque<usize> = pending.iter().copied().collect();
     let mut running: Vec<Running> = Vec::new();
-    let mut failed: Vec<String> = Vec::new();
+    let (mut failed, mut stopped_jobs) = (Vec::new(), 0);
     stop::install_stop_handlers()?;
     let mut not_started = None;
     while !queue.is_empty() || !running.is_empty() {
@@ -108,11 +108,13 @@ pub fn run_all(
                     let _ = r.reader.join();
                     let dir = &plan.jobs[r.index].dir;
                     overall.ended(r.index);
-                    if status.success() {
-                        log::info!("{dir}: finished; {}", overall.line(queue.len()));
-                    } else {
-                        failed.push(format!("{dir} ({status})"));
-                        log::error!("{dir}: worker failed ({status}); its error is above");
+                    match status.code() {
+                        Some(0) => log::info!("{dir}: finished; {}", overall.line(queue.len())),
+                        Some(stop::STOPPED_EXIT) => stopped_jobs += 1,
+                        _ => {
+                            failed.push(format!("{dir} ({status})"));
+                            log::error!("{dir}: worker failed ({status}); its error is above");
+                        }
                     }
                 }
                 Ok(None) => still.push(r),
@@ -128,9 +130,20 @@ pub fn run_all(
         }
     }
     overall_bar.finish_and_clear();
+    outcome(not_started, stopped_jobs, &failed, pending.len())
+}
+
+/// How the run ended: complete, stopped (`not_started`: the jobs still queued when a stop
+/// was asked of it), or with failed jobs.
+fn outcome(
+    not_started: Option<usize>,
+    stopped_jobs: usize,
+    failed: &[String],
+    pending: usize,
+) -> Result<()> {
     match not_started {
-        Some(queued) if queued > 0 || !failed.is_empty() => {
-            return Err(stopped(failed.len(), queued))
+        Some(queued) if queued > 0 || stopped_jobs > 0 || !failed.is_empty() => {
+            return Err(stopped(stopped_jobs, failed, queued))
         }
         Some(_) => log::info!(
             "{}: every job had ended by then: the run is complete",
@@ -138,13 +151,30 @@ pub fn run_all(
         ),
         None => {}
     }
+    let signalled = if stopped_jobs > 0 {
+        // Signalled one by one, not through `bench run`: they go on where they stopped.
+        format!(
+            "{stopped_jobs} job(s) stopped with a checkpoint (a signal reached them, not this \
+             run)"
+        )
+    } else {
+        String::new()
+    };
     if !failed.is_empty() {
+        let also = if signalled.is_empty() {
+            signalled
+        } else {
+            format!(", and {signalled}")
+        };
         bail!(
-            "{} of {} jobs failed: {}; fix the cause and rerun with --resume",
+            "{} of {} jobs failed: {}{also}; fix the cause and rerun with --resume",
             failed.len(),
-            pending.len(),
+            pending,
             failed.join(", ")
         );
+    }
+    if !signalled.is_empty() {
+        bail!("{signalled}; the same command with --resume continues them");
     }
     Ok(())
 }
@@ -183,10 +213,15 @@ fn pass_stop_on(running: &mut [Running]) {
     }
 }
 
-fn stopped(jobs_stopped: usize, queued: usize) -> anyhow::Error {
+fn stopped(jobs_stopped: usize, failed: &[String], queued: usize) -> anyhow::Error {
+    let failed = if failed.is_empty() {
+        String::new()
+    } else {
+        format!(", {} failed ({})", failed.len(), failed.join(", "))
+    };
     anyhow::anyhow!(
         "stopped by {}: {jobs_stopped} job(s) stopped, each with a checkpoint where it says so \
-         above, {queued} not started; the same command with --resume continues the run",
+         above{failed}, {queued} not started; the same command with --resume continues the run",
         stop::signal_name()
     )
 }
