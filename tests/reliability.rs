@@ -1142,14 +1142,29 @@ fn interrupt_group(child: &std::process::Child) {
     signal_group(child, "-INT");
 }
 
+/// The child processes of `pid` (`bench run`'s workers).
+fn children(pid: u32) -> Vec<String> {
+    std::fs::read_to_string(format!("/proc/{pid}/task/{pid}/children"))
+        .unwrap_or_default()
+        .split_whitespace()
+        .map(str::to_string)
+        .collect()
+}
+
+/// SIGTERM to the one process `pid`.
+fn sigterm(pid: &str) {
+    let status = Command::new("kill").args(["-TERM", pid]).status().unwrap();
+    assert!(status.success(), "kill -TERM {pid}");
+}
+
 /// `signal` (`-INT`, `-TERM`) to `bench run` and each of its workers.
 fn signal_group(child: &std::process::Child, signal: &str) {
     let pid = child.id();
-    let children =
-        std::fs::read_to_string(format!("/proc/{pid}/task/{pid}/children")).unwrap_or_default();
-    assert!(!children.trim().is_empty(), "bench run has no worker");
-    for target in children
-        .split_whitespace()
+    let workers = children(pid);
+    assert!(!workers.is_empty(), "bench run has no worker");
+    for target in workers
+        .iter()
+        .map(String::as_str)
         .chain([pid.to_string().as_str()])
     {
         let status = Command::new("kill")
@@ -1211,13 +1226,7 @@ fn a_sigterm_to_bench_run_alone_reaches_its_workers() {
     let tmp = tempfile::tempdir().unwrap();
     let scenario = short_ring(tmp.path());
     let whole = reference(tmp.path(), &scenario);
-    let to_bench_run_alone = |run: &std::process::Child| {
-        let status = Command::new("kill")
-            .args(["-TERM", &run.id().to_string()])
-            .status()
-            .unwrap();
-        assert!(status.success());
-    };
+    let to_bench_run_alone = |run: &std::process::Child| sigterm(&run.id().to_string());
     stop_held_run_and_resume(
         to_bench_run_alone,
         "SIGTERM",
@@ -1238,18 +1247,8 @@ fn a_sigterm_to_a_worker_alone_is_a_stop_not_a_failure() {
     let scenario = short_ring(tmp.path());
     let whole = reference(tmp.path(), &scenario);
     let to_the_worker_alone = |run: &std::process::Child| {
-        let pid = run.id();
-        let children =
-            std::fs::read_to_string(format!("/proc/{pid}/task/{pid}/children")).unwrap_or_default();
-        let worker = children
-            .split_whitespace()
-            .next()
-            .expect("bench run has no worker");
-        let status = Command::new("kill")
-            .args(["-TERM", worker])
-            .status()
-            .unwrap();
-        assert!(status.success());
+        let workers = children(run.id());
+        sigterm(workers.first().expect("bench run has no worker"));
     };
     stop_held_run_and_resume(
         to_the_worker_alone,

@@ -109,6 +109,34 @@ fn recompute(eval_csv: &str) -> (f64, f64, u64, u64, u64, u64) {
     (std, std / mean, all, after, completed, episodes)
 }
 
+/// [`recompute`] of one seed's `eval.csv`, checked against that seed's rows of the report's
+/// `steadiness.csv` (labelled `label`); returns the recomputed figures.
+fn assert_seed_rows_recomputed(
+    rows: &[BTreeMap<String, String>],
+    label: &str,
+    seed: u64,
+    eval_csv: &str,
+) -> (f64, f64, u64, u64, u64, u64) {
+    let (std, r, all, late, c, e) = recompute(eval_csv);
+    let here = |m| num(value(rows, label, Some(seed), m), "value");
+    assert!(
+        (here("late_return_std") - std).abs() < 1e-9,
+        "{label} {seed}"
+    );
+    assert!(
+        (here("late_std_over_mean") - r).abs() < 1e-12,
+        "{label} {seed}"
+    );
+    assert_eq!(here("drops_all"), all as f64, "{label} {seed}");
+    assert_eq!(here("drops_last_quarter"), late as f64, "{label} {seed}");
+    assert_eq!(
+        here("late_completion_rate"),
+        c as f64 / e as f64,
+        "{label} {seed}"
+    );
+    (std, r, all, late, c, e)
+}
+
 #[test]
 fn steadiness_figures_match_a_recomputation_and_the_issue_table() {
     let tmp = tempfile::tempdir().unwrap();
@@ -128,23 +156,7 @@ fn steadiness_figures_match_a_recomputation_and_the_issue_table() {
         let (mut d_all, mut d_late, mut c_sum, mut e_sum) = (0, 0, 0, 0);
         for seed in 0..5u64 {
             let eval = read(&run.join(format!("{algo}/seed-{seed}/eval.csv")));
-            let (std, r, all, late, c, e) = recompute(&eval);
-            let here = |m| num(value(&rows, algo, Some(seed), m), "value");
-            assert!(
-                (here("late_return_std") - std).abs() < 1e-9,
-                "{algo} {seed}"
-            );
-            assert!(
-                (here("late_std_over_mean") - r).abs() < 1e-12,
-                "{algo} {seed}"
-            );
-            assert_eq!(here("drops_all"), all as f64, "{algo} {seed}");
-            assert_eq!(here("drops_last_quarter"), late as f64, "{algo} {seed}");
-            assert_eq!(
-                here("late_completion_rate"),
-                c as f64 / e as f64,
-                "{algo} {seed}"
-            );
+            let (std, r, all, late, c, e) = assert_seed_rows_recomputed(&rows, algo, seed, &eval);
             stds.push(std);
             ratios.push(r);
             (d_all, d_late, c_sum, e_sum) = (d_all + all, d_late + late, c_sum + c, e_sum + e);
@@ -215,23 +227,7 @@ fn assert_report_holds_recomputed_figures(report: &str, jobs: &[(&str, &str, Str
         let mut stds = Vec::new();
         for seed in 0..5u64 {
             let eval = read(&root.join(run).join(format!("{algo}/seed-{seed}/eval.csv")));
-            let (std, r, all, late, c, e) = recompute(&eval);
-            let here = |m| num(value(&rows, label, Some(seed), m), "value");
-            assert!(
-                (here("late_return_std") - std).abs() < 1e-9,
-                "{label} {seed}"
-            );
-            assert!(
-                (here("late_std_over_mean") - r).abs() < 1e-12,
-                "{label} {seed}"
-            );
-            assert_eq!(here("drops_all"), all as f64, "{label} {seed}");
-            assert_eq!(here("drops_last_quarter"), late as f64, "{label} {seed}");
-            assert_eq!(
-                here("late_completion_rate"),
-                c as f64 / e as f64,
-                "{label} {seed}"
-            );
+            let (std, ..) = assert_seed_rows_recomputed(&rows, label, seed, &eval);
             stds.push(std);
         }
         let mean = stds.iter().sum::<f64>() / stds.len() as f64;
